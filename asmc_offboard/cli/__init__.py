@@ -1,0 +1,49 @@
+"""The `asmc-offboard` command line: one sub-command per module in this package.
+
+Each sub-command module exposes `register(subparsers)`, which adds its parser and sets
+`func(args) -> int` as the handler. The table below is explicit on purpose (STYLE §7).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from asmc_offboard import __version__
+from asmc_offboard.errors import AsmcError
+
+# sub-command name -> module under asmc_offboard.cli
+SUBCOMMANDS: dict[str, str] = {
+    "simulate": "asmc_offboard.cli.simulate_cmd",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="asmc-offboard",
+        description="Integral adaptive sliding-mode control for quadcopters: simulate, fly, analyse.",
+    )
+    parser.add_argument("--version", action="version", version=f"asmc-offboard {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for module_name in SUBCOMMANDS.values():
+        importlib.import_module(module_name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except AsmcError as exc:
+        print(f"asmc-offboard: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("asmc-offboard: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
