@@ -1,0 +1,332 @@
+"""The one link interface between the offboard controller and an autopilot (STYLE §6-8).
+
+Use::
+
+    link = await Link.connect("udpin:127.0.0.1:14540", timeout_s=10.0)
+    try:
+        await link.request_telemetry(rate_hz=50.0)
+        hover = await link.get_param("MPC_THR_HOVER")
+        tel = await link.next_telemetry(timeout_s=0.5)      # telemetry-driven control loop
+        await link.send_attitude_target(q_enu_flu, thrust_norm=0.5)
+    finally:
+        await link.close()
+
+or ``async with await Link.connect(...) as link:``.
+
+Everything the caller sees is in the package's inside frames (world ENU, body FLU, SI units,
+rad); conversion to the wire's NED/FRD happens in `asmc_offboard.frames`, called only by the
+backends. Backends are chosen from the connection URL by the explicit table `BACKENDS`
+(never an environment variable):
+
+=================================  ==========  =========================================
+URL                                backend     meaning
+=================================  ==========  =========================================
+``udpin:0.0.0.0:14540``            pymavlink   listen on UDP (PX4 SITL's offboard port)
+``udpout:HOST:PORT``               pymavlink   send to HOST:PORT, learn the reply address
+``udp:HOST:PORT``                  pymavlink   alias of udpin
+``tcp:HOST:PORT``                  pymavlink   connect to a TCP server (ArduPilot SITL 5760)
+``tcpin:HOST:PORT``                pymavlink   accept one TCP client
+``/dev/ttyACM0,921600``, ``COM3``  pymavlink   serial device, optional ``,BAUD``
+``pymavlink+<any of the above>``   pymavlink   explicit
+``mavsdk+udpin://HOST:PORT``       mavsdk      MAVSDK-Python (``pip install asmc-offboard[mavsdk]``)
+``mavsdk+tcp://HOST:PORT``, ...    mavsdk      any MAVSDK connection URL after ``mavsdk+``
+=================================  ==========  =========================================
+"""
+
+from __future__ import annotations
+
+import abc
+import importlib
+import math
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Sequence
+
+from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
+
+DEFAULT_URL = "udpin:0.0.0.0:14540"
+DEFAULT_CONNECT_TIMEOUT_S = 10.0
+DEFAULT_COMMAND_TIMEOUT_S = 3.0
+COMPANION_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER (SPEC §6)
+COMPANION_HEARTBEAT_PERIOD_S = 1.0
+
+# backend name -> module defining `open_link(url, **options) -> Link` (awaitable)
+BACKENDS: dict[str, str] = {
+    "pymavlink": "asmc_offboard.link.pymavlink_backend",
+    "mavsdk": "asmc_offboard.link.mavsdk_backend",
+}
+# URL prefix -> backend name; checked in order, first match wins
+URL_PREFIXES: tuple[tuple[str, str], ...] = (
+    ("mavsdk+", "mavsdk"),
+    ("pymavlink+", "pymavlink"),
+    ("udpin:", "pymavlink"),
+    ("udpout:", "pymavlink"),
+    ("udp:", "pymavlink"),
+    ("udpbcast:", "pymavlink"),
+    ("tcpin:", "pymavlink"),
+    ("tcp:", "pymavlink"),
+    ("/dev/", "pymavlink"),
+    ("com", "pymavlink"),
+)
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+def resolve_url(url: str, backend: str | None = None) -> tuple[str, str]:
+    """Connection URL -> (backend name, the URL that backend understands).
+
+    ``backend`` forces a backend (then the URL is passed through, minus a ``<backend>+``
+    prefix). Raises ValueError for URLs no backend claims, listing the accepted forms.
+    """
+    if not isinstance(url, str) or not url.strip():
+        raise ValueError(f"connection URL must be a non-empty string, got {url!r}")
+    url = url.strip()
+    if backend is not None:
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown link backend {backend!r}; choose from {sorted(BACKENDS)}")
+        prefix = backend + "+"
+        return backend, url[len(prefix):] if url.startswith(prefix) else url
+    lowered = url.lower()
+    for prefix, name in URL_PREFIXES:
+        if lowered.startswith(prefix):
+            inner = url[len(prefix):] if prefix.endswith("+") else url
+            return name, inner
+    raise ValueError(
+        f"unrecognised connection URL {url!r}; expected one of udpin:HOST:PORT, "
+        "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, /dev/ttyXXX[,BAUD], "
+        "or mavsdk+<mavsdk url> (e.g. mavsdk+udpin://0.0.0.0:14540)"
+    )
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """One vehicle state sample in the inside frames, built from a position + attitude pair.
+
+    Times: ``time_boot_s`` is the vehicle's clock (the later of the two messages'
+    ``time_boot_ms`` / 1000) — use differences of it for the controller dt, so the same code
+    runs at any simulator speed-up. ``received_monotonic_s`` is this computer's
+    ``time.monotonic()`` when the later message arrived — use it for staleness.
+    """
+
+    time_boot_s: float
+    pos_time_boot_s: float
+    att_time_boot_s: float
+    received_monotonic_s: float
+    pos_enu_m: Vec3
+    vel_enu_m_s: Vec3
+    quat_enu_flu: Quat  # (w, x, y, z), R(q) maps FLU vectors into ENU
+    euler_rad: Vec3  # (roll, pitch, yaw) of FLU in ENU, Z-Y-X
+    body_rates_flu_rad_s: Vec3
+    armed: bool
+    mode: FlightMode
+    custom_mode: int  # HEARTBEAT.custom_mode as sent, in the autopilot's encoding
+    landed_state: LandedState
+    sample_index: int  # 1, 2, ... per link, increases with each new pair
+
+    @property
+    def yaw_rad(self) -> float:
+        """Yaw of the body x axis from east, anticlockwise (ENU), rad."""
+        return self.euler_rad[2]
+
+
+@dataclass(frozen=True)
+class LinkStats:
+    """Link health counters; ages are seconds of time.monotonic() (inf if never received)."""
+
+    rx_messages: int  # valid MAVLink messages received
+    rx_bad: int  # garbage / CRC failures / unparsable bytes dropped (BAD_DATA)
+    rx_lost: int  # messages missing according to sequence-number gaps
+    tx_messages: int
+    rx_rate_hz: float  # valid messages per second over the last ~1 s
+    heartbeat_age_s: float  # since the vehicle's last HEARTBEAT
+    telemetry_age_s: float  # since the last complete Telemetry sample
+    telemetry_samples: int
+
+
+@dataclass(frozen=True)
+class CommandAck:
+    """A COMMAND_ACK from the vehicle (result is MAV_RESULT; name e.g. 'MAV_RESULT_ACCEPTED')."""
+
+    command: int
+    result: int
+    result_name: str
+
+
+class Link(abc.ABC):
+    """Async link to one autopilot. Construct only through `Link.connect` (no I/O in __init__).
+
+    Every waiting method takes ``timeout_s`` and raises `LinkTimeout` when it expires;
+    commands answered with a result other than ACCEPTED raise `CommandRejected` carrying
+    ``.command``, ``.result`` and ``.result_name``. Duplicate acks are tolerated.
+    """
+
+    url: str
+    autopilot: AutopilotKind
+    target_system: int
+    target_component: int
+
+    @staticmethod
+    async def connect(
+        url: str = DEFAULT_URL,
+        *,
+        timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+        autopilot: AutopilotKind | str | None = None,
+        backend: str | None = None,
+        tlog_path: str | None = None,
+        healthy: bool = True,
+        **options: object,
+    ) -> Link:
+        """Open the link, wait for the vehicle's HEARTBEAT and detect the autopilot.
+
+        ``autopilot`` (if given) is checked against the HEARTBEAT; a mismatch raises
+        ValueError. ``tlog_path`` records the raw stream in both directions (pymavlink's .tlog
+        format). ``healthy`` is the initial companion-health flag: the companion HEARTBEAT
+        (1 Hz, MAV_TYPE_ONBOARD_CONTROLLER, component 191) is sent only while it is True.
+        Raises LinkTimeout if no autopilot HEARTBEAT arrives within ``timeout_s``.
+        """
+        if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s must be a positive number of seconds, got {timeout_s!r}")
+        name, inner = resolve_url(url, backend)
+        expected = AutopilotKind.parse(autopilot) if autopilot is not None else None
+        module = importlib.import_module(BACKENDS[name])
+        return await module.open_link(
+            inner, timeout_s=float(timeout_s), autopilot=expected, tlog_path=tlog_path,
+            healthy=healthy, **options,
+        )
+
+    # --- telemetry ---------------------------------------------------------------------------
+    @abc.abstractmethod
+    def latest_telemetry(self) -> Telemetry | None:
+        """The newest complete sample, or None before the first position + attitude pair."""
+
+    @abc.abstractmethod
+    async def next_telemetry(self, timeout_s: float) -> Telemetry:
+        """The next sample newer than the one this method last returned (single consumer).
+
+        Returns at once if such a sample is already there; otherwise waits for a new
+        LOCAL_POSITION_NED + attitude pair. LinkTimeout after ``timeout_s``.
+        """
+
+    @abc.abstractmethod
+    def telemetry_age_s(self) -> float:
+        """Seconds (time.monotonic) since the last complete sample; inf if none yet."""
+
+    @abc.abstractmethod
+    def heartbeat_age_s(self) -> float:
+        """Seconds (time.monotonic) since the vehicle's last HEARTBEAT; inf if none."""
+
+    @abc.abstractmethod
+    def stats(self) -> LinkStats:
+        """Counters and ages for the status line and the link-loss detector."""
+
+    @abc.abstractmethod
+    async def request_message_interval(
+        self, message: str | int, rate_hz: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL for one message (name or id); rate_hz ≤ 0 stops it."""
+
+    async def request_telemetry(
+        self, rate_hz: float = 50.0, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> None:
+        """Ask for everything `Telemetry` needs: position and attitude at ``rate_hz``,
+        EXTENDED_SYS_STATE and SYS_STATUS at 2 Hz."""
+        for name in ("LOCAL_POSITION_NED", "ATTITUDE_QUATERNION"):
+            await self.request_message_interval(name, rate_hz, timeout_s)
+        for name in ("EXTENDED_SYS_STATE", "SYS_STATUS"):
+            await self.request_message_interval(name, 2.0, timeout_s)
+
+    # --- companion health ---------------------------------------------------------------------
+    @abc.abstractmethod
+    def set_healthy(self, healthy: bool) -> None:
+        """Report controller health; the companion HEARTBEAT is sent only while True."""
+
+    # --- parameters and commands --------------------------------------------------------------
+    @abc.abstractmethod
+    async def get_param(self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
+        """Read one parameter, decoded by its MAV_PARAM_TYPE (PX4 byte-wise integers)."""
+
+    @abc.abstractmethod
+    async def set_param(
+        self, name: str, value: int | float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> int | float:
+        """Write one parameter (its type is read first) and return the value the vehicle echoes;
+        CommandRejected if the echo differs."""
+
+    @abc.abstractmethod
+    async def command_long(
+        self, command: int, params: Sequence[float] = (),
+        timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
+    ) -> CommandAck:
+        """Send COMMAND_LONG (up to 7 params) and wait for its ACCEPTED ack (retrying the send
+        with a rising confirmation count while no ack arrives)."""
+
+    @abc.abstractmethod
+    async def set_mode(
+        self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, confirm: bool = True
+    ) -> None:
+        """DO_SET_MODE in this autopilot's encoding; with ``confirm`` also wait until HEARTBEAT
+        reports the mode. ValueError if the autopilot has no such mode."""
+
+    @abc.abstractmethod
+    async def arm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM(1); waits for the ack and the armed HEARTBEAT."""
+
+    @abc.abstractmethod
+    async def disarm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM(0) (force: param2 = 21196); waits for disarmed."""
+
+    # --- setpoints ----------------------------------------------------------------------------
+    @abc.abstractmethod
+    async def send_attitude_target(self, q_enu_flu: Sequence[float], thrust_norm: float) -> None:
+        """SET_ATTITUDE_TARGET, type_mask 7 (attitude + thrust, body rates ignored).
+
+        ``q_enu_flu`` (w, x, y, z) is normalised and converted to NED/FRD; ``thrust_norm``
+        in [0, 1]. ValueError for non-finite input or thrust outside [0, 1].
+        """
+
+    async def send_attitude_target_euler(
+        self, euler_enu_rad: Sequence[float], thrust_norm: float
+    ) -> None:
+        """As `send_attitude_target`, from Z-Y-X (roll, pitch, yaw) of FLU in ENU, rad."""
+        from asmc_offboard.frames import euler_to_quat
+
+        await self.send_attitude_target(tuple(euler_to_quat(euler_enu_rad)), thrust_norm)
+
+    @abc.abstractmethod
+    async def send_rates_target(
+        self, rates_flu_rad_s: Sequence[float], thrust_norm: float
+    ) -> None:
+        """SET_ATTITUDE_TARGET, type_mask 128 (body rates + thrust, attitude ignored).
+
+        Body rates (p, q, r) about FLU axes in rad/s, converted to FRD."""
+
+    # --- lifetime -----------------------------------------------------------------------------
+    @abc.abstractmethod
+    async def close(self) -> None:
+        """Stop background tasks, flush and close the tlog, close the transport. Idempotent."""
+
+    async def __aenter__(self) -> Link:
+        return self
+
+    async def __aexit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.close()
+
+
+def check_thrust_norm(thrust_norm: float) -> float:
+    """Validate a normalised thrust: finite and in [0, 1]."""
+    t = float(thrust_norm)
+    if not (math.isfinite(t) and 0.0 <= t <= 1.0):
+        raise ValueError(f"thrust_norm must be in [0, 1], got {thrust_norm!r}")
+    return t
+
+
+def check_finite(values: Sequence[float], n: int, name: str) -> tuple[float, ...]:
+    """Validate a length-n sequence of finite floats."""
+    vals = tuple(float(v) for v in values)
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"{name} must be {n} finite numbers, got {values!r}")
+    return vals
