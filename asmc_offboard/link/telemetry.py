@@ -1,0 +1,163 @@
+"""Assembles `Telemetry` samples from position, attitude and state pieces (backend-neutral).
+
+Backends feed wire-frame pieces (NED/FRD, as the messages carry them) from the event-loop
+thread; this class converts them once, through `asmc_offboard.frames`, and publishes a sample
+whenever both a new position and a new attitude have arrived since the previous sample.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+
+import numpy as np
+
+from asmc_offboard import frames
+from asmc_offboard.errors import LinkTimeout
+from asmc_offboard.link.base import Telemetry
+from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState, decode_mode
+
+
+class TelemetryAssembler:
+    """Latest vehicle state plus an awaitable stream of position + attitude pairs.
+
+    Not thread-safe: call every method from the event loop's thread.
+    """
+
+    def __init__(self) -> None:
+        self.autopilot: AutopilotKind | None = None
+        self._pos: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = None
+        self._att: tuple[float, tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
+        self._pos_new = False
+        self._att_new = False
+        self._pos_rx_s = -math.inf
+        self._att_rx_s = -math.inf
+        self.armed = False
+        self.custom_mode = 0
+        self.mode = FlightMode.UNKNOWN
+        self.landed_state = LandedState.UNDEFINED
+        self.heartbeat_monotonic_s = -math.inf
+        self._latest: Telemetry | None = None
+        self._returned_index = 0
+        self._samples = 0
+        self._event = asyncio.Event()
+        self._heartbeat_event = asyncio.Event()
+
+    # --- feeding (wire frames in) -------------------------------------------------------------
+    def on_heartbeat(self, base_mode: int, custom_mode: int, rx_monotonic_s: float) -> None:
+        self.armed = bool(int(base_mode) & 128)  # MAV_MODE_FLAG_SAFETY_ARMED
+        self.custom_mode = int(custom_mode)
+        self.mode = decode_mode(self.autopilot, self.custom_mode)
+        self.heartbeat_monotonic_s = rx_monotonic_s
+        self._heartbeat_event.set()
+
+    def on_landed_state(self, landed_state: int) -> None:
+        self.landed_state = LandedState.from_wire(landed_state)
+
+    def on_local_position_ned(
+        self, time_boot_ms: float, pos_ned_m: tuple[float, float, float],
+        vel_ned_m_s: tuple[float, float, float], rx_monotonic_s: float,
+    ) -> None:
+        # ENU <- NED by swapping x/y and negating z; scalar code on the hot path.
+        n, e, d = pos_ned_m
+        vn, ve, vd = vel_ned_m_s
+        self._pos = (time_boot_ms / 1000.0, (float(e), float(n), -float(d)),
+                     (float(ve), float(vn), -float(vd)))
+        self._pos_rx_s = rx_monotonic_s
+        self._pos_new = True
+        self._maybe_publish()
+
+    def on_attitude_quaternion(
+        self, time_boot_ms: float, q_ned_frd: tuple[float, float, float, float],
+        rates_frd_rad_s: tuple[float, float, float], rx_monotonic_s: float,
+    ) -> None:
+        q = frames.quat_ned_frd_to_enu_flu(np.asarray(q_ned_frd, dtype=np.float64))
+        self._set_attitude(time_boot_ms, q, frames.quat_to_euler(q), rates_frd_rad_s, rx_monotonic_s)
+
+    def on_attitude_euler(
+        self, time_boot_ms: float, euler_ned_rad: tuple[float, float, float],
+        rates_frd_rad_s: tuple[float, float, float], rx_monotonic_s: float,
+    ) -> None:
+        euler = frames.euler_ned_frd_to_enu_flu_rad(np.asarray(euler_ned_rad, dtype=np.float64))
+        self._set_attitude(time_boot_ms, frames.euler_to_quat(euler), euler, rates_frd_rad_s,
+                           rx_monotonic_s)
+
+    def _set_attitude(self, time_boot_ms: float, q: np.ndarray, euler: np.ndarray,
+                      rates_frd: tuple[float, float, float], rx_monotonic_s: float) -> None:
+        p, qr, r = rates_frd
+        self._att = (time_boot_ms / 1000.0, tuple(float(v) for v in q),
+                     tuple(float(v) for v in euler), (float(p), -float(qr), -float(r)))
+        self._att_rx_s = rx_monotonic_s
+        self._att_new = True
+        self._maybe_publish()
+
+    def _maybe_publish(self) -> None:
+        if not (self._pos_new and self._att_new) or self._pos is None or self._att is None:
+            return
+        self._pos_new = self._att_new = False
+        self._samples += 1
+        pos_t, pos, vel = self._pos
+        att_t, q, euler, rates = self._att
+        self._latest = Telemetry(
+            time_boot_s=max(pos_t, att_t), pos_time_boot_s=pos_t, att_time_boot_s=att_t,
+            received_monotonic_s=max(self._pos_rx_s, self._att_rx_s),
+            pos_enu_m=pos, vel_enu_m_s=vel, quat_enu_flu=q, euler_rad=euler,  # type: ignore[arg-type]
+            body_rates_flu_rad_s=rates, armed=self.armed, mode=self.mode,  # type: ignore[arg-type]
+            custom_mode=self.custom_mode, landed_state=self.landed_state,
+            sample_index=self._samples,
+        )
+        self._event.set()
+
+    # --- reading ------------------------------------------------------------------------------
+    @property
+    def samples(self) -> int:
+        return self._samples
+
+    def latest(self) -> Telemetry | None:
+        return self._latest
+
+    def age_s(self) -> float:
+        if self._latest is None:
+            return math.inf
+        return time.monotonic() - self._latest.received_monotonic_s
+
+    def heartbeat_age_s(self) -> float:
+        return time.monotonic() - self.heartbeat_monotonic_s
+
+    async def next(self, timeout_s: float) -> Telemetry:
+        """The next sample newer than the last one returned here (see `Link.next_telemetry`)."""
+        deadline = time.monotonic() + float(timeout_s)
+        while True:
+            latest = self._latest
+            if latest is not None and latest.sample_index > self._returned_index:
+                self._returned_index = latest.sample_index
+                return latest
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                age = self.age_s()
+                raise LinkTimeout(
+                    f"no new position + attitude telemetry within {timeout_s:.3f} s "
+                    f"(last sample {age:.3f} s ago)" if math.isfinite(age) else
+                    f"no position + attitude telemetry within {timeout_s:.3f} s "
+                    "(is LOCAL_POSITION_NED streaming? request_telemetry() asks for it)"
+                )
+            self._event.clear()
+            try:
+                await asyncio.wait_for(self._event.wait(), remaining)
+            except asyncio.TimeoutError:
+                pass
+
+    async def wait_heartbeat_where(self, predicate, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
+        """Wait until ``predicate(self)`` holds after a HEARTBEAT; False on timeout."""
+        deadline = time.monotonic() + float(timeout_s)
+        while not predicate(self):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self._heartbeat_event.clear()
+            try:
+                await asyncio.wait_for(self._heartbeat_event.wait(), remaining)
+            except asyncio.TimeoutError:
+                return bool(predicate(self))
+        return True

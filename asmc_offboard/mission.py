@@ -1,0 +1,573 @@
+"""Mission scripts: YAML files of segments compiled into one smooth reference r(t).
+
+A mission file (``configs/missions/*.yaml``) holds a name, safety limits and a list of segments:
+
+    name: rising-circle
+    safety: {geofence_enu_m: {x: [-5, 5], y: [-5, 5], z: [-0.5, 6]},
+             max_tilt_deg: 35, max_speed_m_s: 3, min_altitude_m: 0.3}
+    segments:
+      - {kind: takeoff, altitude_m: 1.0, speed_m_s: 0.5}
+      - {kind: hold, duration_s: 2}
+      - {kind: trajectory, shape: rising_circle, radius_m: 1, omega_rad_s: 0.5,
+         climb_m_s: 0.1, duration_s: 30}
+      - {kind: land, speed_m_s: 0.4}
+
+Segment kinds and their keys are in ``SEGMENT_KEYS``; trajectory shapes and theirs in ``SHAPE_KEYS``.
+Every position is ENU metres relative to the point where the vehicle armed (the mission's origin);
+trajectory shapes are placed so that they start where the previous segment ended.
+
+Smoothness: goto, takeoff and land legs are minimum-jerk (position, velocity and acceleration
+continuous, zero velocity and acceleration at both ends); trajectory segments are entered and left
+through a time warp whose speed ramps 0 -> 1 -> 0 with zero slope at the ends over ``ramp_s``, so the
+sliding surface never sees a step in the reference position, velocity or acceleration.
+
+Errors raise ``MissionError`` naming the file, the segment (index and kind) and the key, with the
+allowed values. This module does no I/O besides reading the mission file in ``load_mission``.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import yaml
+
+from asmc_offboard.errors import MissionError
+
+ShapeFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+class SegmentKind(str, Enum):
+    TAKEOFF = "takeoff"
+    GOTO = "goto"
+    HOLD = "hold"
+    TRAJECTORY = "trajectory"
+    LAND = "land"
+
+
+class Shape(str, Enum):
+    RISING_CIRCLE = "rising_circle"
+    CIRCLE = "circle"
+    FIGURE_EIGHT = "figure_eight"
+    LINE = "line"
+    HELIX = "helix"
+
+
+# key -> (required, description). The description is what an error message shows as "allowed".
+SEGMENT_KEYS: dict[SegmentKind, dict[str, tuple[bool, str]]] = {
+    SegmentKind.TAKEOFF: {
+        "altitude_m": (True, "number in (0, 100], metres above the origin"),
+        "speed_m_s": (False, "number in (0, 5], peak climb speed (default 0.5)"),
+        "yaw_deg": (False, "number in [-180, 180]"),
+    },
+    SegmentKind.GOTO: {
+        "position_enu_m": (True, "list of 3 numbers [x_east, y_north, z_up], metres"),
+        "speed_m_s": (False, "number in (0, 10], peak speed (give speed_m_s or duration_s)"),
+        "duration_s": (False, "number in (0, 600] (give speed_m_s or duration_s)"),
+        "yaw_deg": (False, "number in [-180, 180]"),
+    },
+    SegmentKind.HOLD: {
+        "duration_s": (True, "number in (0, 600]"),
+        "yaw_deg": (False, "number in [-180, 180] (turns smoothly during the hold)"),
+    },
+    SegmentKind.TRAJECTORY: {
+        "shape": (True, "one of " + ", ".join(s.value for s in Shape)),
+        "duration_s": (True, "number in (0, 3600], including the ramps"),
+        "ramp_s": (False, "number in [0, duration_s/2] (default 2), speed ramp in and out"),
+    },
+    SegmentKind.LAND: {
+        "speed_m_s": (False, "number in (0, 2], peak descent speed (default 0.4)"),
+        "handover_altitude_m": (
+            False,
+            "number in [0, 2], altitude above origin where the autopilot's LAND takes over "
+            "(default 0.2)",
+        ),
+    },
+}
+
+SHAPE_KEYS: dict[Shape, dict[str, tuple[bool, str]]] = {
+    Shape.RISING_CIRCLE: {
+        "radius_m": (True, "number in (0, 100]"),
+        "omega_rad_s": (True, "number in (0, 5], angular rate"),
+        "climb_m_s": (True, "number in [-2, 2]"),
+    },
+    Shape.HELIX: {
+        "radius_m": (True, "number in (0, 100]"),
+        "omega_rad_s": (True, "number in (0, 5], angular rate"),
+        "climb_m_s": (True, "number in [-2, 2]"),
+    },
+    Shape.CIRCLE: {
+        "radius_m": (True, "number in (0, 100]"),
+        "omega_rad_s": (True, "number in (0, 5], angular rate"),
+    },
+    Shape.FIGURE_EIGHT: {
+        "size_x_m": (True, "number in (0, 100], half-width along x"),
+        "size_y_m": (True, "number in (0, 100], half-height along y"),
+        "omega_rad_s": (True, "number in (0, 5], rate of the x oscillation"),
+    },
+    Shape.LINE: {
+        "direction_enu": (True, "list of 3 numbers, not all zero (normalised)"),
+        "speed_m_s": (True, "number in (0, 10]"),
+    },
+}
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Limits a flight must respect; a breach ends offboard into hold.
+
+    geofence bounds are ENU metres relative to the mission origin, (min, max) per axis.
+    min_altitude_m applies between the end of the takeoff and the start of the land segment.
+    """
+
+    geofence_x_m: tuple[float, float] = (-10.0, 10.0)
+    geofence_y_m: tuple[float, float] = (-10.0, 10.0)
+    geofence_z_m: tuple[float, float] = (-1.0, 10.0)
+    max_tilt_rad: float = math.radians(35.0)
+    max_speed_m_s: float = 3.0
+    min_altitude_m: float = 0.3
+
+
+@dataclass(frozen=True)
+class Reference:
+    """One sample of the mission reference, ENU world frame."""
+
+    t_s: float
+    pos_enu_m: np.ndarray
+    vel_enu_m_s: np.ndarray
+    acc_enu_m_s2: np.ndarray
+    yaw_rad: float
+    segment_index: int
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A compiled segment: starts at t0_s on the mission clock and lasts duration_s."""
+
+    index: int
+    kind: SegmentKind
+    t0_s: float
+    duration_s: float
+    start_enu_m: np.ndarray
+    end_enu_m: np.ndarray
+    yaw_start_rad: float
+    yaw_end_rad: float
+    shape_fn: ShapeFn | None = None  # trajectory only: shape-local p, v, a at shape time tau
+    ramp_s: float = 0.0
+    handover_altitude_m: float | None = None  # land only
+
+    @property
+    def t1_s(self) -> float:
+        return self.t0_s + self.duration_s
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A validated, compiled mission: sample it with ``reference(t_s)``."""
+
+    name: str
+    source: str
+    safety: SafetyLimits
+    segments: tuple[Segment, ...]
+    _starts: tuple[float, ...] = field(repr=False, default=())
+
+    @property
+    def duration_s(self) -> float:
+        return self.segments[-1].t1_s if self.segments else 0.0
+
+    @property
+    def ends_with_land(self) -> bool:
+        return bool(self.segments) and self.segments[-1].kind is SegmentKind.LAND
+
+    def segment_at(self, t_s: float) -> Segment:
+        i = max(0, min(len(self.segments) - 1, bisect_right(self._starts, t_s) - 1))
+        return self.segments[i]
+
+    def reference(self, t_s: float) -> Reference:
+        """Reference at mission time t_s (clamped to [0, duration]); origin-relative ENU."""
+        t = min(max(t_s, 0.0), self.duration_s)
+        seg = self.segment_at(t)
+        pos, vel, acc, yaw = _sample_segment(seg, t - seg.t0_s)
+        return Reference(t, pos, vel, acc, yaw, seg.index)
+
+    def sample(self, dt_s: float = 0.05) -> dict[str, np.ndarray]:
+        """Arrays of the whole reference at dt_s (for previews and checks)."""
+        ts = np.arange(0.0, self.duration_s + 0.5 * dt_s, dt_s)
+        refs = [self.reference(float(t)) for t in ts]
+        return {
+            "t_s": ts,
+            "pos_enu_m": np.array([r.pos_enu_m for r in refs]),
+            "vel_enu_m_s": np.array([r.vel_enu_m_s for r in refs]),
+            "acc_enu_m_s2": np.array([r.acc_enu_m_s2 for r in refs]),
+            "yaw_rad": np.array([r.yaw_rad for r in refs]),
+            "segment": np.array([r.segment_index for r in refs]),
+        }
+
+
+# ----------------------------------------------------------------------------- smooth primitives
+
+
+def min_jerk(tau: float) -> tuple[float, float, float]:
+    """Minimum-jerk blend s(tau) on tau in [0, 1]: returns (s, ds/dtau, d2s/dtau2)."""
+    tau = min(max(tau, 0.0), 1.0)
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    return s, ds, dds
+
+
+MIN_JERK_PEAK_SPEED = 1.875  # max ds/dtau: peak speed = 1.875 * distance / duration
+
+
+def _warp(t: float, duration: float, ramp: float) -> tuple[float, float, float]:
+    """Shape time tau(t) whose rate ramps 0 -> 1 -> 0 with zero slope at the ends.
+
+    Returns (tau, dtau/dt, d2tau/dt2). With ramp = 0 the warp is the identity.
+    """
+    if ramp <= 0.0:
+        return t, 1.0, 0.0
+    t = min(max(t, 0.0), duration)
+    half = 0.5 * ramp  # shape time lost in each ramp
+
+    def ramp_in(u: float) -> tuple[float, float, float]:
+        sig = u / ramp
+        tau = ramp * (2.5 * sig**4 - 3.0 * sig**5 + sig**6)
+        rate, drate, _ = min_jerk(sig)
+        return tau, rate, drate / ramp
+
+    if t < ramp:
+        return ramp_in(t)
+    if t <= duration - ramp:
+        return t - half, 1.0, 0.0
+    total = duration - ramp  # shape time covered by the whole segment
+    tau_back, rate, drate = ramp_in(duration - t)
+    return total - tau_back, rate, -drate
+
+
+def _sample_segment(seg: Segment, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    if seg.kind is SegmentKind.TRAJECTORY:
+        assert seg.shape_fn is not None
+        tau, rate, drate = _warp(t, seg.duration_s, seg.ramp_s)
+        p, v, a = seg.shape_fn(tau)
+        return seg.start_enu_m + p, v * rate, a * rate * rate + v * drate, seg.yaw_start_rad
+    s, ds, dds = min_jerk(t / seg.duration_s)
+    delta = seg.end_enu_m - seg.start_enu_m
+    pos = seg.start_enu_m + s * delta
+    vel = delta * ds / seg.duration_s
+    acc = delta * dds / seg.duration_s**2
+    yaw = seg.yaw_start_rad + s * _wrap(seg.yaw_end_rad - seg.yaw_start_rad)
+    return pos, vel, acc, _wrap(yaw)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# ----------------------------------------------------------------------------- trajectory shapes
+
+
+def shape_function(shape: Shape, p: dict[str, Any]) -> ShapeFn:
+    """Shape-local (p, v, a) at shape time tau, with p(0) = 0 (placed at the segment start).
+
+    rising_circle / helix: the paper's Scenario B family, x = r sin(wt), y = r(1 - cos wt),
+    z = climb * t (the circle's centre is r north of the start). circle: the same with no climb.
+    figure_eight: x = a sin(wt), y = b sin(2wt) (a lemniscate-like eight). line: constant velocity.
+    """
+    if shape in (Shape.RISING_CIRCLE, Shape.HELIX, Shape.CIRCLE):
+        r, w = float(p["radius_m"]), float(p["omega_rad_s"])
+        vz = float(p.get("climb_m_s", 0.0))
+
+        def circle(tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            sn, cs = math.sin(w * tau), math.cos(w * tau)
+            return (
+                np.array([r * sn, r * (1.0 - cs), vz * tau]),
+                np.array([r * w * cs, r * w * sn, vz]),
+                np.array([-r * w * w * sn, r * w * w * cs, 0.0]),
+            )
+
+        return circle
+    if shape is Shape.FIGURE_EIGHT:
+        ax, by, w = float(p["size_x_m"]), float(p["size_y_m"]), float(p["omega_rad_s"])
+
+        def eight(tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            s1, c1 = math.sin(w * tau), math.cos(w * tau)
+            s2, c2 = math.sin(2 * w * tau), math.cos(2 * w * tau)
+            return (
+                np.array([ax * s1, by * s2, 0.0]),
+                np.array([ax * w * c1, 2 * by * w * c2, 0.0]),
+                np.array([-ax * w * w * s1, -4 * by * w * w * s2, 0.0]),
+            )
+
+        return eight
+    d = np.asarray(p["direction_enu"], dtype=float)
+    vel = d / np.linalg.norm(d) * float(p["speed_m_s"])
+
+    def line(tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return vel * tau, vel.copy(), np.zeros(3)
+
+    return line
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+class _Ctx:
+    """Builds error messages: '<file>: segment 2 (goto): key 'speed_m_s': ...'."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, where: str, key: str, problem: str) -> MissionError:
+        return MissionError(f"{self.source}: {where}: key '{key}': {problem}")
+
+
+def _number(ctx: _Ctx, where: str, d: dict, key: str, lo: float, hi: float,
+            lo_open: bool = False, default: float | None = None) -> float:
+    if key not in d:
+        if default is None:
+            raise ctx.fail(where, key, f"missing; required, a number in {'(' if lo_open else '['}"
+                                       f"{lo:g}, {hi:g}]")
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ctx.fail(where, key, f"{v!r} is not a finite number")
+    bad = (v <= lo if lo_open else v < lo) or v > hi
+    if bad:
+        raise ctx.fail(where, key, f"{v!r} out of range; allowed {'(' if lo_open else '['}"
+                                   f"{lo:g}, {hi:g}]")
+    return float(v)
+
+
+def _vec3(ctx: _Ctx, where: str, d: dict, key: str) -> np.ndarray:
+    v = d.get(key)
+    ok = isinstance(v, (list, tuple)) and len(v) == 3 and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+    if not ok:
+        raise ctx.fail(where, key, f"{v!r} is not a list of 3 finite numbers [x, y, z] (ENU, m)")
+    return np.array(v, dtype=float)
+
+
+def _check_keys(ctx: _Ctx, where: str, d: dict, allowed: dict[str, tuple[bool, str]]) -> None:
+    for key in d:
+        if key not in allowed:
+            raise ctx.fail(where, str(key), "unknown key; allowed: " + ", ".join(sorted(allowed)))
+    for key, (required, desc) in allowed.items():
+        if required and key not in d:
+            raise ctx.fail(where, key, f"missing; required: {desc}")
+
+
+def _parse_safety(ctx: _Ctx, raw: Any) -> SafetyLimits:
+    where = "safety"
+    allowed = {"geofence_enu_m": (False, "{x: [min, max], y: [min, max], z: [min, max]}"),
+               "max_tilt_deg": (False, "number in (0, 80]"),
+               "max_speed_m_s": (False, "number in (0, 30]"),
+               "min_altitude_m": (False, "number in [-10, 100]")}
+    if raw is None:
+        return SafetyLimits()
+    if not isinstance(raw, dict):
+        raise ctx.fail(where, "safety", "must be a mapping of " + ", ".join(allowed))
+    _check_keys(ctx, where, raw, allowed)
+    d = SafetyLimits()
+    fence = {"x": d.geofence_x_m, "y": d.geofence_y_m, "z": d.geofence_z_m}
+    if "geofence_enu_m" in raw:
+        g = raw["geofence_enu_m"]
+        if not isinstance(g, dict) or set(g) - {"x", "y", "z"}:
+            raise ctx.fail(where, "geofence_enu_m", f"{g!r}: allowed a mapping with keys x, y, z")
+        for axis, lim in g.items():
+            ok = (isinstance(lim, (list, tuple)) and len(lim) == 2
+                  and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in lim)
+                  and lim[0] < lim[1])
+            if not ok:
+                raise ctx.fail(where, f"geofence_enu_m.{axis}",
+                               f"{lim!r}: allowed [min, max] numbers with min < max (m)")
+            fence[axis] = (float(lim[0]), float(lim[1]))
+    tilt = _number(ctx, where, raw, "max_tilt_deg", 0.0, 80.0, True, math.degrees(d.max_tilt_rad))
+    return SafetyLimits(
+        geofence_x_m=fence["x"], geofence_y_m=fence["y"], geofence_z_m=fence["z"],
+        max_tilt_rad=math.radians(tilt),
+        max_speed_m_s=_number(ctx, where, raw, "max_speed_m_s", 0.0, 30.0, True, d.max_speed_m_s),
+        min_altitude_m=_number(ctx, where, raw, "min_altitude_m", -10.0, 100.0, False,
+                               d.min_altitude_m),
+    )
+
+
+def _yaw(ctx: _Ctx, where: str, d: dict, current: float) -> float:
+    if "yaw_deg" not in d:
+        return current
+    return math.radians(_number(ctx, where, d, "yaw_deg", -180.0, 180.0))
+
+
+def _leg(ctx: _Ctx, where: str, d: dict, start: np.ndarray, end: np.ndarray,
+         speed_default: float | None, speed_max: float) -> float:
+    """Duration of a min-jerk leg from its speed_m_s (peak) or duration_s."""
+    dist = float(np.linalg.norm(end - start))
+    if "duration_s" in d:
+        if "speed_m_s" in d:
+            raise ctx.fail(where, "duration_s", "give either speed_m_s or duration_s, not both")
+        dur = _number(ctx, where, d, "duration_s", 0.0, 600.0, True)
+        if dist > 0 and MIN_JERK_PEAK_SPEED * dist / dur > speed_max:
+            raise ctx.fail(where, "duration_s", f"{dur:g} s gives a peak speed above "
+                                                f"{speed_max:g} m/s; allowed >= "
+                                                f"{MIN_JERK_PEAK_SPEED * dist / speed_max:.3g} s")
+        return dur
+    if speed_default is None and "speed_m_s" not in d:
+        raise ctx.fail(where, "speed_m_s", "missing; give speed_m_s (m/s) or duration_s (s)")
+    speed = _number(ctx, where, d, "speed_m_s", 0.0, speed_max, True, speed_default)
+    return max(MIN_JERK_PEAK_SPEED * dist / speed, 1.0)
+
+
+def _trajectory(ctx: _Ctx, where: str, d: dict, index: int, t0: float, start: np.ndarray,
+                yaw: float) -> Segment:
+    raw_shape = d["shape"]
+    try:
+        shape = Shape(raw_shape)
+    except ValueError:
+        raise ctx.fail(where, "shape", f"{raw_shape!r} unknown; allowed: "
+                                       + ", ".join(s.value for s in Shape)) from None
+    where = f"{where[:-1]}, {shape.value})"
+    allowed = dict(SEGMENT_KEYS[SegmentKind.TRAJECTORY])
+    allowed.update(SHAPE_KEYS[shape])
+    _check_keys(ctx, where, d, allowed)
+    ranges = {"radius_m": (0, 100, True), "omega_rad_s": (0, 5, True), "climb_m_s": (-2, 2, False),
+              "size_x_m": (0, 100, True), "size_y_m": (0, 100, True), "speed_m_s": (0, 10, True)}
+    params: dict[str, Any] = {}
+    for key in SHAPE_KEYS[shape]:
+        if key == "direction_enu":
+            vec = _vec3(ctx, where, d, key)
+            if np.linalg.norm(vec) < 1e-9:
+                raise ctx.fail(where, key, "is all zero; allowed a non-zero direction [x, y, z]")
+            params[key] = vec
+        else:
+            lo, hi, lo_open = ranges[key]
+            params[key] = _number(ctx, where, d, key, lo, hi, lo_open)
+    duration = _number(ctx, where, d, "duration_s", 0.0, 3600.0, True)
+    ramp = _number(ctx, where, d, "ramp_s", 0.0, duration / 2.0, False, min(2.0, duration / 2.0))
+    fn = shape_function(shape, params)
+    _, v0, a0 = fn(0.0)
+    if ramp == 0.0 and (np.linalg.norm(v0) > 1e-9 or np.linalg.norm(a0) > 1e-9):
+        raise ctx.fail(where, "ramp_s", "0 would step the reference velocity/acceleration at the "
+                                        "segment start; allowed (0, duration_s/2]")
+    seg = Segment(index, SegmentKind.TRAJECTORY, t0, duration, start, start, yaw, yaw, fn, ramp)
+    end = _sample_segment(seg, duration)[0]
+    return Segment(index, SegmentKind.TRAJECTORY, t0, duration, start, end, yaw, yaw, fn, ramp)
+
+
+def _build_segment(ctx: _Ctx, index: int, raw: Any, t0: float, start: np.ndarray,
+                   yaw: float, origin_z: float) -> Segment:
+    if not isinstance(raw, dict):
+        raise ctx.fail(f"segment {index}", "kind", f"{raw!r}: each segment must be a mapping with "
+                                                   "a 'kind'")
+    raw_kind = raw.get("kind")
+    try:
+        kind = SegmentKind(raw_kind)
+    except ValueError:
+        raise ctx.fail(f"segment {index}", "kind", f"{raw_kind!r} unknown; allowed: "
+                       + ", ".join(k.value for k in SegmentKind)) from None
+    where = f"segment {index} ({kind.value})"
+    body = {k: v for k, v in raw.items() if k != "kind"}
+    if kind is SegmentKind.TRAJECTORY:
+        return _trajectory(ctx, where, body, index, t0, start, yaw)
+    _check_keys(ctx, where, body, SEGMENT_KEYS[kind])
+    yaw_end = _yaw(ctx, where, body, yaw)
+    handover = None
+    if kind is SegmentKind.TAKEOFF:
+        alt = _number(ctx, where, body, "altitude_m", 0.0, 100.0, True)
+        end = np.array([start[0], start[1], origin_z + alt])
+        dur = _leg(ctx, where, body, start, end, 0.5, 5.0)
+    elif kind is SegmentKind.GOTO:
+        end = _vec3(ctx, where, body, "position_enu_m")
+        dur = _leg(ctx, where, body, start, end, None, 10.0)
+    elif kind is SegmentKind.HOLD:
+        end = start.copy()
+        dur = _number(ctx, where, body, "duration_s", 0.0, 600.0, True)
+    else:  # LAND
+        handover = _number(ctx, where, body, "handover_altitude_m", 0.0, 2.0, False, 0.2)
+        end = np.array([start[0], start[1], origin_z + handover])
+        dur = _leg(ctx, where, body, start, end, 0.4, 2.0)
+    return Segment(index, kind, t0, dur, start, end, yaw, yaw_end, handover_altitude_m=handover)
+
+
+def _check_order(ctx: _Ctx, segs: list[Segment]) -> None:
+    if not segs:
+        raise ctx.fail("segments", "segments", "empty; allowed a list starting with a takeoff")
+    if segs[0].kind is not SegmentKind.TAKEOFF:
+        raise ctx.fail(f"segment 0 ({segs[0].kind.value})", "kind",
+                       "the first segment must be 'takeoff'")
+    for s in segs[1:]:
+        if s.kind is SegmentKind.TAKEOFF:
+            raise ctx.fail(f"segment {s.index} (takeoff)", "kind",
+                           "only segment 0 may be a takeoff")
+    for s in segs[:-1]:
+        if s.kind is SegmentKind.LAND:
+            raise ctx.fail(f"segment {s.index} (land)", "kind", "land must be the last segment")
+
+
+def _check_inside(ctx: _Ctx, mission: Mission) -> None:
+    """Reject a mission whose reference leaves the geofence or exceeds the speed limit."""
+    lim = mission.safety
+    fence = np.array([lim.geofence_x_m, lim.geofence_y_m, lim.geofence_z_m])
+    for seg in mission.segments:
+        ts = np.linspace(seg.t0_s, seg.t1_s, max(int(seg.duration_s / 0.05), 2))
+        for t in ts:
+            ref = mission.reference(float(t))
+            outside = (ref.pos_enu_m < fence[:, 0]) | (ref.pos_enu_m > fence[:, 1])
+            if outside.any():
+                axis = "xyz"[int(np.argmax(outside))]
+                raise ctx.fail(f"segment {seg.index} ({seg.kind.value})", "geofence_enu_m",
+                               f"the reference leaves the geofence on {axis} at t = {t:.2f} s "
+                               f"(position {np.round(ref.pos_enu_m, 3).tolist()} m, fence "
+                               f"{axis}: {list(fence['xyz'.index(axis)])})")
+            speed = float(np.linalg.norm(ref.vel_enu_m_s))
+            if speed > lim.max_speed_m_s + 1e-9:
+                raise ctx.fail(f"segment {seg.index} ({seg.kind.value})", "max_speed_m_s",
+                               f"the reference reaches {speed:.2f} m/s at t = {t:.2f} s, above "
+                               f"safety.max_speed_m_s = {lim.max_speed_m_s:g}")
+
+
+def compile_mission(raw: Any, source: str = "<mission>", *, check_fence: bool = True) -> Mission:
+    """Validate a parsed mission document and compile it into a ``Mission``.
+
+    check_fence=False skips the compile-time geofence / speed check (a test uses it to fly a
+    mission that deliberately breaches the fence, to exercise the in-flight safety hold).
+    """
+    ctx = _Ctx(source)
+    top = {"name": (False, "string"), "description": (False, "string"),
+           "safety": (False, "mapping"), "segments": (True, "list of segments"),
+           "allow_geofence_breach": (False, "boolean (tests only: skip the compile-time check)")}
+    if not isinstance(raw, dict):
+        raise ctx.fail("top level", "segments", "the file must be a mapping with 'segments'")
+    _check_keys(ctx, "top level", raw, top)
+    if not isinstance(raw["segments"], list):
+        raise ctx.fail("top level", "segments", "must be a list of segments")
+    safety = _parse_safety(ctx, raw.get("safety"))
+    segs: list[Segment] = []
+    pos, yaw, t = np.zeros(3), 0.0, 0.0
+    for i, s in enumerate(raw["segments"]):
+        seg = _build_segment(ctx, i, s, t, pos, yaw, 0.0)
+        segs.append(seg)
+        pos, yaw, t = seg.end_enu_m.copy(), seg.yaw_end_rad, seg.t1_s
+    _check_order(ctx, segs)
+    mission = Mission(str(raw.get("name", Path(source).stem)), source, safety, tuple(segs),
+                      tuple(s.t0_s for s in segs))
+    if check_fence and not raw.get("allow_geofence_breach", False):
+        _check_inside(ctx, mission)
+    return mission
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and compile a mission YAML file; errors name the file, segment and key."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise MissionError(f"{p}: cannot read mission file: {exc.strerror}") from None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise MissionError(f"{p}: not valid YAML: {exc}") from None
+    return compile_mission(raw, str(p))

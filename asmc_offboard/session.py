@@ -1,0 +1,421 @@
+"""The offboard session: safety wrapped around a flight as an async context manager (STYLE §11).
+
+    session = OffboardSession(link, options, log)
+    async with session:                 # preflight, stream setpoints, OFFBOARD/GUIDED, arm
+        result = await session.fly(pilot)
+    # on every exit path: hand the vehicle back (hold or land), stop streaming, flush the log
+
+State machine (``Phase``)::
+
+    IDLE -> PREFLIGHT -> STREAMING -> ENGAGING -> ARMING -> FLYING -> HANDING_BACK -> DONE
+                 \\___________\\____________\\_________\\________/
+                             any failure: HANDING_BACK -> DONE
+
+- PREFLIGHT reads the hover thrust (PX4 ``MPC_THR_HOVER``, ArduPilot ``MOT_THST_HOVER``) and, on
+  ArduPilot, ``GUID_OPTIONS``: without bit 3 (value 8) ArduPilot reads the thrust field as a climb
+  rate, so the session refuses (ConfigError) unless ``set_guid_options`` lets it set the bit.
+- STREAMING sends an idle setpoint (level, current yaw, idle thrust) on every telemetry sample for
+  ``stream_before_s`` of *vehicle* time before asking for the mode (PX4 refuses to arm otherwise).
+- ENGAGING / ARMING run the mode and arm commands while the stream goes on (a background task).
+- FLYING: one setpoint per telemetry sample, computed by the ``Pilot``; the loop ends when the
+  pilot says the mission is finished or has breached a limit, on Ctrl-C (``interrupt()``), when no
+  fresh sample arrives for ``stale_after_s`` of wall time (stale telemetry / link lost), or on an
+  exception.
+- HANDING_BACK picks the mode from ``HANDBACK`` by exit reason, keeps a hover setpoint streaming
+  while it asks for it (so the autopilot's offboard-loss failsafe does not race the request), and
+  after a finished mission ending in ``land`` waits (bounded) for the vehicle to disarm.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import enum
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+from asmc_offboard.errors import AsmcError, CommandRejected, ConfigError, LinkTimeout
+from asmc_offboard.flightlog import FlightLog
+from asmc_offboard.frames import euler_to_quat
+from asmc_offboard.link.base import Link, Telemetry
+from asmc_offboard.link.modes import AutopilotKind, FlightMode, offboard_mode
+
+GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
+HOVER_PARAM = {AutopilotKind.PX4: "MPC_THR_HOVER", AutopilotKind.ARDUPILOT: "MOT_THST_HOVER"}
+
+
+class Phase(enum.Enum):
+    IDLE = "idle"
+    PREFLIGHT = "preflight"
+    STREAMING = "streaming"
+    ENGAGING = "engaging"
+    ARMING = "arming"
+    FLYING = "flying"
+    HANDING_BACK = "handing_back"
+    DONE = "done"
+
+
+class ExitReason(enum.Enum):
+    FINISHED = "finished"
+    INTERRUPTED = "interrupted"  # Ctrl-C / SIGTERM
+    SAFETY_BREACH = "safety_breach"
+    STALE_TELEMETRY = "stale_telemetry"  # heartbeat still fresh, position/attitude not
+    LINK_LOST = "link_lost"  # nothing at all from the vehicle
+    ERROR = "error"  # an exception in the flight code or a rejected command
+
+
+class CommandLevel(enum.Enum):
+    ATTITUDE = "attitude"  # quaternion + thrust (the autopilot's attitude loop)
+    RATES = "rates"  # body rates + thrust (the autopilot's rate loop)
+
+
+# What the vehicle is handed back in, by exit reason. After a link loss the request is sent
+# best-effort (it may never arrive); the autopilot's own offboard-loss failsafe is the backstop.
+HANDBACK: dict[ExitReason, FlightMode] = {
+    ExitReason.FINISHED: FlightMode.LAND,
+    ExitReason.INTERRUPTED: FlightMode.LAND,
+    ExitReason.SAFETY_BREACH: FlightMode.HOLD,
+    ExitReason.STALE_TELEMETRY: FlightMode.HOLD,
+    ExitReason.LINK_LOST: FlightMode.LAND,
+    ExitReason.ERROR: FlightMode.LAND,
+}
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """One SET_ATTITUDE_TARGET: attitude (w, x, y, z of FLU in ENU) or FLU body rates, + thrust."""
+
+    level: CommandLevel
+    thrust_norm: float
+    q_enu_flu: tuple[float, float, float, float] | None = None
+    rates_flu_rad_s: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class PilotOutput:
+    """What the pilot returns each cycle: the setpoint and how the flight stands."""
+
+    setpoint: Setpoint
+    finished: bool = False
+    breach: str | None = None  # a safety-limit message: ends offboard into hold
+    pos_err_m: float = math.nan  # for the status line
+    land_handover: bool = False  # the land segment reached its handover altitude
+
+
+class Pilot(Protocol):
+    """The controller the session flies: one call per fresh telemetry sample."""
+
+    def begin(self, tel: Telemetry, hover_thrust_norm: float) -> None:
+        """Called once when armed, with the sample that defines the mission origin."""
+
+    def step(self, tel: Telemetry, link_age_s: float) -> PilotOutput:
+        """Compute this cycle's setpoint from the sample (dt from its time_boot_s)."""
+
+
+@dataclass(frozen=True)
+class SessionOptions:
+    """Timing and behaviour of a session (from configs/offboard.yaml, see offboard.py)."""
+
+    level: CommandLevel = CommandLevel.ATTITUDE
+    telemetry_rate_hz: float = 100.0
+    stream_before_s: float = 1.2  # vehicle time of idle setpoints before asking for the mode
+    stale_after_s: float = 0.5  # wall time without a fresh sample that ends the flight
+    command_timeout_s: float = 3.0
+    arm_timeout_s: float = 8.0  # wall time to keep retrying a temporarily rejected arm
+    land_timeout_s: float = 30.0  # wall time to wait for disarm after handing back into LAND
+    idle_thrust_norm: float = 0.0
+    set_guid_options: bool = False  # ArduPilot: allowed to set GUID_OPTIONS bit 3 ourselves
+    status_period_s: float = 0.5  # wall time between status lines; <= 0 disables them
+
+
+@dataclass
+class SessionResult:
+    """How a session ended (mutable while it runs; read after the ``async with``)."""
+
+    reason: ExitReason | None = None
+    detail: str = ""
+    handback_mode: FlightMode | None = None
+    handback_ok: bool = False
+    cycles: int = 0
+    detect_latency_s: float = math.nan  # link loss: wall time from last sample to detection
+    phases: list[Phase] = field(default_factory=list)
+
+
+class OffboardSession:
+    """Arms, streams and hands back one vehicle over one ``Link``; see the module docstring."""
+
+    def __init__(self, link: Link, options: SessionOptions, log: FlightLog | None = None,
+                 status: Callable[[str], None] | None = None) -> None:
+        self.link = link
+        self.options = options
+        self.log = log
+        self.status = status if status is not None else _status_to_stderr
+        self.result = SessionResult()
+        self.phase = Phase.IDLE
+        self.hover_thrust_norm = math.nan
+        self._stop_reason: ExitReason | None = None
+        self._last_sample: Telemetry | None = None
+        self._last_output: PilotOutput | None = None
+        self._last_status_s = 0.0
+        self._armed_by_us = False
+
+    # ------------------------------------------------------------------ state
+
+    def _enter(self, phase: Phase) -> None:
+        self.phase = phase
+        self.result.phases.append(phase)
+
+    def interrupt(self, reason: ExitReason = ExitReason.INTERRUPTED) -> None:
+        """Ask the flight loop to end at the next sample (safe from a signal handler)."""
+        if self._stop_reason is None:
+            self._stop_reason = reason
+
+    # ------------------------------------------------------------------ context manager
+
+    async def __aenter__(self) -> OffboardSession:
+        try:
+            await self._preflight()
+            await self._engage()
+        except BaseException as exc:
+            await self.__aexit__(type(exc), exc, exc.__traceback__)
+            raise
+        return self
+
+    async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                        tb: object) -> bool:
+        if self.phase is Phase.DONE:
+            return False
+        if self.result.reason is None:
+            if exc_type is None:
+                self.result.reason = ExitReason.FINISHED
+            elif issubclass(exc_type, (KeyboardInterrupt, asyncio.CancelledError)):
+                self.result.reason = ExitReason.INTERRUPTED
+            elif issubclass(exc_type, LinkTimeout):
+                self.result.reason = ExitReason.LINK_LOST
+            else:
+                self.result.reason = ExitReason.ERROR
+            if exc is not None and not self.result.detail:
+                self.result.detail = f"{type(exc).__name__}: {exc}"
+        try:
+            await self._hand_back()
+        finally:
+            self._enter(Phase.DONE)
+            if self.log is not None:
+                self.log.close(exit_reason=self.result.reason.value, exit_detail=self.result.detail,
+                               handback_mode=(self.result.handback_mode.value
+                                              if self.result.handback_mode else None),
+                               handback_ok=self.result.handback_ok, cycles=self.result.cycles,
+                               hover_thrust_norm=self.hover_thrust_norm,
+                               phases=[p.value for p in self.result.phases])
+        return False
+
+    # ------------------------------------------------------------------ phases
+
+    async def _preflight(self) -> None:
+        self._enter(Phase.PREFLIGHT)
+        link, opt = self.link, self.options
+        await link.request_telemetry(rate_hz=opt.telemetry_rate_hz, timeout_s=opt.command_timeout_s)
+        self.hover_thrust_norm = float(await link.get_param(HOVER_PARAM[link.autopilot],
+                                                            opt.command_timeout_s))
+        if not 0.0 < self.hover_thrust_norm < 1.0:
+            raise ConfigError(link.url, HOVER_PARAM[link.autopilot],
+                              f"= {self.hover_thrust_norm:g}; the hover thrust must be in (0, 1)")
+        if link.autopilot is AutopilotKind.ARDUPILOT:
+            await self._check_guid_options()
+
+    async def _check_guid_options(self) -> None:
+        opt = self.options
+        value = int(await self.link.get_param("GUID_OPTIONS", opt.command_timeout_s))
+        if value & GUID_OPTIONS_THRUST_BIT:
+            return
+        if not opt.set_guid_options:
+            raise ConfigError(
+                self.link.url, "GUID_OPTIONS",
+                f"= {value}: bit 3 (value 8) is clear, so ArduPilot would read the thrust field as "
+                f"a climb rate and the controller's thrust would be misread; set GUID_OPTIONS = "
+                f"{value | GUID_OPTIONS_THRUST_BIT} on the vehicle, or pass --set-guid-options to "
+                f"let asmc-offboard set it")
+        await self.link.set_param("GUID_OPTIONS", value | GUID_OPTIONS_THRUST_BIT,
+                                  opt.command_timeout_s)
+
+    def _idle_setpoint(self, tel: Telemetry | None) -> Setpoint:
+        yaw = tel.yaw_rad if tel is not None else 0.0
+        q = tuple(float(v) for v in euler_to_quat((0.0, 0.0, yaw)))
+        return Setpoint(CommandLevel.ATTITUDE, self.options.idle_thrust_norm, q_enu_flu=q)
+
+    def _hover_setpoint(self, tel: Telemetry | None) -> Setpoint:
+        sp = self._idle_setpoint(tel)
+        thrust = self.hover_thrust_norm if math.isfinite(self.hover_thrust_norm) else 0.5
+        armed = tel is not None and tel.armed
+        return Setpoint(sp.level, thrust if armed else self.options.idle_thrust_norm, sp.q_enu_flu)
+
+    async def _send(self, sp: Setpoint) -> None:
+        if sp.level is CommandLevel.RATES:
+            assert sp.rates_flu_rad_s is not None
+            await self.link.send_rates_target(sp.rates_flu_rad_s, sp.thrust_norm)
+        else:
+            assert sp.q_enu_flu is not None
+            await self.link.send_attitude_target(sp.q_enu_flu, sp.thrust_norm)
+
+    async def _keepalive(self, make: Callable[[Telemetry | None], Setpoint],
+                         started: asyncio.Event | None = None, duration_s: float = 0.0) -> None:
+        """Send make(sample) on every fresh sample until cancelled; set `started` once
+        ``duration_s`` of vehicle time has been streamed."""
+        t0: float | None = None
+        while True:
+            try:
+                tel = await self.link.next_telemetry(timeout_s=self.options.stale_after_s)
+            except LinkTimeout:
+                tel = self._last_sample  # keep streaming the last known setpoint (bounded)
+                await asyncio.sleep(0.02)
+                if tel is None:
+                    continue
+            self._last_sample = tel
+            await self._send(make(tel))
+            if t0 is None:
+                t0 = tel.time_boot_s
+            if started is not None and tel.time_boot_s - t0 >= duration_s:
+                started.set()
+
+    async def _engage(self) -> None:
+        link, opt = self.link, self.options
+        self._enter(Phase.STREAMING)
+        streamed = asyncio.Event()
+        stream = asyncio.create_task(self._keepalive(self._idle_setpoint, streamed,
+                                                     opt.stream_before_s))
+        try:
+            wall = max(5.0, 3.0 * opt.stream_before_s)
+            try:
+                await asyncio.wait_for(streamed.wait(), timeout=wall)
+            except asyncio.TimeoutError:
+                raise LinkTimeout(f"no telemetry to stream setpoints against within {wall:.1f} s "
+                                  "(is the vehicle sending LOCAL_POSITION_NED and attitude?)"
+                                  ) from None
+            self._enter(Phase.ENGAGING)
+            await link.set_mode(offboard_mode(link.autopilot), timeout_s=opt.command_timeout_s)
+            self._enter(Phase.ARMING)
+            await self._arm_with_retry()
+        finally:
+            stream.cancel()
+            await asyncio.gather(stream, return_exceptions=True)
+            if stream.done() and not stream.cancelled() and stream.exception() is not None:
+                raise stream.exception()  # type: ignore[misc]
+
+    async def _arm_with_retry(self) -> None:
+        deadline = time.monotonic() + self.options.arm_timeout_s
+        while True:
+            try:
+                await self.link.arm(timeout_s=self.options.command_timeout_s)
+                self._armed_by_us = True
+                return
+            except CommandRejected as exc:
+                # PX4 answers TEMPORARILY_REJECTED until the stream is ~1 s old (SPEC §6)
+                if time.monotonic() > deadline:
+                    raise CommandRejected(f"arming refused until the {self.options.arm_timeout_s:g}"
+                                          f" s timeout: {exc}") from exc
+                await asyncio.sleep(0.2)
+
+    # ------------------------------------------------------------------ flight
+
+    async def fly(self, pilot: Pilot) -> SessionResult:
+        """Fly the pilot until it finishes, breaches, is interrupted or loses the link."""
+        self._enter(Phase.FLYING)
+        opt, link = self.options, self.link
+        tel = self._last_sample or link.latest_telemetry()
+        if tel is None:
+            tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
+        pilot.begin(tel, self.hover_thrust_norm)
+        while self._stop_reason is None:
+            try:
+                tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
+            except LinkTimeout:
+                self._stale()
+                break
+            self._last_sample = tel
+            out = pilot.step(tel, link.telemetry_age_s())
+            self._last_output = out
+            self.result.cycles += 1
+            if out.breach is not None:
+                self.result.reason, self.result.detail = ExitReason.SAFETY_BREACH, out.breach
+                break
+            await self._send(out.setpoint)
+            self._maybe_status(tel, out)
+            if out.finished:
+                self.result.reason = ExitReason.FINISHED
+                break
+        if self.result.reason is None:
+            self.result.reason = self._stop_reason or ExitReason.INTERRUPTED
+        return self.result
+
+    def _stale(self) -> None:
+        age = self.link.telemetry_age_s()
+        hb = self.link.heartbeat_age_s()
+        self.result.detect_latency_s = age
+        if hb > self.options.stale_after_s:
+            self.result.reason = ExitReason.LINK_LOST
+            self.result.detail = f"no message from the vehicle for {hb:.2f} s (heartbeat too)"
+        else:
+            self.result.reason = ExitReason.STALE_TELEMETRY
+            self.result.detail = f"no fresh position/attitude for {age:.2f} s (heartbeat alive)"
+
+    def _maybe_status(self, tel: Telemetry, out: PilotOutput) -> None:
+        now = time.monotonic()
+        if self.options.status_period_s <= 0 or now - self._last_status_s < self.options.status_period_s:
+            return
+        self._last_status_s = now
+        st = self.link.stats()
+        self.status(
+            f"t={tel.time_boot_s:7.2f}s mode={tel.mode.value:<9} armed={'yes' if tel.armed else 'no '}"
+            f" err={out.pos_err_m:6.3f}m thrust={out.setpoint.thrust_norm:5.3f}"
+            f" link: {st.rx_rate_hz:5.0f} msg/s age={st.telemetry_age_s * 1000:4.0f}ms"
+            f" lost={st.rx_lost}")
+
+    # ------------------------------------------------------------------ hand back
+
+    async def _hand_back(self) -> None:
+        self._enter(Phase.HANDING_BACK)
+        reason = self.result.reason or ExitReason.ERROR
+        link, opt = self.link, self.options
+        tel = self._last_sample or link.latest_telemetry()
+        armed = tel is not None and tel.armed
+        if not armed and not self._armed_by_us:
+            return  # never flew: nothing to hand back
+        mode = HANDBACK[reason]
+        self.result.handback_mode = mode
+        lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)
+        if lost:
+            link.set_healthy(False)  # stop the companion heartbeat: the controller is not healthy
+        stream = None
+        if not lost:
+            stream = asyncio.create_task(self._keepalive(self._hover_setpoint))
+        try:
+            await link.set_mode(mode, timeout_s=0.5 if lost else opt.command_timeout_s,
+                                confirm=not lost)
+            self.result.handback_ok = True
+        except (AsmcError, ValueError) as exc:
+            self.result.detail += f"; hand-back to {mode.value} failed: {exc}"
+        finally:
+            if stream is not None:
+                stream.cancel()
+                await asyncio.gather(stream, return_exceptions=True)
+        if (self.result.handback_ok and mode is FlightMode.LAND
+                and reason is ExitReason.FINISHED):
+            await self._wait_disarmed(opt.land_timeout_s)
+
+    async def _wait_disarmed(self, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                tel = await self.link.next_telemetry(timeout_s=min(1.0, timeout_s))
+            except LinkTimeout:
+                tel = self.link.latest_telemetry()
+            if tel is not None and not tel.armed:
+                return
+        self.result.detail += f"; still armed {timeout_s:g} s after LAND"
+
+
+def _status_to_stderr(line: str) -> None:
+    sys.stderr.write("\r" + line + " ")
+    sys.stderr.flush()
