@@ -1,0 +1,158 @@
+"""A simulated quadcopter with its own inner loops: the physics behind the mock vehicle.
+
+`VehicleSim` flies the Eq. 8 model (the same compiled kernels as the scenario simulator) at a
+fixed physics step, holding the last command: an attitude + thrust target (tracked by the paper's
+inner ASMC or a PX4-like attitude/rate PID), a body-rate + thrust target, or a position target for
+the vehicle's own PX4-style position cascade (the autopilot's takeoff, hold, land and return).
+ENU world, FLU body, SI units. No clocks or sockets: the caller decides how time advances.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from asmc_offboard.config import ControllerConfig, VehicleParams, load_controller
+from asmc_offboard.core import layout as L
+from asmc_offboard.core import vehicle_kernel as K
+from asmc_offboard.packing import pack_channels, pack_controller, pack_vehicle
+from asmc_offboard.profiles import PlantProfile
+
+
+class InnerLoopKind(enum.Enum):
+    """The vehicle's own attitude loop."""
+
+    ASMC = "asmc"
+    PID = "pid"
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """A snapshot of the simulated vehicle (true state, plus noise if configured)."""
+
+    t_s: float
+    pos_enu_m: np.ndarray
+    vel_enu_m_s: np.ndarray
+    acc_enu_m_s2: np.ndarray
+    euler_rad: np.ndarray            # roll, pitch, yaw (ENU/FLU, Z-Y-X)
+    euler_rates_rad_s: np.ndarray
+    body_rates_flu_rad_s: np.ndarray
+    rotor_speed_rad_s: np.ndarray    # (4,)
+    thrust_n: float
+    mass_kg: float
+    on_ground: bool
+
+
+class VehicleSim:
+    """The Eq. 8 vehicle with a held command, advanced in fixed physics steps (default 1 kHz)."""
+
+    def __init__(self, vehicle: VehicleParams, inner: InnerLoopKind = InnerLoopKind.ASMC,
+                 profile: PlantProfile | None = None, dt_s: float = 1e-3, seed: int = 0,
+                 noise_std: dict[str, float] | None = None,
+                 controller: ControllerConfig | None = None) -> None:
+        if not 1e-5 <= dt_s <= 0.01:
+            raise ValueError(f"dt_s = {dt_s} s is out of range; allowed: [1e-5, 0.01]")
+        self.vehicle = vehicle
+        self.inner = InnerLoopKind(inner)
+        self.profile = profile or PlantProfile.nominal(vehicle.mass_kg)
+        self.dt_s = float(dt_s)
+        cfg = controller or load_controller()
+        self._vp = pack_vehicle(vehicle)
+        self._pr = self.profile.pack()
+        self._cp = pack_controller(cfg, vehicle)
+        self._chp = pack_channels(cfg)
+        self._noise = dict(noise_std or {})
+        unknown = set(self._noise) - {"pos_m", "vel_m_s", "att_rad", "rate_rad_s"}
+        if unknown:
+            raise ValueError(f"noise_std keys {sorted(unknown)} unknown; allowed: pos_m, vel_m_s, "
+                             "att_rad, rate_rad_s")
+        self._seed = seed
+        self._work = np.zeros((6, 12))
+        self._scratch = np.zeros((4, 12))
+        self._out = np.zeros(10)
+        self.reset()
+
+    def reset(self, pos_enu_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> None:
+        """Put the vehicle at rest at pos_enu_m with the given yaw, motors off, t = 0."""
+        self._x = np.zeros(L.NX)
+        self._x[0:3] = pos_enu_m
+        self._x[8] = yaw_rad
+        self._cs = np.zeros(L.NCS)
+        self._cmd_kind = K.CMD_OFF
+        self._cmd = np.zeros(10)
+        self._out[:] = 0.0
+        self._out[9] = 1.0 if self._x[2] <= 0.0 else 0.0
+        self._steps = 0
+        self._rng = np.random.default_rng(self._seed)
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time [s] (an integer number of physics steps)."""
+        return self._steps * self.dt_s
+
+    # ---- commands (held until the next one) -----------------------------------------------
+    def command_attitude(self, roll_rad: float, pitch_rad: float, yaw_rad: float,
+                         thrust_n: float) -> None:
+        self._set(K.CMD_ATTITUDE, (roll_rad, pitch_rad, yaw_rad, max(0.0, thrust_n)))
+
+    def command_body_rates(self, rates_flu_rad_s, thrust_n: float) -> None:
+        p, q, r = (float(v) for v in rates_flu_rad_s)
+        self._set(K.CMD_RATES, (p, q, r, max(0.0, thrust_n)))
+
+    def command_position(self, pos_enu_m, vel_enu_m_s=(0.0, 0.0, 0.0),
+                         acc_enu_m_s2=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> None:
+        self._set(K.CMD_POSITION, (*pos_enu_m, *vel_enu_m_s, *acc_enu_m_s2, yaw_rad))
+
+    def command_motors_off(self) -> None:
+        self._set(K.CMD_OFF, ())
+
+    def _set(self, kind: int, values) -> None:
+        vals = np.asarray(values, dtype=float)
+        if not np.all(np.isfinite(vals)):
+            raise ValueError(f"command has non-finite values: {vals}")
+        if kind != self._cmd_kind:
+            self._cs[L.CS_INIT] = 0.0   # a new loop structure starts from a clean state
+        self._cmd_kind = kind
+        self._cmd[:] = 0.0
+        self._cmd[: vals.size] = vals
+
+    # ---- time --------------------------------------------------------------------------------
+    def advance(self, duration_s: float) -> None:
+        """Step the physics for round(duration_s / dt_s) steps with the held command."""
+        n = int(round(duration_s / self.dt_s))
+        if n <= 0:
+            return
+        t0 = self.t_s
+        K.vehicle_advance(self._x, self._cs, self._cp, self._chp, self._vp, self._pr,
+                          self._cmd_kind, self._cmd, self.inner is InnerLoopKind.PID, t0,
+                          self.dt_s, n, True, self._work, self._scratch, self._out)
+        self._steps += n
+
+    # ---- observation -------------------------------------------------------------------------
+    def state(self) -> VehicleState:
+        x = self._x.copy()
+        dx = np.zeros(12)
+        mu = np.zeros(6)
+        t = self.t_s
+        K.acceleration(x, self._out[0:4].copy(), float(self._out[8]), self._vp, self._pr, t, dx, mu)
+        on_ground = bool(self._out[9] > 0.5)
+        acc = np.zeros(3) if on_ground else dx[3:6].copy()
+        x = self._noisy(x)
+        body = np.array(K.euler_to_body_rates(x[6:9], x[9], x[10], x[11]))
+        return VehicleState(
+            t_s=t, pos_enu_m=x[0:3], vel_enu_m_s=x[3:6], acc_enu_m_s2=acc, euler_rad=x[6:9],
+            euler_rates_rad_s=x[9:12], body_rates_flu_rad_s=body,
+            rotor_speed_rad_s=self._out[4:8].copy(), thrust_n=float(self._out[0]),
+            mass_kg=self.profile.mass_kg(t), on_ground=on_ground)
+
+    def _noisy(self, x: np.ndarray) -> np.ndarray:
+        if not self._noise:
+            return x
+        for key, sl in (("pos_m", slice(0, 3)), ("vel_m_s", slice(3, 6)),
+                        ("att_rad", slice(6, 9)), ("rate_rad_s", slice(9, 12))):
+            std = self._noise.get(key, 0.0)
+            if std > 0.0:
+                x[sl] += self._rng.normal(0.0, std, 3)
+        return x
