@@ -1,0 +1,543 @@
+"""pymavlink backend of `Link` (the default).
+
+Wire protocol, as this driver speaks it:
+
+* Transport from pymavlink's ``mavutil`` classes (udpin/udpout/tcp/tcpin/serial), with the
+  parser replaced by a MAVLink 2 ``ardupilotmega`` one (a superset of ``common``; it also
+  parses MAVLink 1) so no environment variable decides the protocol version.
+* A daemon reader thread blocks in ``select`` on the transport, parses everything available
+  and hands the batch, stamped with ``time.monotonic()``, to the asyncio loop with
+  ``call_soon_threadsafe``. All state lives in the loop's thread; sends happen there too.
+* Garbage (bytes that are not a valid MAVLink packet, CRC failures) arrives from the parser
+  as ``BAD_DATA``: counted in ``LinkStats.rx_bad`` and dropped.
+* The vehicle is the first HEARTBEAT whose ``autopilot`` is PX4 or ArduPilot and whose
+  ``type`` is not a GCS / onboard controller / gimbal / ADS-B; only its system's messages
+  are used afterwards.
+* Companion HEARTBEAT: 1 Hz, MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, component
+  191, system id = the vehicle's, only while healthy.
+* COMMAND_LONG is re-sent every ``COMMAND_RESEND_S`` with a rising ``confirmation`` until
+  an ack or the timeout; an ack with result IN_PROGRESS keeps waiting; later duplicate acks
+  (PX4 sends two per DO_SET_MODE) find no waiter and are counted in ``duplicate_acks``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import threading
+import time
+from collections import deque
+from typing import Any, Sequence
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from asmc_offboard import frames
+from asmc_offboard.errors import CommandRejected, LinkTimeout
+from asmc_offboard.link.base import (
+    COMPANION_COMPONENT_ID,
+    COMPANION_HEARTBEAT_PERIOD_S,
+    DEFAULT_COMMAND_TIMEOUT_S,
+    CommandAck,
+    Link,
+    LinkStats,
+    Telemetry,
+    check_finite,
+    check_thrust_norm,
+)
+from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
+from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
+from asmc_offboard.link.telemetry import TelemetryAssembler
+from asmc_offboard.link.tlog import TlogWriter
+
+COMMAND_RESEND_S = 1.0
+PARAM_RESEND_S = 0.5
+ATTITUDE_TYPE_MASK = 7  # ignore body roll/pitch/yaw rates: attitude + thrust
+RATES_TYPE_MASK = 128  # ignore attitude: body rates + thrust
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+_NOT_A_VEHICLE_TYPES = frozenset({
+    mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_TYPE_GIMBAL,
+    mavlink2.MAV_TYPE_ADSB,
+})
+_RESULT_NAMES = {k: v.name for k, v in mavlink2.enums["MAV_RESULT"].items()}
+
+
+def result_name(result: int) -> str:
+    """MAV_RESULT number -> its name (e.g. 1 -> 'MAV_RESULT_TEMPORARILY_REJECTED')."""
+    return _RESULT_NAMES.get(int(result), f"MAV_RESULT_{int(result)}")
+
+
+def message_id(message: str | int) -> int:
+    """A MAVLink message name ('LOCAL_POSITION_NED') or id -> id; ValueError if unknown."""
+    if isinstance(message, int):
+        return message
+    name = str(message).upper()
+    msg_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}", None)
+    if msg_id is None:
+        raise ValueError(f"unknown MAVLink message {message!r}")
+    return int(msg_id)
+
+
+def _open_transport(url: str, connect_timeout_s: float) -> Any:
+    """Open a mavutil transport (blocking: run in a thread). Serial: '/dev/ttyX[,BAUD]'."""
+    if url.startswith("tcp:"):
+        deadline = time.monotonic() + connect_timeout_s
+        while True:
+            try:
+                return mavutil.mavtcp(url[4:], retries=0)
+            except OSError:
+                if time.monotonic() >= deadline:
+                    raise
+                time.sleep(0.1)
+    if url.startswith("tcpin:"):
+        return mavutil.mavtcpin(url[6:])
+    for prefix, is_input in (("udpin:", True), ("udp:", True), ("udpout:", False)):
+        if url.startswith(prefix):
+            return mavutil.mavudp(url[len(prefix):], input=is_input)
+    if url.startswith("udpbcast:"):
+        return mavutil.mavudp(url[9:], input=False, broadcast=True)
+    device, _, baud = url.partition(",")
+    try:
+        baud_rate = int(baud) if baud else 115200
+    except ValueError:
+        raise ValueError(f"serial baud rate must be an integer in {url!r}") from None
+    return mavutil.mavserial(device, baud=baud_rate)
+
+
+class PymavlinkLink(Link):
+    """`Link` over a pymavlink transport. Create with `open_link` / `Link.connect`."""
+
+    def __init__(self, url: str, conn: Any, loop: asyncio.AbstractEventLoop,
+                 tlog: TlogWriter | None, healthy: bool, source_system: int | None) -> None:
+        self.url = url
+        self._conn = conn
+        self._loop = loop
+        self._tlog = tlog
+        self._healthy = bool(healthy)
+        self._fixed_source_system = source_system
+        self.autopilot = AutopilotKind.PX4
+        self.target_system = 0
+        self.target_component = 0
+        self._detected: asyncio.Future[None] = loop.create_future()
+        self._expected: AutopilotKind | None = None
+        self._tel = TelemetryAssembler()
+        self._ack_waiters: dict[int, asyncio.Future[CommandAck]] = {}
+        self._param_waiters: dict[str, asyncio.Future[tuple[bytes, int]]] = {}
+        self._param_types: dict[str, int] = {}
+        self.statustexts: deque[tuple[int, str]] = deque(maxlen=20)
+        self.duplicate_acks = 0
+        self.reader_errors = 0
+        self.transport_eof = False
+        self._rx = 0
+        self._rx_bad = 0
+        self._tx = 0
+        self._rx_times: deque[float] = deque(maxlen=4096)
+        self._t0 = time.monotonic()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._hb_task: asyncio.Task[None] | None = None
+        self._closed = False
+        self._install_parser(source_system if source_system is not None else 1)
+
+    def _install_parser(self, source_system: int) -> None:
+        mav = mavlink2.MAVLink(self._conn, srcSystem=source_system,
+                               srcComponent=COMPANION_COMPONENT_ID)
+        mav.robust_parsing = True
+        self._conn.mav = mav
+        self._conn.first_byte = False  # no auto-switch of pymavlink's global dialect
+        self._conn.WIRE_PROTOCOL_VERSION = "2.0"
+        if self._tlog is not None:
+            mav.set_send_callback(self._log_tx)
+        # mavtcp prints and spins on EOF; record it instead and let the reader back off.
+        self._conn.handle_eof = self._on_transport_eof
+        self._conn.handle_disconnect = self._on_transport_eof
+
+    def _on_transport_eof(self) -> None:
+        self.transport_eof = True
+
+    def _log_tx(self, msg: Any) -> None:
+        if self._tlog is not None:
+            self._tlog.write(msg.get_msgbuf())
+
+    # --- lifecycle ----------------------------------------------------------------------------
+    def start(self, expected: AutopilotKind | None) -> None:
+        self._expected = expected
+        self._thread = threading.Thread(target=self._reader, name=f"mavlink-rx {self.url}",
+                                        daemon=True)
+        self._thread.start()
+        self._hb_task = self._loop.create_task(self._heartbeat_loop())
+
+    async def wait_detected(self, timeout_s: float) -> None:
+        try:
+            await asyncio.wait_for(asyncio.shield(self._detected), timeout_s)
+        except asyncio.TimeoutError:
+            raise LinkTimeout(
+                f"no autopilot HEARTBEAT on {self.url} within {timeout_s:.1f} s "
+                f"({self._rx} messages, {self._rx_bad} bad packets received)"
+            ) from None
+
+    async def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._hb_task is not None:
+            self._hb_task.cancel()
+            try:
+                await self._hb_task
+            except asyncio.CancelledError:
+                pass
+        self._stop.set()
+        if self._thread is not None:
+            await asyncio.to_thread(self._thread.join, 1.0)
+        closed = LinkTimeout(f"link {self.url} closed")
+        for fut in [*self._ack_waiters.values(), *self._param_waiters.values()]:
+            if not fut.done():
+                fut.set_exception(closed)
+        try:
+            self._conn.close()
+        except OSError:
+            pass
+        if self._tlog is not None:
+            self._tlog.close()
+
+    # --- receive path -------------------------------------------------------------------------
+    def _reader(self) -> None:
+        conn = self._conn
+        idle_readable = 0  # select() said readable but no message came: EOF or a dead peer
+        while not self._stop.is_set():
+            batch: list[tuple[Any, float]] = []
+            try:
+                while len(batch) < 256:
+                    msg = conn.recv_msg()
+                    if msg is None:
+                        break
+                    batch.append((msg, time.monotonic()))
+                if batch:
+                    idle_readable = 0
+                elif conn.select(0.05):
+                    idle_readable += 1
+                    if idle_readable > 8 or self.transport_eof:
+                        _reset_tcpin(conn)
+                        time.sleep(0.05)
+            except Exception:  # noqa: BLE001 - a transport hiccup must not kill the reader
+                self.reader_errors += 1
+                time.sleep(0.05)
+            if batch:
+                try:
+                    self._loop.call_soon_threadsafe(self._dispatch, batch)
+                except RuntimeError:  # loop closed: the link is gone
+                    return
+
+    def _dispatch(self, batch: list[tuple[Any, float]]) -> None:
+        for msg, rx_s in batch:
+            mtype = msg.get_type()
+            if mtype == "BAD_DATA":
+                self._rx_bad += 1
+                continue
+            self._rx += 1
+            self._rx_times.append(rx_s)
+            if self._tlog is not None:
+                self._tlog.write(msg.get_msgbuf())
+            if mtype == "HEARTBEAT":
+                self._on_heartbeat(msg, rx_s)
+                continue
+            if not self._detected.done() or msg.get_srcSystem() != self.target_system:
+                continue
+            handler = self._HANDLERS.get(mtype)
+            if handler is not None:
+                handler(self, msg, rx_s)
+
+    def _on_heartbeat(self, msg: Any, rx_s: float) -> None:
+        if not self._detected.done():
+            kind = AutopilotKind.from_heartbeat_autopilot(msg.autopilot)
+            if kind is None or msg.type in _NOT_A_VEHICLE_TYPES:
+                return
+            if self._expected is not None and kind is not self._expected:
+                self._detected.set_exception(ValueError(
+                    f"expected a {self._expected.value} autopilot on {self.url}, "
+                    f"but its HEARTBEAT says {kind.value}"))
+                return
+            self.autopilot = kind
+            self._tel.autopilot = kind
+            self.target_system = msg.get_srcSystem()
+            self.target_component = msg.get_srcComponent()
+            if self._fixed_source_system is None:
+                self._conn.mav.srcSystem = self.target_system
+            self._detected.set_result(None)
+        if (msg.get_srcSystem(), msg.get_srcComponent()) == (self.target_system,
+                                                             self.target_component):
+            self._tel.on_heartbeat(msg.base_mode, msg.custom_mode, rx_s)
+
+    def _on_local_position(self, msg: Any, rx_s: float) -> None:
+        self._tel.on_local_position_ned(msg.time_boot_ms, (msg.x, msg.y, msg.z),
+                                        (msg.vx, msg.vy, msg.vz), rx_s)
+
+    def _on_attitude_quaternion(self, msg: Any, rx_s: float) -> None:
+        self._tel.on_attitude_quaternion(msg.time_boot_ms, (msg.q1, msg.q2, msg.q3, msg.q4),
+                                         (msg.rollspeed, msg.pitchspeed, msg.yawspeed), rx_s)
+
+    def _on_attitude(self, msg: Any, rx_s: float) -> None:
+        self._tel.on_attitude_euler(msg.time_boot_ms, (msg.roll, msg.pitch, msg.yaw),
+                                    (msg.rollspeed, msg.pitchspeed, msg.yawspeed), rx_s)
+
+    def _on_extended_sys_state(self, msg: Any, rx_s: float) -> None:
+        self._tel.on_landed_state(msg.landed_state)
+
+    def _on_command_ack(self, msg: Any, rx_s: float) -> None:
+        if getattr(msg, "target_system", 0) not in (0, self._conn.mav.srcSystem):
+            return
+        fut = self._ack_waiters.get(msg.command)
+        if fut is None or fut.done():
+            self.duplicate_acks += 1
+            return
+        fut.set_result(CommandAck(msg.command, msg.result, result_name(msg.result)))
+
+    def _on_param_value(self, msg: Any, rx_s: float) -> None:
+        name = param_id_str(msg.param_id)
+        self._param_types[name] = int(msg.param_type)
+        fut = self._param_waiters.get(name)
+        if fut is not None and not fut.done():
+            fut.set_result((_param_value_bytes(msg), int(msg.param_type)))
+
+    def _on_statustext(self, msg: Any, rx_s: float) -> None:
+        self.statustexts.append((int(msg.severity), param_id_str(msg.text)))
+
+    _HANDLERS = {
+        "LOCAL_POSITION_NED": _on_local_position,
+        "ATTITUDE_QUATERNION": _on_attitude_quaternion,
+        "ATTITUDE": _on_attitude,
+        "EXTENDED_SYS_STATE": _on_extended_sys_state,
+        "COMMAND_ACK": _on_command_ack,
+        "PARAM_VALUE": _on_param_value,
+        "STATUSTEXT": _on_statustext,
+    }
+
+    # --- companion heartbeat --------------------------------------------------------------------
+    async def _heartbeat_loop(self) -> None:
+        while True:
+            if self._healthy:
+                self._conn.mav.heartbeat_send(
+                    mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
+                    0, 0, mavlink2.MAV_STATE_ACTIVE)
+                self._tx += 1
+            await asyncio.sleep(COMPANION_HEARTBEAT_PERIOD_S)
+
+    def set_healthy(self, healthy: bool) -> None:
+        self._healthy = bool(healthy)
+
+    # --- telemetry ----------------------------------------------------------------------------
+    def latest_telemetry(self) -> Telemetry | None:
+        return self._tel.latest()
+
+    async def next_telemetry(self, timeout_s: float) -> Telemetry:
+        return await self._tel.next(timeout_s)
+
+    def telemetry_age_s(self) -> float:
+        return self._tel.age_s()
+
+    def heartbeat_age_s(self) -> float:
+        return self._tel.heartbeat_age_s()
+
+    def stats(self) -> LinkStats:
+        now = time.monotonic()
+        while self._rx_times and self._rx_times[0] < now - 1.0:
+            self._rx_times.popleft()
+        window = min(1.0, max(now - self._t0, 1e-3))
+        return LinkStats(
+            rx_messages=self._rx, rx_bad=self._rx_bad, rx_lost=int(self._conn.mav_loss),
+            tx_messages=self._tx, rx_rate_hz=len(self._rx_times) / window,
+            heartbeat_age_s=self._tel.heartbeat_age_s(), telemetry_age_s=self._tel.age_s(),
+            telemetry_samples=self._tel.samples,
+        )
+
+    async def request_message_interval(
+        self, message: str | int, rate_hz: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> None:
+        msg_id = message_id(message)
+        rate = float(rate_hz)
+        if not math.isfinite(rate):
+            raise ValueError(f"rate_hz must be finite, got {rate_hz!r}")
+        interval_us = -1.0 if rate <= 0 else 1e6 / rate
+        await self.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us), timeout_s)
+
+    # --- commands -----------------------------------------------------------------------------
+    async def command_long(self, command: int, params: Sequence[float] = (),
+                           timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> CommandAck:
+        values = check_finite(params, len(params), "command params") if params else ()
+        if len(values) > 7:
+            raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(values)}")
+        p = list(values) + [0.0] * (7 - len(values))
+        previous = self._ack_waiters.get(command)
+        if previous is not None and not previous.done():
+            raise RuntimeError(f"command {command} is already waiting for its ack")
+        deadline = time.monotonic() + float(timeout_s)
+        confirmation = 0
+        try:
+            while True:
+                fut = self._loop.create_future()
+                self._ack_waiters[command] = fut
+                self._conn.mav.command_long_send(self.target_system, self.target_component,
+                                                 command, confirmation, *p)
+                self._tx += 1
+                resend_at = time.monotonic() + COMMAND_RESEND_S
+                ack = await self._await_ack(fut, min(resend_at, deadline))
+                while ack is not None and ack.result == mavlink2.MAV_RESULT_IN_PROGRESS:
+                    fut = self._loop.create_future()
+                    self._ack_waiters[command] = fut
+                    ack = await self._await_ack(fut, deadline)
+                if ack is not None:
+                    break
+                if time.monotonic() >= deadline:
+                    raise LinkTimeout(f"no COMMAND_ACK for command {command} within "
+                                      f"{timeout_s:.2f} s ({confirmation + 1} sends)")
+                confirmation = min(confirmation + 1, 255)
+        finally:
+            self._ack_waiters.pop(command, None)
+        if ack.result != mavlink2.MAV_RESULT_ACCEPTED:
+            exc = CommandRejected(f"command {command} rejected: {ack.result_name} ({ack.result})")
+            exc.command, exc.result, exc.result_name = command, ack.result, ack.result_name  # type: ignore[attr-defined]
+            raise exc
+        return ack
+
+    async def _await_ack(self, fut: asyncio.Future[CommandAck], until_s: float) -> CommandAck | None:
+        try:
+            return await asyncio.wait_for(fut, max(0.0, until_s - time.monotonic()))
+        except asyncio.TimeoutError:
+            return None
+
+    async def set_mode(self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
+                       confirm: bool = True) -> None:
+        cmd = encode_mode(self.autopilot, mode)
+        deadline = time.monotonic() + float(timeout_s)
+        await self.command_long(MAV_CMD_DO_SET_MODE, (cmd.param1_base_mode,
+                                cmd.param2_custom_mode, cmd.param3_custom_sub_mode), timeout_s)
+        if confirm and not await self._tel.wait_heartbeat_where(
+                lambda t: t.mode is mode, deadline - time.monotonic()):
+            raise LinkTimeout(f"{mode.name} was acknowledged but HEARTBEAT still reports "
+                              f"{self._tel.mode.name} after {timeout_s:.1f} s")
+
+    async def arm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
+        await self._arm_disarm(True, 0.0, timeout_s)
+
+    async def disarm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False) -> None:
+        await self._arm_disarm(False, 21196.0 if force else 0.0, timeout_s)
+
+    async def _arm_disarm(self, arm: bool, param2: float, timeout_s: float) -> None:
+        deadline = time.monotonic() + float(timeout_s)
+        await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, param2),
+                                timeout_s)
+        if not await self._tel.wait_heartbeat_where(lambda t: t.armed is arm,
+                                                    deadline - time.monotonic()):
+            raise LinkTimeout(f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
+                              f"show it after {timeout_s:.1f} s")
+
+    # --- parameters ---------------------------------------------------------------------------
+    async def _fetch_param(self, name: str, timeout_s: float,
+                           send: Any) -> tuple[bytes, int]:
+        if not name or len(name) > 16:
+            raise ValueError(f"parameter name must be 1-16 characters, got {name!r}")
+        deadline = time.monotonic() + float(timeout_s)
+        try:
+            while True:
+                fut = self._loop.create_future()
+                self._param_waiters[name] = fut
+                send()
+                self._tx += 1
+                until = min(time.monotonic() + PARAM_RESEND_S, deadline)
+                try:
+                    return await asyncio.wait_for(fut, max(0.0, until - time.monotonic()))
+                except asyncio.TimeoutError:
+                    if time.monotonic() >= deadline:
+                        raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
+                                          "(does the vehicle have this parameter?)") from None
+        finally:
+            self._param_waiters.pop(name, None)
+
+    async def get_param(self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
+        raw, ptype = await self._fetch_param(name, timeout_s, lambda: (
+            self._conn.mav.param_request_read_send(self.target_system, self.target_component,
+                                                   name.encode("ascii"), -1)))
+        return decode_param_value(raw, ptype, self.autopilot)
+
+    async def set_param(self, name: str, value: int | float,
+                        timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
+        deadline = time.monotonic() + float(timeout_s)
+        if name not in self._param_types:
+            await self.get_param(name, timeout_s)
+        ptype = self._param_types[name]
+        wire = encode_param_value(value, ptype, self.autopilot)
+        raw, ptype = await self._fetch_param(name, max(0.0, deadline - time.monotonic()), lambda: (
+            self._conn.mav.param_set_send(self.target_system, self.target_component,
+                                          name.encode("ascii"), wire, ptype)))
+        echoed = decode_param_value(raw, ptype, self.autopilot)
+        wanted = decode_param_value(encode_param_value(value, ptype, self.autopilot), ptype,
+                                    self.autopilot)
+        if echoed != wanted:
+            raise CommandRejected(f"parameter {name}: asked for {value!r}, vehicle kept {echoed!r}")
+        return echoed
+
+    # --- setpoints ----------------------------------------------------------------------------
+    def _time_boot_ms(self) -> int:
+        return int((time.monotonic() - self._t0) * 1000.0) & 0xFFFFFFFF
+
+    async def send_attitude_target(self, q_enu_flu: Sequence[float], thrust_norm: float) -> None:
+        q = check_finite(q_enu_flu, 4, "q_enu_flu (w, x, y, z)")
+        thrust = check_thrust_norm(thrust_norm)
+        q_ned = frames.quat_enu_flu_to_ned_frd(q)
+        self._conn.mav.set_attitude_target_send(
+            self._time_boot_ms(), self.target_system, self.target_component, ATTITUDE_TYPE_MASK,
+            [float(v) for v in q_ned], 0.0, 0.0, 0.0, thrust)
+        self._tx += 1
+
+    async def send_rates_target(self, rates_flu_rad_s: Sequence[float], thrust_norm: float) -> None:
+        p, q, r = check_finite(rates_flu_rad_s, 3, "rates_flu_rad_s")
+        thrust = check_thrust_norm(thrust_norm)
+        self._conn.mav.set_attitude_target_send(
+            self._time_boot_ms(), self.target_system, self.target_component, RATES_TYPE_MASK,
+            [1.0, 0.0, 0.0, 0.0], p, -q, -r, thrust)  # FLU -> FRD: y and z flip
+        self._tx += 1
+
+
+def _reset_tcpin(conn: Any) -> None:
+    """After EOF on an accepted TCP client, drop it so a new client can be accepted."""
+    if isinstance(conn, mavutil.mavtcpin) and conn.port is not None:
+        try:
+            conn.port.close()
+        except OSError:
+            pass
+        conn.port = None
+        conn.fd = conn.listen.fileno()
+
+
+def _param_value_bytes(msg: Any) -> bytes:
+    """The 4 raw bytes of PARAM_VALUE.param_value as received (exact for any bit pattern)."""
+    buf = msg.get_msgbuf()
+    header = 10 if buf and buf[0] == 0xFD else 6
+    raw = bytes(buf[header:header + 4]).ljust(4, b"\x00")
+    return raw
+
+
+async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | None,
+                    tlog_path: str | None, healthy: bool,
+                    source_system: int | None = None) -> PymavlinkLink:
+    """Open the transport, start the reader and the companion heartbeat, detect the vehicle."""
+    loop = asyncio.get_running_loop()
+    deadline = time.monotonic() + timeout_s
+    try:
+        conn = await asyncio.wait_for(asyncio.to_thread(_open_transport, url, timeout_s),
+                                      timeout_s + 1.0)
+    except asyncio.TimeoutError:
+        raise LinkTimeout(f"could not open {url} within {timeout_s:.1f} s") from None
+    except OSError as exc:
+        raise LinkTimeout(f"could not open {url}: {exc}") from exc
+    tlog = TlogWriter(tlog_path).open() if tlog_path else None
+    link = PymavlinkLink(url, conn, loop, tlog, healthy, source_system)
+    link.start(autopilot)
+    try:
+        await link.wait_detected(max(0.01, deadline - time.monotonic()))
+    except BaseException:
+        await link.close()
+        raise
+    return link
