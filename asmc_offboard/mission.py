@@ -37,6 +37,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
+from asmc_offboard import trajectories
 from asmc_offboard.errors import MissionError
 
 ShapeFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -143,6 +144,8 @@ class Reference:
     acc_enu_m_s2: np.ndarray
     yaw_rad: float
     segment_index: int
+    yaw_rate_rad_s: float = 0.0
+    yaw_acc_rad_s2: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -192,8 +195,8 @@ class Mission:
         """Reference at mission time t_s (clamped to [0, duration]); origin-relative ENU."""
         t = min(max(t_s, 0.0), self.duration_s)
         seg = self.segment_at(t)
-        pos, vel, acc, yaw = _sample_segment(seg, t - seg.t0_s)
-        return Reference(t, pos, vel, acc, yaw, seg.index)
+        pos, vel, acc, yaw, yaw_rate, yaw_acc = _sample_segment(seg, t - seg.t0_s)
+        return Reference(t, pos, vel, acc, yaw, seg.index, yaw_rate, yaw_acc)
 
     def sample(self, dt_s: float = 0.05) -> dict[str, np.ndarray]:
         """Arrays of the whole reference at dt_s (for previews and checks)."""
@@ -249,19 +252,24 @@ def _warp(t: float, duration: float, ramp: float) -> tuple[float, float, float]:
     return total - tau_back, rate, -drate
 
 
-def _sample_segment(seg: Segment, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+def _sample_segment(seg: Segment, t: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]:
+    """(pos, vel, acc) ENU and (yaw, yaw rate, yaw acceleration) at t_s into the segment."""
     if seg.kind is SegmentKind.TRAJECTORY:
         assert seg.shape_fn is not None
         tau, rate, drate = _warp(t, seg.duration_s, seg.ramp_s)
         p, v, a = seg.shape_fn(tau)
-        return seg.start_enu_m + p, v * rate, a * rate * rate + v * drate, seg.yaw_start_rad
+        return (seg.start_enu_m + p, v * rate, a * rate * rate + v * drate, seg.yaw_start_rad,
+                0.0, 0.0)
     s, ds, dds = min_jerk(t / seg.duration_s)
     delta = seg.end_enu_m - seg.start_enu_m
     pos = seg.start_enu_m + s * delta
     vel = delta * ds / seg.duration_s
     acc = delta * dds / seg.duration_s**2
-    yaw = seg.yaw_start_rad + s * _wrap(seg.yaw_end_rad - seg.yaw_start_rad)
-    return pos, vel, acc, _wrap(yaw)
+    dyaw = _wrap(seg.yaw_end_rad - seg.yaw_start_rad)
+    yaw = seg.yaw_start_rad + s * dyaw
+    return (pos, vel, acc, _wrap(yaw), dyaw * ds / seg.duration_s,
+            dyaw * dds / seg.duration_s**2)
 
 
 def _wrap(a: float) -> float:
@@ -274,43 +282,29 @@ def _wrap(a: float) -> float:
 def shape_function(shape: Shape, p: dict[str, Any]) -> ShapeFn:
     """Shape-local (p, v, a) at shape time tau, with p(0) = 0 (placed at the segment start).
 
-    rising_circle / helix: the paper's Scenario B family, x = r sin(wt), y = r(1 - cos wt),
-    z = climb * t (the circle's centre is r north of the start). circle: the same with no climb.
-    figure_eight: x = a sin(wt), y = b sin(2wt) (a lemniscate-like eight). line: constant velocity.
+    The curves are the control core's (``asmc_offboard.trajectories``), so a mission and a
+    ``simulate`` scenario see the same reference. rising_circle / helix / circle: the paper's
+    scenario B family, x = r sin(wt), y = r (1 - cos wt), z = climb t (the circle's centre is r
+    north of the start). figure_eight: x = a sin(wt), y = b sin(2wt) (size_y_m = b). line:
+    constant velocity along direction_enu.
     """
     if shape in (Shape.RISING_CIRCLE, Shape.HELIX, Shape.CIRCLE):
-        r, w = float(p["radius_m"]), float(p["omega_rad_s"])
-        vz = float(p.get("climb_m_s", 0.0))
+        r = float(p["radius_m"])
+        traj = trajectories.helix((0.0, r, 0.0), r, float(p["omega_rad_s"]),
+                                  float(p.get("climb_m_s", 0.0)), -math.pi / 2)
+    elif shape is Shape.FIGURE_EIGHT:
+        traj = trajectories.figure_eight((0.0, 0.0, 0.0), float(p["size_x_m"]),
+                                         2.0 * float(p["size_y_m"]), float(p["omega_rad_s"]))
+    else:
+        d = np.asarray(p["direction_enu"], dtype=float)
+        traj = trajectories.line((0.0, 0.0, 0.0), d / np.linalg.norm(d) * float(p["speed_m_s"]))
+    p0 = traj.vector(0.0)[0:3].copy()
 
-        def circle(tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            sn, cs = math.sin(w * tau), math.cos(w * tau)
-            return (
-                np.array([r * sn, r * (1.0 - cs), vz * tau]),
-                np.array([r * w * cs, r * w * sn, vz]),
-                np.array([-r * w * w * sn, r * w * w * cs, 0.0]),
-            )
+    def fn(tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        v = traj.vector(tau)
+        return v[0:3] - p0, v[3:6], v[6:9]
 
-        return circle
-    if shape is Shape.FIGURE_EIGHT:
-        ax, by, w = float(p["size_x_m"]), float(p["size_y_m"]), float(p["omega_rad_s"])
-
-        def eight(tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            s1, c1 = math.sin(w * tau), math.cos(w * tau)
-            s2, c2 = math.sin(2 * w * tau), math.cos(2 * w * tau)
-            return (
-                np.array([ax * s1, by * s2, 0.0]),
-                np.array([ax * w * c1, 2 * by * w * c2, 0.0]),
-                np.array([-ax * w * w * s1, -4 * by * w * w * s2, 0.0]),
-            )
-
-        return eight
-    d = np.asarray(p["direction_enu"], dtype=float)
-    vel = d / np.linalg.norm(d) * float(p["speed_m_s"])
-
-    def line(tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return vel * tau, vel.copy(), np.zeros(3)
-
-    return line
+    return fn
 
 
 # ----------------------------------------------------------------------------- validation

@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import random
+import signal
 import struct
 import sys
 import time
@@ -93,6 +94,8 @@ class EchoVehicle:
         self.latencies_s: list[float] = []
         self.rejects = dict(self._parse_reject(r) for r in args.reject_command)
         self.garbage_sent = 0
+        self.companion_heartbeats = 0
+        self.stop_requested = False
         rng_seed = int(args.seed)
         self.rng = random.Random(rng_seed)
         q = euler_to_quat(EULER_NED_RAD)
@@ -156,7 +159,12 @@ class EchoVehicle:
     # --- receive ------------------------------------------------------------------------------
     def on_message(self, msg: Any, now: float) -> None:
         mtype = msg.get_type()
-        if mtype == "SET_ATTITUDE_TARGET":
+        if mtype == "HEARTBEAT":
+            if (msg.get_srcComponent() == 191
+                    and msg.type == mavlink2.MAV_TYPE_ONBOARD_CONTROLLER
+                    and msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID):
+                self.companion_heartbeats += 1
+        elif mtype == "SET_ATTITUDE_TARGET":
             prev = self.setpoint_rx_s[-1] if self.setpoint_rx_s else None
             if prev is None or now - prev > 0.5:
                 self.stream_start_s = now
@@ -233,8 +241,9 @@ class EchoVehicle:
         self.conn.first_byte = False
         end = time.monotonic() + self.args.duration
         next_hb = next_garbage = time.monotonic()
+        signal.signal(signal.SIGTERM, self._on_sigterm)
         print("READY", flush=True)
-        while (now := time.monotonic()) < end:
+        while (now := time.monotonic()) < end and not self.stop_requested:
             if not self.silent():
                 if now >= next_hb:
                     self.heartbeat()
@@ -254,6 +263,9 @@ class EchoVehicle:
             self.conn.select(max(0.0, min(wake - time.monotonic(), 0.02)))
         return self.report()
 
+    def _on_sigterm(self, signum: int, frame: Any) -> None:
+        self.stop_requested = True  # finish the loop and print the report
+
     def report(self) -> dict[str, Any]:
         rx = np.asarray(self.setpoint_rx_s)
         intervals_ms = np.diff(rx) * 1e3 if rx.size > 1 else np.zeros(0)
@@ -272,6 +284,7 @@ class EchoVehicle:
             "type_masks": {str(k): v for k, v in self.setpoint_type_masks.items()},
             "last_setpoint": self.last_setpoint, "armed": self.armed,
             "custom_mode": self.custom_mode, "garbage_sent": self.garbage_sent,
+            "companion_heartbeats": self.companion_heartbeats,
             "params": {k: v[0] for k, v in self.params.items()},
         }
 

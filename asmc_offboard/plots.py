@@ -1,0 +1,99 @@
+"""The paper's figures as PNGs: 3-D path, position and attitude vs reference, errors, controls,
+adaptive gains vs the benchmark's constants. Input: flights with the `SimResult` attributes
+(t_s, state, ref, u, att_d, c_hat, c1), keyed by a label. Writes files; computes nothing new.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+CHANNEL_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_all(flights: dict, out_dir: str | Path, title: str = "") -> list[Path]:
+    """Write every figure for the given flights; returns the file paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    first = next(iter(flights.values()))
+    paths = []
+
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*first.ref[:, 0:3].T, "k--", lw=1, label="reference")
+    for name, f in flights.items():
+        ax.plot(*f.state[:, 0:3].T, lw=1.2, label=name)
+    ax.set_xlabel("x east [m]")
+    ax.set_ylabel("y north [m]")
+    ax.set_zlabel("z up [m]")
+    ax.set_title(f"{title} 3-D path")
+    ax.legend()
+    paths.append(_save(fig, out / "path_3d.png"))
+
+    fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for j, lab in enumerate(("x [m]", "y [m]", "z [m]")):
+        axs[j].plot(first.t_s, first.ref[:, j], "k--", lw=1, label="reference")
+        for name, f in flights.items():
+            axs[j].plot(f.t_s, f.state[:, j], lw=1, label=name)
+        axs[j].set_ylabel(lab)
+    axs[0].legend(loc="best")
+    axs[-1].set_xlabel("t [s]")
+    axs[0].set_title(f"{title} position vs reference")
+    paths.append(_save(fig, out / "position.png"))
+
+    fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for j, lab in enumerate(("roll φ [rad]", "pitch θ [rad]", "yaw ψ [rad]")):
+        for name, f in flights.items():
+            axs[j].plot(f.t_s, f.state[:, 6 + j], lw=1, label=f"{name}")
+            axs[j].plot(f.t_s, f.att_d[:, j], lw=0.8, ls=":", label=f"{name} desired")
+        axs[j].set_ylabel(lab)
+    axs[0].legend(loc="best", fontsize=7)
+    axs[-1].set_xlabel("t [s]")
+    axs[0].set_title(f"{title} attitude vs desired")
+    paths.append(_save(fig, out / "attitude.png"))
+
+    fig, axs = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for j, lab in enumerate(("e_x [m]", "e_y [m]", "e_z [m]")):
+        for name, f in flights.items():
+            axs[j].plot(f.t_s, f.state[:, j] - f.ref[:, j], lw=1, label=name)
+        axs[j].set_ylabel(lab)
+        axs[j].axhline(0.0, color="k", lw=0.5)
+    axs[0].legend(loc="best")
+    axs[-1].set_xlabel("t [s]")
+    axs[0].set_title(f"{title} tracking errors")
+    paths.append(_save(fig, out / "errors.png"))
+
+    fig, axs = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    for j, lab in enumerate(("u1 thrust [N]", "u2 roll [N m]", "u3 pitch [N m]", "u4 yaw [N m]")):
+        for name, f in flights.items():
+            axs[j].plot(f.t_s, f.u[:, j], lw=0.7, label=name)
+        axs[j].set_ylabel(lab)
+    axs[0].legend(loc="best")
+    axs[-1].set_xlabel("t [s]")
+    axs[0].set_title(f"{title} control signals")
+    paths.append(_save(fig, out / "controls.png"))
+
+    fig, axs = plt.subplots(2, 3, figsize=(11, 6), sharex=True)
+    for j in range(6):
+        a = axs[j // 3, j % 3]
+        for name, f in flights.items():
+            if name != "benchmark" and np.any(f.c_hat[:, j]):
+                a.plot(f.t_s, f.c_hat[:, j], lw=1, label=f"{name} Ĉ")
+        a.axhline(float(first.c1[j]), color="r", ls="--", lw=1, label="benchmark C1")
+        a.set_title(f"switching gain, {CHANNEL_NAMES[j]}")
+        a.set_xlabel("t [s]")
+    axs[0, 0].legend(loc="best", fontsize=7)
+    paths.append(_save(fig, out / "gains.png"))
+    return paths
