@@ -95,24 +95,16 @@ def encode_param_value(value: int | float, param_type: int, autopilot: Autopilot
             f"value {ivalue} is out of range for MAV_PARAM_TYPE {param_type} ({code[1:]})"
         ) from None
     if autopilot is AutopilotKind.PX4:
-        return struct.unpack("<f", packed.ljust(4, b"\x00"))[0]
-    return float(ivalue)
-
-
-def encode_param_value_bytes(value: int | float, param_type: int, autopilot: AutopilotKind) -> bytes:
-    """Like `encode_param_value` but returns the exact 4 wire bytes (NaN-pattern safe)."""
-    param_type = _check_type(param_type)
-    if autopilot is AutopilotKind.PX4 and param_type in _INT_CODES:
-        if isinstance(value, float) and not value.is_integer():
-            raise ValueError(f"integer parameter (MAV_PARAM_TYPE {param_type}) cannot take {value!r}")
-        code = _INT_CODES[param_type]
-        try:
-            return struct.pack(code, int(value)).ljust(4, b"\x00")
-        except struct.error:
+        field = packed.ljust(4, b"\x00")
+        as_float = struct.unpack("<f", field)[0]
+        if struct.pack("<f", as_float) != field:
+            # a signalling-NaN bit pattern: the float32 -> double -> float32 trip quiets it
             raise ValueError(
-                f"value {int(value)} is out of range for MAV_PARAM_TYPE {param_type}"
-            ) from None
-    return struct.pack("<f", encode_param_value(value, param_type, autopilot))
+                f"PX4 integer {ivalue} cannot be sent byte-wise through a Python float "
+                "(its bytes are a signalling NaN)"
+            )
+        return as_float
+    return float(ivalue)
 
 
 def param_id_str(param_id: str | bytes) -> str:
