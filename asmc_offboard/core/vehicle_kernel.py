@@ -5,6 +5,7 @@ Command kinds (cmd vector, ENU/FLU, SI):
 - CMD_ATTITUDE: (φd, θd, ψd [rad], u1 [N]); the selected inner loop (ASMC or PID) tracks it.
 - CMD_RATES:    (p, q, r body FLU [rad/s], u1 [N]); the rate loop tracks it.
 - CMD_POSITION: (pos 3, vel 3, acc 3, ψd): the PX4-style position cascade → attitude loop.
+- CMD_TORQUE:   (u1 [N], u2, u3, u4 [N m]) applied as given (an external inner loop).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from asmc_offboard.core.dynamics import actuate, derivative, disturbance, ground
 from asmc_offboard.core.layout import CP_G, CP_M0, CP_TILT, CS_INIT, CS_UACC, VP_G
 from asmc_offboard.core.loops import attitude_loop, finish_command, pid_outer, rate_loop
 
-CMD_OFF, CMD_ATTITUDE, CMD_RATES, CMD_POSITION = 0, 1, 2, 3
+CMD_OFF, CMD_ATTITUDE, CMD_RATES, CMD_POSITION, CMD_TORQUE = 0, 1, 2, 3, 4
 
 
 @njit(cache=True)
@@ -51,6 +52,9 @@ def vehicle_command(cmd_kind, cmd, inner_pid, x, cs, cp, chp, dt, u, w_ctrl, att
         for i in range(4):
             u[i] = 0.0
         cs[CS_INIT] = 0.0
+        return
+    if cmd_kind == CMD_TORQUE:
+        finish_command(cs, cp, cmd[0], cmd[1], cmd[2], cmd[3], w_ctrl, u)
         return
     first = cs[CS_INIT] < 0.5
     if cmd_kind == CMD_RATES:

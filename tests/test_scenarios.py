@@ -1,0 +1,75 @@
+"""Scenario regressions (ideal actuators, proposed gains, steady state t ≥ 10 s): SPEC §4 bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.report_data import flight_metrics
+from asmc_offboard.scenarios import load_scenario
+from asmc_offboard.simulate import ControllerKind, run_scenario
+from asmc_offboard import trajectories as tr
+from asmc_offboard.scenarios import Scenario
+from asmc_offboard.profiles import PlantProfile
+
+V = load_vehicle()
+C = load_controller()
+
+
+@pytest.fixture(scope="module")
+def flights():
+    out = {}
+    for name in "ABC":
+        scen = load_scenario(name)
+        for ctrl in ("asmc", "benchmark", "pid"):
+            res = run_scenario(scen, ctrl, V, C)
+            out[name, ctrl] = (res, flight_metrics(res, scen.steady_state_from_s,
+                                                   step_response=name == "A"))
+    return out
+
+
+def test_that_scenario_a_reaches_the_setpoint_within_bounds(flights):
+    res, m = flights["A", "asmc"]
+    np.testing.assert_allclose(res.state[-1, 0:3], [1.0, 1.0, 2.0], atol=1e-3)
+    for axis in "xyz":
+        assert m.axes[axis].overshoot_pct <= 10.0
+        assert m.axes[axis].settling_time_s <= 8.0
+
+
+@pytest.mark.parametrize("name", ["B", "C"])
+def test_that_asmc_tracks_b_and_c_within_5_cm(flights, name):
+    _, m = flights[name, "asmc"]
+    assert m.ss_rmse_3d_m <= 0.05
+
+
+def test_that_asmc_thrust_chatters_100x_less_than_benchmark_on_c(flights):
+    _, asmc = flights["C", "asmc"]
+    _, bench = flights["C", "benchmark"]
+    tv_a = asmc.controls["u1_thrust_n"].tv
+    tv_b = bench.controls["u1_thrust_n"].tv
+    assert tv_b / tv_a >= 100.0
+    assert asmc.controls["u1_thrust_n"].hf_power_fraction < bench.controls["u1_thrust_n"].hf_power_fraction
+
+
+def test_that_no_controller_fails_any_scenario(flights):
+    assert all(res.failed == 0 for res, _ in flights.values())
+
+
+def test_that_hover_at_the_reference_stays_exactly_there():
+    scen = Scenario("hover", "", 5.0, 1e-3, 1.0, tr.setpoint((0.0, 0.0, 0.0)), "setpoint",
+                    PlantProfile.nominal(V.mass_kg))
+    for ctrl in ControllerKind:
+        res = run_scenario(scen, ctrl, V, C)
+        assert np.max(np.abs(res.error)) < 1e-9, ctrl
+        assert np.max(np.abs(res.state[:, 6:9])) < 1e-9, ctrl
+        np.testing.assert_allclose(res.u[:, 0], V.mass_kg * V.g_m_s2, rtol=1e-12)
+
+
+def test_that_q_minus_one_flag_changes_the_gain_law():
+    import dataclasses
+    c_neg = dataclasses.replace(C, asmc=dataclasses.replace(C.asmc, q_sign=-1))
+    scen = load_scenario("C")
+    pos = run_scenario(scen, "asmc", V, C)
+    neg = run_scenario(scen, "asmc", V, c_neg)
+    assert not np.allclose(pos.c_hat[:, 0], neg.c_hat[:, 0])
