@@ -208,6 +208,17 @@ class Link(abc.ABC):
         LOCAL_POSITION_NED + attitude pair. LinkTimeout after ``timeout_s``.
         """
 
+    def is_armed(self) -> bool:
+        """Armed according to the vehicle's latest HEARTBEAT (False before any); works without
+        position telemetry (e.g. ArduPilot before its EKF has an origin)."""
+        tel = self.latest_telemetry()
+        return bool(tel is not None and tel.armed)
+
+    def current_mode(self) -> FlightMode:
+        """Flight mode according to the vehicle's latest HEARTBEAT (UNKNOWN before any)."""
+        tel = self.latest_telemetry()
+        return tel.mode if tel is not None else FlightMode.UNKNOWN
+
     @abc.abstractmethod
     def telemetry_age_s(self) -> float:
         """Seconds (time.monotonic) since the last complete sample; inf if none yet."""

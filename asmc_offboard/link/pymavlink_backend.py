@@ -316,13 +316,22 @@ class PymavlinkLink(Link):
 
     # --- companion heartbeat --------------------------------------------------------------------
     async def _heartbeat_loop(self) -> None:
-        while True:
-            if self._healthy:
-                self._conn.mav.heartbeat_send(
-                    mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
-                    0, 0, mavlink2.MAV_STATE_ACTIVE)
-                self._tx += 1
-            await asyncio.sleep(COMPANION_HEARTBEAT_PERIOD_S)
+        # One beat at once (reaches udpout/tcp peers), one as soon as the vehicle is detected
+        # (a udpin link only knows where to send from then on), then every period.
+        wake = asyncio.ensure_future(asyncio.shield(self._detected))
+        try:
+            while True:
+                if self._healthy:
+                    self._conn.mav.heartbeat_send(
+                        mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
+                        0, 0, mavlink2.MAV_STATE_ACTIVE)
+                    self._tx += 1
+                if not wake.done():
+                    await asyncio.wait({wake}, timeout=COMPANION_HEARTBEAT_PERIOD_S)
+                else:
+                    await asyncio.sleep(COMPANION_HEARTBEAT_PERIOD_S)
+        finally:
+            wake.cancel()
 
     def set_healthy(self, healthy: bool) -> None:
         self._healthy = bool(healthy)
@@ -333,6 +342,12 @@ class PymavlinkLink(Link):
 
     async def next_telemetry(self, timeout_s: float) -> Telemetry:
         return await self._tel.next(timeout_s)
+
+    def is_armed(self) -> bool:
+        return self._tel.armed
+
+    def current_mode(self) -> FlightMode:
+        return self._tel.mode
 
     def telemetry_age_s(self) -> float:
         return self._tel.age_s()
