@@ -23,6 +23,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from asmc_offboard.errors import AsmcError
+from asmc_offboard.mission import SegmentKind
 
 CSV_NAME = "flight.csv"
 META_NAME = "meta.json"
@@ -51,10 +52,13 @@ COLUMNS: tuple[str, ...] = (
     + tuple(f"rate_cmd_{a}_rad_s" for a in _RPY)
     + tuple(f"torque_{a}_n_m" for a in _RPY)
     + tuple(f"s_{a}" for a in _RPY)
+    + tuple(f"gamma_hat_{a}" for a in _RPY)
     + tuple(f"c_hat_{a}" for a in _RPY)
     + ("link_age_s",)
 )
 COLUMN_INDEX = {name: i for i, name in enumerate(COLUMNS)}
+# the "phase" column: the kind of mission segment being flown
+PHASE_CODES: dict[SegmentKind, int] = {k: i for i, k in enumerate(SegmentKind)}
 
 
 @dataclass(frozen=True)
@@ -170,3 +174,27 @@ def read_flight_log(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, 
     if meta_path.exists():
         meta = json.loads(meta_path.read_text())
     return {name: data[:, i] for i, name in enumerate(header)}, meta
+
+
+def steady_state_mask(data: dict[str, np.ndarray], settle_s: float = 4.0,
+                      trim_end_s: float = 2.0) -> np.ndarray:
+    """Rows inside trajectory segments, from settle_s after each one starts to trim_end_s before
+    it ends (its speed ramps and the transient after them excluded)."""
+    t, seg, phase = data["t_mission_s"], data["segment"], data["phase"]
+    mask = np.zeros(t.shape, dtype=bool)
+    traj = phase == PHASE_CODES[SegmentKind.TRAJECTORY]
+    for index in np.unique(seg[traj]):
+        rows = traj & (seg == index)
+        t0, t1 = t[rows][0], t[rows][-1]
+        mask |= rows & (t >= t0 + settle_s) & (t <= t1 - trim_end_s)
+    return mask
+
+
+def position_rmse_m(data: dict[str, np.ndarray], mask: np.ndarray | None = None) -> float:
+    """RMSE of the 3-D position error norm over the masked rows (all rows if mask is None)."""
+    e = np.stack([data["err_x_m"], data["err_y_m"], data["err_z_m"]], axis=1)
+    if mask is not None:
+        e = e[mask]
+    if e.shape[0] == 0:
+        return float("nan")
+    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))

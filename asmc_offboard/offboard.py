@@ -25,7 +25,7 @@ from asmc_offboard.asmc import InnerAsmc, OuterAsmc
 from asmc_offboard.config import (
     CONFIG_DIR, ControllerConfig, Section, VehicleParams, load_controller, load_vehicle, read_yaml,
 )
-from asmc_offboard.flightlog import FlightLog
+from asmc_offboard.flightlog import PHASE_CODES, FlightLog
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
 from asmc_offboard.mission import Mission, SegmentKind
@@ -39,7 +39,6 @@ from asmc_offboard.trajectories import RefSample
 
 DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
 NAN3 = (math.nan, math.nan, math.nan)
-PHASE_CODE = {k: i for i, k in enumerate(SegmentKind)}
 
 
 @dataclass(frozen=True)
@@ -166,7 +165,7 @@ class AsmcPilot:
         if thrust.saturation is not Saturation.NONE:
             self.outer.hold_integrators()  # anti-windup: hold ∫e and Γ̂ while thrust saturates
 
-        rates_sp, torque, inner_s, inner_c = NAN3, NAN3, NAN3, NAN3
+        rates_sp, torque, inner_s, inner_g, inner_c = NAN3, NAN3, NAN3, NAN3, NAN3
         if self.level is CommandLevel.RATES:
             assert self.inner is not None
             eul_rates = euler_rates_from_body(tel.euler_rad, tel.body_rates_flu_rad_s)
@@ -174,7 +173,8 @@ class AsmcPilot:
                                    cmd.pitch_rad, cmd.yaw_rad, thrust.thrust_n, dt)
             rates = torque_to_body_rates(self.rate_model, ic.torque_nm, tel.euler_rad, eul_rates)
             rates_sp = tuple(float(r) for r in rates)
-            torque, inner_s, inner_c = tuple(ic.torque_nm), tuple(ic.s), tuple(ic.c_hat)
+            torque, inner_s = tuple(ic.torque_nm), tuple(ic.s)
+            inner_g, inner_c = tuple(ic.gamma_hat), tuple(ic.c_hat)
             sp = Setpoint(CommandLevel.RATES, thrust.thrust_norm, rates_flu_rad_s=rates_sp)
         else:
             q = euler_to_quat((cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad))
@@ -188,12 +188,13 @@ class AsmcPilot:
         self._last = out
         if self.log is not None:
             self.log.write((
-                tel.time_boot_s, t_m, dt, ref.segment_index, PHASE_CODE[seg.kind],
+                tel.time_boot_s, t_m, dt, ref.segment_index, PHASE_CODES[seg.kind],
                 *ref_pos, *ref.vel_enu_m_s, *ref.acc_enu_m_s2, ref.yaw_rad,
                 *pos, *vel, roll, pitch, yaw, *tel.body_rates_flu_rad_s,
                 *err, *cmd.s, *cmd.gamma_hat, *cmd.c_hat, *cmd.acc_cmd_enu_m_s2,
                 thrust.thrust_n, thrust.thrust_norm, thrust.saturation.value,
-                cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, *rates_sp, *torque, *inner_s, *inner_c,
+                cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, *rates_sp, *torque,
+                *inner_s, *inner_g, *inner_c,
                 link_age_s))
         return out
 

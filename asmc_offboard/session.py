@@ -23,7 +23,8 @@ State machine (``Phase``)::
   exception.
 - HANDING_BACK picks the mode from ``HANDBACK`` by exit reason, keeps a hover setpoint streaming
   while it asks for it (so the autopilot's offboard-loss failsafe does not race the request), and
-  after a finished mission ending in ``land`` waits (bounded) for the vehicle to disarm.
+  after LAND (a finished mission or Ctrl-C) waits, bounded by ``land_timeout_s``, for the vehicle
+  to disarm; a second Ctrl-C stops that wait.
 """
 
 from __future__ import annotations
@@ -160,6 +161,7 @@ class OffboardSession:
         self._last_output: PilotOutput | None = None
         self._last_status_s = 0.0
         self._armed_by_us = False
+        self._abort_wait = False
 
     # ------------------------------------------------------------------ state
 
@@ -169,6 +171,8 @@ class OffboardSession:
 
     def interrupt(self, reason: ExitReason = ExitReason.INTERRUPTED) -> None:
         """Ask the flight loop to end at the next sample (safe from a signal handler)."""
+        if self.phase is Phase.HANDING_BACK:
+            self._abort_wait = True  # a second Ctrl-C: stop waiting for the landing
         if self._stop_reason is None:
             self._stop_reason = reason
 
@@ -401,12 +405,12 @@ class OffboardSession:
                 stream.cancel()
                 await asyncio.gather(stream, return_exceptions=True)
         if (self.result.handback_ok and mode is FlightMode.LAND
-                and reason is ExitReason.FINISHED):
+                and reason in (ExitReason.FINISHED, ExitReason.INTERRUPTED)):
             await self._wait_disarmed(opt.land_timeout_s)
 
     async def _wait_disarmed(self, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not self._abort_wait:
             try:
                 tel = await self.link.next_telemetry(timeout_s=min(1.0, timeout_s))
             except LinkTimeout:

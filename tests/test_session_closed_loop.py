@@ -16,7 +16,7 @@ import pytest
 
 from asmc_offboard.config import load_vehicle
 from asmc_offboard.errors import LinkTimeout
-from asmc_offboard.flightlog import read_flight_log
+from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.frames import quat_to_euler
 from asmc_offboard.link.base import Link, LinkStats, Telemetry, CommandAck
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
@@ -132,14 +132,8 @@ CIRCLE = {"safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 
 OFFBOARD = load_offboard(status_period_s=0.0, stream_before_s=1.0)
 
 
-def steady_rmse(data, seg_index=2, skip_s=4.0):
-    t, seg = data["t_mission_s"], data["segment"]
-    in_seg = seg == seg_index
-    t_start = t[in_seg][0] + skip_s
-    t_end = t[in_seg][-1] - 2.0  # drop the exit ramp
-    m = in_seg & (t >= t_start) & (t <= t_end)
-    e = np.stack([data["err_x_m"][m], data["err_y_m"][m], data["err_z_m"][m]], axis=1)
-    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+def steady_rmse(data):
+    return position_rmse_m(data, steady_state_mask(data, settle_s=4.0, trim_end_s=2.0))
 
 
 @pytest.mark.parametrize("level", [CommandLevel.ATTITUDE, CommandLevel.RATES])

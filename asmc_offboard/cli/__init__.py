@@ -16,6 +16,9 @@ from asmc_offboard.errors import AsmcError
 # sub-command name -> module under asmc_offboard.cli
 SUBCOMMANDS: dict[str, str] = {
     "simulate": "asmc_offboard.cli.simulate_cmd",
+    "fly": "asmc_offboard.cli.fly_cmd",
+    "check": "asmc_offboard.cli.check_cmd",
+    "report": "asmc_offboard.cli.report_cmd",
 }
 
 

@@ -1,0 +1,178 @@
+"""`asmc-offboard fly MISSION`: fly a mission file on a real autopilot or the bundled mock.
+
+With ``--connect URL`` it flies whatever is at URL (PX4 SITL: ``udpin:127.0.0.1:14540``;
+ArduPilot SITL: ``tcp:127.0.0.1:5760``; serial: ``/dev/ttyACM0,921600``). Without it, it starts the
+bundled mock vehicle (``sitl-mock``) in its own process on a free loopback port and flies that.
+Ctrl-C lands. Exit codes: 0 finished, 1 error, 3 safety breach (hold), 4 link lost, 130 Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.errors import LinkTimeout
+from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.link.base import Link
+from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.mission import load_mission
+from asmc_offboard.offboard import fly_mission, load_offboard
+from asmc_offboard.session import CommandLevel, ExitReason
+
+EXIT_CODES = {ExitReason.FINISHED: 0, ExitReason.ERROR: 1, ExitReason.SAFETY_BREACH: 3,
+              ExitReason.LINK_LOST: 4, ExitReason.STALE_TELEMETRY: 4,
+              ExitReason.INTERRUPTED: 130}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("fly", help="fly a mission (against the bundled mock unless --connect)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("mission", type=Path, help="mission YAML (see configs/missions/)")
+    p.add_argument("--connect", metavar="URL", default=None,
+                   help="autopilot connection URL; omitted: start the bundled mock vehicle")
+    p.add_argument("--autopilot", choices=[k.value for k in AutopilotKind], default=None,
+                   help="expected autopilot (checked against its HEARTBEAT); the mock's "
+                        "personality when no --connect (default px4)")
+    p.add_argument("--level", choices=[c.value for c in CommandLevel], default="attitude",
+                   help="attitude: outer ASMC -> quaternion + thrust; rates: outer + inner ASMC "
+                        "-> body rates + thrust (default attitude)")
+    p.add_argument("--log", type=Path, default=None, metavar="DIR",
+                   help="log directory (default logs/<mission>-<time>)")
+    p.add_argument("--speedup", type=float, default=1.0,
+                   help="embedded mock only: simulated time per wall second (default 1)")
+    p.add_argument("--scenario", default=None,
+                   help="embedded mock only: payload/disturbance profile (e.g. C)")
+    p.add_argument("--mock-arg", action="append", default=[], metavar="ARG",
+                   help="embedded mock only: extra sitl-mock argument (repeatable)")
+    p.add_argument("--set-guid-options", action="store_true",
+                   help="ArduPilot: set GUID_OPTIONS bit 3 (thrust is thrust) if it is clear")
+    p.add_argument("--connect-timeout", type=float, default=15.0, help="seconds (default 15)")
+    p.add_argument("--offboard-config", type=Path, default=None,
+                   help="session settings (default configs/offboard.yaml)")
+    p.add_argument("--config", type=Path, default=None, help="controller config")
+    p.add_argument("--vehicle", type=Path, default=None, help="vehicle config (nominal model)")
+    p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.set_defaults(func=run)
+
+
+def free_port(kind: int) -> int:
+    """A port on 127.0.0.1 that is free right now (UDP: SOCK_DGRAM, TCP: SOCK_STREAM)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@dataclass
+class MockProcess:
+    """The bundled mock vehicle in its own process and the URL to reach it."""
+
+    proc: subprocess.Popen
+    url: str
+
+    def stop(self, timeout_s: float = 3.0) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=timeout_s)
+
+
+def mock_command(autopilot: AutopilotKind, speedup: float, scenario: str | None,
+                 extra: list[str]) -> tuple[list[str], str]:
+    """(argv of the mock process, the URL this computer connects to) on a free loopback port."""
+    if autopilot is AutopilotKind.PX4:  # PX4 SITL sends to the offboard port (SPEC §6)
+        port = free_port(socket.SOCK_DGRAM)
+        mock_conn, url = f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
+    else:  # ArduPilot SITL serves TCP
+        port = free_port(socket.SOCK_STREAM)
+        mock_conn, url = f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
+    argv = [sys.executable, "-c", "import sys; from sitl_mock.cli import main; sys.exit(main())",
+            "--autopilot", autopilot.value, "--connect", mock_conn, "--speedup", f"{speedup:g}"]
+    if scenario:
+        argv += ["--scenario", scenario]
+    return argv + list(extra), url
+
+
+def start_mock(autopilot: AutopilotKind, speedup: float, scenario: str | None,
+               extra: list[str], log_dir: Path | None = None) -> MockProcess:
+    argv, url = mock_command(autopilot, speedup, scenario, extra)
+    out = open(log_dir / "mock.log", "w") if log_dir is not None else subprocess.DEVNULL
+    # own session: a Ctrl-C in the terminal reaches the controller, which lands the mock
+    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    return MockProcess(proc, url)
+
+
+async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKind | None,
+                             tlog_path: str | None) -> Link:
+    """Link.connect, retried while a TCP server is not listening yet, within timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        left = deadline - time.monotonic()
+        try:
+            return await Link.connect(url, timeout_s=max(left, 0.5), autopilot=autopilot,
+                                      tlog_path=tlog_path)
+        except (ConnectionError, OSError, LinkTimeout):
+            if time.monotonic() + 0.2 >= deadline:
+                raise
+            await asyncio.sleep(0.2)
+
+
+async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
+    mission = load_mission(args.mission)
+    level = CommandLevel(args.level)
+    offboard = load_offboard(args.offboard_config, set_guid_options=args.set_guid_options,
+                             **({"status_period_s": 0.0} if args.quiet else {}))
+    controller, vehicle = load_controller(args.config), load_vehicle(args.vehicle)
+    expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None
+    mock = None
+    url = args.connect
+    if url is None:
+        mock = start_mock(expected or AutopilotKind.PX4, args.speedup, args.scenario,
+                          args.mock_arg, log_dir)
+        url = mock.url
+        print(f"started the bundled mock vehicle (pid {mock.proc.pid}) at {url}, "
+              f"speed-up {args.speedup:g}", file=sys.stderr)
+    try:
+        link = await connect_with_retry(url, args.connect_timeout, expected,
+                                        str(log_dir / TLOG_NAME))
+        try:
+            print(f"connected: {link.autopilot.value} at {url}; flying '{mission.name}' "
+                  f"({mission.duration_s:.1f} s) at the {level.value} level", file=sys.stderr)
+            result, _ = await fly_mission(link, mission, level, offboard, log_dir,
+                                          controller=controller, vehicle=vehicle)
+        finally:
+            await link.close()
+    finally:
+        if mock is not None:
+            mock.stop()
+    _summary(result, log_dir)
+    return EXIT_CODES[result.reason]
+
+
+def _summary(result, log_dir: Path) -> None:
+    data, meta = read_flight_log(log_dir)
+    rmse = position_rmse_m(data, steady_state_mask(data)) if len(data["t_boot_s"]) else float("nan")
+    print("", file=sys.stderr)
+    print(f"exit: {result.reason.value}" + (f" ({result.detail})" if result.detail else ""))
+    print(f"handed back in: {result.handback_mode.value if result.handback_mode else '-'} "
+          f"({'confirmed' if result.handback_ok else 'not confirmed'})")
+    print(f"control cycles: {result.cycles}; trajectory steady-state position RMSE: {rmse:.4f} m")
+    print(f"log: {log_dir} (flight.csv, flight.tlog, meta.json)")
+
+
+def run(args: argparse.Namespace) -> int:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    log_dir = args.log or Path("logs") / f"{args.mission.stem}-{stamp}"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    return asyncio.run(_fly(args, log_dir))

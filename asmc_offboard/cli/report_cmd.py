@@ -1,0 +1,149 @@
+"""`asmc-offboard report LOG`: the `simulate` metrics and figures for a flown log directory.
+
+Reads ``flight.csv`` (+ ``meta.json``) written by ``fly``, turns it into the simulator's flight
+series (t, state, reference, controls, adaptive gains), computes the SPEC §5 metrics with the same
+code as ``simulate`` (``report_data.flight_metrics``) and writes the same figures
+(``plots.plot_all``), plus the steady-state RMSE per trajectory segment.
+
+Notes on what a log can hold: the control time series is u1 (the commanded collective force, N)
+and, at the ``rates`` level, the inner loop's torques; at the ``attitude`` level the torques are the
+autopilot's own and are not known, so they are reported as 0. Rows are at the telemetry rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from asmc_offboard import metrics as M
+from asmc_offboard import plots
+from asmc_offboard.config import load_controller
+from asmc_offboard.errors import AsmcError
+from asmc_offboard.flightlog import (
+    PHASE_CODES, position_rmse_m, read_flight_log, steady_state_mask,
+)
+from asmc_offboard.mission import SegmentKind
+from asmc_offboard.rates import euler_rates_from_body
+from asmc_offboard.report_data import flight_metrics
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="metrics and figures of a flight log (like simulate)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("log", type=Path, help="log directory written by `fly` (or its flight.csv)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default LOG/report)")
+    p.add_argument("--steady-state-from", type=float, default=None, metavar="S",
+                   help="mission time where the steady-state window starts (default: 4 s into "
+                        "the first trajectory segment, or 10 s)")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON document")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--config", type=Path, default=None, help="controller config (benchmark C1)")
+    p.set_defaults(func=run)
+
+
+@dataclass(frozen=True)
+class LoggedFlight:
+    """A flight log in the shape of simulate.SimResult (the attributes metrics/plots read)."""
+
+    t_s: np.ndarray
+    state: np.ndarray  # (n, 12): pos, vel, euler, euler rates
+    ref: np.ndarray  # (n, 12): pos, vel, acc, yaw, yaw rate (0), yaw acc (0)
+    u: np.ndarray  # (n, 4): u1 [N], torques [N m] (0 at the attitude level)
+    u_acc: np.ndarray
+    s: np.ndarray  # (n, 6)
+    gamma_hat: np.ndarray
+    c_hat: np.ndarray
+    att_d: np.ndarray  # (n, 3)
+    c1: np.ndarray  # (6,)
+    dt_s: float
+    failed: int = 0
+
+
+def _cols(data: dict[str, np.ndarray], names: list[str]) -> np.ndarray:
+    return np.stack([np.nan_to_num(data[n], nan=0.0) for n in names], axis=1)
+
+
+def logged_flight(data: dict[str, np.ndarray], c1: np.ndarray) -> LoggedFlight:
+    """Convert the log's columns into a LoggedFlight (mission time as t)."""
+    n = len(data["t_boot_s"])
+    if n < 2:
+        raise AsmcError(f"the flight log has {n} control cycles; at least 2 are needed")
+    xyz, rpy = ("x", "y", "z"), ("roll", "pitch", "yaw")
+    euler = _cols(data, [f"{a}_rad" for a in rpy])
+    body = _cols(data, [f"rate_{a}_rad_s" for a in rpy])
+    euler_rates = np.array([euler_rates_from_body(e, w) for e, w in zip(euler, body)])
+    state = np.hstack([_cols(data, [f"pos_{a}_m" for a in xyz]),
+                       _cols(data, [f"vel_{a}_m_s" for a in xyz]), euler, euler_rates])
+    ref = np.hstack([_cols(data, [f"ref_{a}_m" for a in xyz]),
+                     _cols(data, [f"ref_v{a}_m_s" for a in xyz]),
+                     _cols(data, [f"ref_a{a}_m_s2" for a in xyz]),
+                     _cols(data, ["ref_yaw_rad"]), np.zeros((n, 2))])
+    u = np.hstack([_cols(data, ["thrust_n"]), _cols(data, [f"torque_{a}_n_m" for a in rpy])])
+    return LoggedFlight(
+        t_s=data["t_mission_s"], state=state, ref=ref, u=u,
+        u_acc=_cols(data, [f"acc_cmd_{a}_m_s2" for a in xyz]),
+        s=_cols(data, [f"s_{a}" for a in xyz + rpy]),
+        gamma_hat=_cols(data, [f"gamma_hat_{a}" for a in xyz + rpy]),
+        c_hat=_cols(data, [f"c_hat_{a}" for a in xyz + rpy]),
+        att_d=_cols(data, [f"{a}_cmd_rad" for a in rpy]), c1=c1,
+        dt_s=float(np.median(data["dt_s"])))
+
+
+def default_steady_start(data: dict[str, np.ndarray]) -> float:
+    traj = data["phase"] == PHASE_CODES[SegmentKind.TRAJECTORY]
+    return float(data["t_mission_s"][traj][0] + 4.0) if traj.any() else 10.0
+
+
+def segment_table(data: dict[str, np.ndarray]) -> list[dict]:
+    """Per mission segment: kind, duration, RMSE over the whole segment, max |e|."""
+    rows = []
+    kinds = {v: k.value for k, v in PHASE_CODES.items()}
+    for index in np.unique(data["segment"]):
+        m = data["segment"] == index
+        e = np.sqrt(data["err_x_m"][m] ** 2 + data["err_y_m"][m] ** 2 + data["err_z_m"][m] ** 2)
+        t = data["t_mission_s"][m]
+        rows.append({"segment": int(index), "kind": kinds[int(data["phase"][m][0])],
+                     "duration_s": float(t[-1] - t[0]), "rmse_m": position_rmse_m(data, m),
+                     "max_err_m": float(e.max())})
+    return rows
+
+
+def run(args: argparse.Namespace) -> int:
+    data, meta = read_flight_log(args.log)
+    ctrl = load_controller(args.config)
+    c1 = np.array([ctrl.asmc.channel(c).c1 for c in ("x", "y", "z", "roll", "pitch", "yaw")])
+    flight = logged_flight(data, c1)
+    ss_from = args.steady_state_from if args.steady_state_from is not None \
+        else default_steady_start(data)
+    label = f"asmc ({meta.get('level', '?')})"
+    metrics = flight_metrics(flight, ss_from)
+    segs = segment_table(data)
+    traj_rmse = position_rmse_m(data, steady_state_mask(data))
+    log_dir = args.log if args.log.is_dir() else args.log.parent
+    out = args.out or log_dir / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {"log": str(log_dir), "meta": meta, "steady_state_from_s": ss_from,
+           "trajectory_steady_state_rmse_m": traj_rmse, "segments": segs,
+           "controllers": {label: metrics.to_dict()}}
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=str))
+    figures = [] if args.no_plots else plots.plot_all({label: flight}, out,
+                                                      f"Flight '{meta.get('mission', '?')}':")
+    if args.json:
+        print(json.dumps(doc, default=str))
+        return 0
+    print(f"flight '{meta.get('mission', '?')}' on {meta.get('autopilot', '?')} at the "
+          f"{meta.get('level', '?')} level: {len(flight.t_s)} cycles, exit "
+          f"{meta.get('exit_reason', '?')}, median dt {flight.dt_s * 1e3:.1f} ms, "
+          f"steady state t >= {ss_from:g} s")
+    print(M.table({label: metrics}))
+    print(f"{'seg':>3} {'kind':<10} {'dur s':>7} {'RMSE m':>8} {'max|e| m':>9}")
+    for r in segs:
+        print(f"{r['segment']:>3} {r['kind']:<10} {r['duration_s']:7.2f} {r['rmse_m']:8.4f} "
+              f"{r['max_err_m']:9.4f}")
+    print(f"trajectory steady-state position RMSE: {traj_rmse:.4f} m")
+    print(f"wrote {out / 'metrics.json'}" + (f" and {len(figures)} figures" if figures else ""))
+    return 0

@@ -1,0 +1,132 @@
+"""Flight log round trip, crash tolerance and the `report` / `check` commands on known data."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from asmc_offboard.cli import main
+from asmc_offboard.errors import AsmcError
+from asmc_offboard.flightlog import (
+    COLUMN_INDEX, COLUMNS, PHASE_CODES, FlightLog, position_rmse_m, read_flight_log,
+    steady_state_mask,
+)
+from asmc_offboard.mission import SegmentKind
+
+
+def synthetic_rows(n: int = 500, dt: float = 0.02, err_x: float = 0.03):
+    """A hold (segment 0) then a trajectory (segment 1) with a constant 3 cm x error."""
+    rows = []
+    for k in range(n):
+        t = k * dt
+        row = [math.nan] * len(COLUMNS)
+        row[:5] = [100.0 + t, t, dt, 0 if t < 2.0 else 1,
+                   PHASE_CODES[SegmentKind.HOLD if t < 2.0 else SegmentKind.TRAJECTORY]]
+        ref = np.array([math.sin(0.5 * t), 1 - math.cos(0.5 * t), 1.0])
+        for j, a in enumerate("xyz"):
+            row[COLUMN_INDEX[f"ref_{a}_m"]] = ref[j]
+            row[COLUMN_INDEX[f"pos_{a}_m"]] = ref[j] + (err_x if a == "x" else 0.0)
+            row[COLUMN_INDEX[f"err_{a}_m"]] = err_x if a == "x" else 0.0
+            for name in (f"ref_v{a}_m_s", f"ref_a{a}_m_s2", f"vel_{a}_m_s", f"s_{a}",
+                         f"gamma_hat_{a}", f"c_hat_{a}", f"acc_cmd_{a}_m_s2"):
+                row[COLUMN_INDEX[name]] = 0.0
+        for a in ("roll", "pitch", "yaw"):
+            row[COLUMN_INDEX[f"{a}_rad"]] = 0.0
+            row[COLUMN_INDEX[f"rate_{a}_rad_s"]] = 0.0
+            row[COLUMN_INDEX[f"{a}_cmd_rad"]] = 0.0
+        row[COLUMN_INDEX["ref_yaw_rad"]] = 0.0
+        row[COLUMN_INDEX["thrust_n"]] = 6.38
+        row[COLUMN_INDEX["thrust_norm"]] = 0.5
+        row[COLUMN_INDEX["thrust_saturation"]] = 0
+        row[COLUMN_INDEX["link_age_s"]] = 0.001
+        rows.append(row)
+    return rows
+
+
+def write_log(directory, rows, **meta):
+    with FlightLog(directory, {"mission": "synthetic", "level": "attitude", **meta}) as log:
+        for r in rows:
+            log.write(r)
+    return directory
+
+
+def test_that_a_log_round_trips_with_nans_and_meta(tmp_path):
+    rows = synthetic_rows(50)
+    log = FlightLog(tmp_path / "l", {"mission": "m"}).open()
+    for r in rows:
+        log.write(r)
+    log.close(exit_reason="finished")
+    data, meta = read_flight_log(tmp_path / "l")
+    assert meta["rows"] == 50 and meta["exit_reason"] == "finished" and meta["mission"] == "m"
+    assert data["t_boot_s"][10] == pytest.approx(100.2)
+    assert math.isnan(data["torque_roll_n_m"][0])
+    assert list(data) == list(COLUMNS)
+
+
+def test_that_a_row_of_the_wrong_length_is_refused(tmp_path):
+    with FlightLog(tmp_path / "l") as log, pytest.raises(ValueError, match="expected"):
+        log.write([1.0, 2.0])
+
+
+def test_that_rows_reach_the_disk_before_close_and_a_torn_last_line_is_dropped(tmp_path):
+    log = FlightLog(tmp_path / "l", flush_every_s=0.0).open()
+    for r in synthetic_rows(20):
+        log.write(r)
+    # not closed (as after SIGKILL): the flushed rows are readable
+    text = (tmp_path / "l" / "flight.csv").read_text()
+    assert text.count("\n") == 21
+    (tmp_path / "l" / "flight.csv").write_text(text + "1.0,2.0,3")  # torn write
+    data, _ = read_flight_log(tmp_path / "l" / "flight.csv")
+    assert len(data["t_boot_s"]) == 20
+    log.close()
+
+
+def test_that_a_missing_or_foreign_file_is_named(tmp_path):
+    with pytest.raises(AsmcError, match="no flight log here"):
+        read_flight_log(tmp_path)
+    (tmp_path / "flight.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(AsmcError, match="not an asmc-offboard flight log"):
+        read_flight_log(tmp_path)
+
+
+def test_that_the_steady_state_window_skips_the_settling_and_the_exit():
+    data = {k: np.array(v) for k, v in zip(COLUMNS, zip(*synthetic_rows(500)))}
+    m = steady_state_mask(data, settle_s=4.0, trim_end_s=2.0)
+    t = data["t_mission_s"][m]
+    assert t[0] == pytest.approx(6.0) and t[-1] == pytest.approx(9.98 - 2.0)
+    assert position_rmse_m(data, m) == pytest.approx(0.03)
+
+
+def test_that_report_prints_the_simulate_metrics_and_writes_figures(tmp_path, capsys):
+    write_log(tmp_path / "log", synthetic_rows(500), exit_reason="finished")
+    rc = main(["report", str(tmp_path / "log"), "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["trajectory_steady_state_rmse_m"] == pytest.approx(0.03)
+    m = doc["controllers"]["asmc (attitude)"]
+    assert m["axes"]["x"]["rmse_m"] == pytest.approx(0.03)
+    assert m["axes"]["y"]["rmse_m"] == pytest.approx(0.0)
+    assert [s["kind"] for s in doc["segments"]] == ["hold", "trajectory"]
+    names = {p.name for p in (tmp_path / "log" / "report").glob("*.png")}
+    assert {"path_3d.png", "position.png", "errors.png", "controls.png", "gains.png"} <= names
+
+
+def test_that_check_validates_previews_and_reports_bad_missions(tmp_path, capsys):
+    rc = main(["check", "configs/missions/rising_circle.yaml", "--out", str(tmp_path / "p.png")])
+    out = capsys.readouterr().out
+    assert rc == 0 and "OK" in out and (tmp_path / "p.png").stat().st_size > 10_000
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("segments:\n  - {kind: takeoff, altitude_m: -1}\n")
+    assert main(["check", str(bad), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml: segment 0 (takeoff): key 'altitude_m'" in err
+    steep = tmp_path / "steep.yaml"
+    steep.write_text("segments:\n  - {kind: takeoff, altitude_m: 1}\n"
+                     "  - {kind: trajectory, shape: circle, radius_m: 3, omega_rad_s: 2.0,"
+                     " duration_s: 10}\nsafety: {max_speed_m_s: 10, geofence_enu_m:"
+                     " {x: [-9, 9], y: [-9, 9]}}\n")
+    assert main(["check", str(steep), "--no-plot"]) == 1
+    assert "INFEASIBLE: horizontal acceleration" in capsys.readouterr().out
