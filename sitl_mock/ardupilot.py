@@ -1,0 +1,314 @@
+"""ArduPilot Copter personality: mode numbers, parameters and GUIDED rules as Copter 4.7 SITL showed.
+
+Mode: one number in ``DO_SET_MODE.param2`` (or SET_MODE.custom_mode) and in HEARTBEAT
+``custom_mode``. Rules recorded from the real Copter (SPEC §6):
+
+* SET_ATTITUDE_TARGET acts only in GUIDED / GUIDED_NOGPS. ``q`` must be unit within 1e-3, the
+  body-rate ignore bits must be all set or all clear, otherwise the message is ignored. A target
+  with the throttle-ignore bit (e.g. type_mask 0x47) re-initialises guided mode: the copter brakes
+  to a position hold (GUIDED) or levels and holds height (GUIDED_NOGPS).
+* Thrust is a climb-rate request (0.5 holds, 1 = WPNAV_SPEED_UP, 0 = -WPNAV_SPEED_DN) unless
+  GUID_OPTIONS has bit 3 (value 8): then it is raw collective thrust hovering at MOT_THST_HOVER.
+* GUID_TIMEOUT after the last target the copter levels and holds height; horizontal velocity is
+  no longer controlled (it drifts).
+* No LOCAL_POSITION_NED and no GUIDED / LOITER / RTL / BRAKE (and no arming in them) before the
+  EKF has a GPS origin (``ready_after_s``). GUIDED_NOGPS, STABILIZE and ALT_HOLD work without it.
+* Auto-disarm about 2 s after touchdown in LAND / RTL; DISARM_DELAY when armed and never taking off.
+* Integer parameters travel cast to float. No GCS heartbeat is required (FS_GCS_ENABLE = 0).
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+from asmc_offboard.link.modes import AutopilotKind
+from sitl_mock import setpoints as spd
+from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind
+from sitl_mock.params import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
+                              MAV_PARAM_TYPE_REAL32, ParamEncoding, ParamSpec, ParamTable)
+from sitl_mock.protocol import mavlink as ml
+
+GUID_OPTION_THRUST = 8  # GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not climb rate
+QUAT_UNIT_TOL = 1e-3
+LAND_DISARM_S = 2.0  # recorded: disarm about 2 s after touchdown
+FORCE_MAGIC = 21196.0
+
+COPTER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("MOT_THST_HOVER", MAV_PARAM_TYPE_REAL32, 0.39, 0.125, 0.6875, "norm",
+              "hover throttle (SITL starts at 0.39)"),
+    ParamSpec("GUID_OPTIONS", MAV_PARAM_TYPE_INT32, 0, 0, 2047, "bitmask",
+              "guided options; bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust"),
+    ParamSpec("GUID_TIMEOUT", MAV_PARAM_TYPE_REAL32, 3.0, 0.1, 5.0, "s",
+              "guided attitude target timeout"),
+    ParamSpec("WPNAV_SPEED_UP", MAV_PARAM_TYPE_REAL32, 250.0, 10.0, 1000.0, "cm/s", "climb speed"),
+    ParamSpec("WPNAV_SPEED_DN", MAV_PARAM_TYPE_REAL32, 150.0, 10.0, 500.0, "cm/s",
+              "descent speed"),
+    ParamSpec("WPNAV_SPEED", MAV_PARAM_TYPE_REAL32, 1000.0, 20.0, 2000.0, "cm/s",
+              "horizontal speed (RTL)"),
+    ParamSpec("LAND_SPEED", MAV_PARAM_TYPE_INT16, 50, 30, 200, "cm/s", "final landing speed"),
+    ParamSpec("RTL_ALT", MAV_PARAM_TYPE_INT32, 1500, 200, 300000, "cm", "return height"),
+    ParamSpec("DISARM_DELAY", MAV_PARAM_TYPE_INT8, 10, 0, 127, "s",
+              "disarm when landed this long after arming (0 off)"),
+    ParamSpec("ARMING_CHECK", MAV_PARAM_TYPE_INT32, 1, 0, 1048575, "bitmask",
+              "pre-arm checks (0 skips the position check)"),
+    ParamSpec("FS_GCS_ENABLE", MAV_PARAM_TYPE_INT8, 0, 0, 7, "", "GCS failsafe (not emulated)"),
+    ParamSpec("SYSID_THISMAV", MAV_PARAM_TYPE_INT16, 1, 1, 255, "", "system id (read only here)"),
+    ParamSpec("PSC_VELZ_P", MAV_PARAM_TYPE_REAL32, 5.0, 1.0, 8.0, "1/s",
+              "vertical velocity P (climb-rate requests)"),
+    ParamSpec("PSC_VELZ_I", MAV_PARAM_TYPE_REAL32, 2.0, 0.0, 10.0, "1/s^2",
+              "vertical velocity I (mock: absorbs payload in climb-rate mode)"),
+)
+
+
+class CopterMode(enum.IntEnum):
+    STABILIZE = 0
+    ACRO = 1
+    ALT_HOLD = 2
+    AUTO = 3
+    GUIDED = 4
+    LOITER = 5
+    RTL = 6
+    LAND = 9
+    POSHOLD = 16
+    BRAKE = 17
+    GUIDED_NOGPS = 20
+
+
+_NEEDS_POSITION = {CopterMode.GUIDED, CopterMode.LOITER, CopterMode.RTL, CopterMode.BRAKE,
+                   CopterMode.POSHOLD, CopterMode.AUTO}
+_ARMABLE = {CopterMode.STABILIZE, CopterMode.ACRO, CopterMode.ALT_HOLD, CopterMode.GUIDED,
+            CopterMode.LOITER, CopterMode.POSHOLD, CopterMode.GUIDED_NOGPS}
+_GUIDED = {CopterMode.GUIDED, CopterMode.GUIDED_NOGPS}
+
+
+class CopterAutopilot(AutopilotCore):
+    """ArduPilot Copter as a MAVLink peer on its SITL serial0 (tcp 5760) link."""
+
+    kind = AutopilotKind.ARDUPILOT
+    mav_autopilot = ml.MAV_AUTOPILOT_ARDUPILOTMEGA
+    hover_param = "MOT_THST_HOVER"
+    flight_sw_version = (4 << 24) | (7 << 16) | (0 << 8) | 0  # 4.7.0-dev
+    capabilities = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                    | ml.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                    | ml.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+                    | ml.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                    | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                    | ml.MAV_PROTOCOL_CAPABILITY_MISSION_INT)
+
+    @staticmethod
+    def make_params() -> ParamTable:
+        return ParamTable(COPTER_PARAMS, ParamEncoding.C_CAST)
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.mode = CopterMode.STABILIZE
+        self.manual_thrust_norm = 0.0  # SITL's RC throttle rests at minimum
+        self.ignored_targets: dict[str, int] = {}
+        self.guided_reinits = 0
+        self.guided_timed_out = False
+
+    def custom_mode(self) -> int:
+        return int(self.mode)
+
+    def mode_name(self) -> str:
+        return self.mode.name
+
+    # --- modes -------------------------------------------------------------------------------
+
+    def _enter(self, mode: CopterMode, why: str) -> None:
+        old = self.mode.name
+        self.mode = mode
+        self.setpoint = None
+        self.guided_timed_out = False
+        nav = {CopterMode.STABILIZE: Nav.MANUAL, CopterMode.ACRO: Nav.MANUAL,
+               CopterMode.ALT_HOLD: Nav.ALT_HOLD, CopterMode.GUIDED: Nav.POS_HOLD,
+               CopterMode.GUIDED_NOGPS: Nav.ALT_HOLD, CopterMode.LOITER: Nav.POS_HOLD,
+               CopterMode.POSHOLD: Nav.POS_HOLD, CopterMode.BRAKE: Nav.POS_HOLD,
+               CopterMode.RTL: Nav.RETURN, CopterMode.LAND: Nav.LAND,
+               CopterMode.AUTO: Nav.POS_HOLD}[mode]
+        self.set_nav(nav)
+        self.event(f"mode {old} -> {mode.name} ({why})")
+
+    def set_mode(self, number: float) -> int:
+        try:
+            mode = CopterMode(int(number))
+        except ValueError:
+            return ml.MAV_RESULT_FAILED
+        if mode in _NEEDS_POSITION and not self.ready():
+            self.say(ml.MAV_SEVERITY_WARNING, f"Mode change to {mode.name} failed: requires position")
+            return ml.MAV_RESULT_FAILED
+        if mode == CopterMode.AUTO:
+            self.say(ml.MAV_SEVERITY_WARNING, "Mode change to AUTO failed: no mission")
+            return ml.MAV_RESULT_FAILED
+        if mode != self.mode:
+            self._enter(mode, "command")
+        return ml.MAV_RESULT_ACCEPTED
+
+    # --- guided targets ------------------------------------------------------------------------
+
+    def _ignore(self, reason: str) -> str:
+        self.ignored_targets[reason] = self.ignored_targets.get(reason, 0) + 1
+        return reason
+
+    def handle_attitude_target(self, msg: object, t_s: float) -> str:
+        if self.mode not in _GUIDED:
+            return self._ignore("not_guided")
+        f = spd.read_attitude_target(msg)
+        if f is None:
+            return self._ignore("non_finite")
+        if f.throttle_ignored:
+            self.guided_reinits += 1
+            self._enter(self.mode, "guided re-init: throttle ignored")
+            return self._ignore("throttle_ignored")
+        if not f.attitude_ignored and abs(f.q_norm() - 1.0) > QUAT_UNIT_TOL:
+            return self._ignore("non_unit_quaternion")
+        if f.rate_bits not in (0, spd.ATT_RATES_IGNORE):
+            return self._ignore("partial_rate_bits")
+        use_rates = f.attitude_ignored
+        if use_rates and f.rate_bits != 0:
+            return self._ignore("nothing_to_track")
+        sp = spd.attitude_setpoint(f, t_s, float(np.clip(f.thrust, 0.0, 1.0)), use_rates)
+        self.setpoint = sp
+        self.guided_timed_out = False
+        if self.nav is not Nav.EXTERNAL:
+            self.set_nav(Nav.EXTERNAL)
+        return "ok"
+
+    def handle_position_target(self, msg: object, t_s: float) -> str:
+        if self.mode != CopterMode.GUIDED:
+            return self._ignore("not_guided")
+        sp = spd.position_setpoint(msg, t_s, float(self.st.euler_rad[2]))
+        if sp is None:
+            return self._ignore("unusable_position_target")
+        self.setpoint = sp
+        if self.nav is not Nav.EXTERNAL:
+            self.set_nav(Nav.EXTERNAL)
+        return "ok"
+
+    def thrust_is_thrust(self) -> bool:
+        return bool(self.params.get_int("GUID_OPTIONS") & GUID_OPTION_THRUST)
+
+    def external_command(self, sp: Setpoint, dt_s: float) -> None:
+        if sp.kind is SetpointKind.POSITION:
+            spd.command_position_setpoint(self.sim, sp, self.st)
+            return
+        if self.guided_timed_out:
+            # levelled, holding height, horizontal velocity uncontrolled
+            thrust_n = self.climb_rate_thrust_n(0.0, dt_s, self.params.get("PSC_VELZ_P"),
+                                                self.params.get("PSC_VELZ_I"))
+            self.sim.command_attitude(0.0, 0.0, float(sp.euler_enu_rad[2]), thrust_n)
+            return
+        if self.thrust_is_thrust():
+            thrust_n = self.thrust_norm_to_n(sp.thrust_norm)
+        else:
+            thrust_n = self.climb_rate_thrust_n(self.climb_rate_request_m_s(sp.thrust_norm), dt_s,
+                                                self.params.get("PSC_VELZ_P"),
+                                                self.params.get("PSC_VELZ_I"))
+            if self.landed() and sp.thrust_norm <= 0.5:
+                self.sim.command_motors_off()
+                return
+        if sp.kind is SetpointKind.RATES:
+            self.sim.command_body_rates(sp.rates_flu_rad_s, thrust_n)
+        else:
+            self.command_external_attitude(sp, thrust_n)
+
+    def climb_rate_request_m_s(self, thrust_norm: float) -> float:
+        """Copter's reading of the thrust field without GUID_OPTIONS bit 3 (0.5 = hold)."""
+        if thrust_norm >= 0.5:
+            return (thrust_norm - 0.5) * 2.0 * self.params.get("WPNAV_SPEED_UP") / 100.0
+        return (thrust_norm - 0.5) * 2.0 * self.params.get("WPNAV_SPEED_DN") / 100.0
+
+    def check_failsafes(self, t_s: float) -> None:
+        self.t_s = t_s
+        sp = self.setpoint
+        if (self.mode in _GUIDED and sp is not None and sp.kind is not SetpointKind.POSITION
+                and not self.guided_timed_out
+                and t_s - sp.t_s > self.params.get("GUID_TIMEOUT")):
+            self.guided_timed_out = True
+            self.event(f"guided timeout: last target {sp.t_s:.3f} s, levelling")
+
+    # --- arming ------------------------------------------------------------------------------
+
+    def arm_request(self, force: bool) -> int:
+        if self.armed:
+            return ml.MAV_RESULT_ACCEPTED
+        if not force and self.params.get_int("ARMING_CHECK") != 0:
+            if self.mode not in _ARMABLE:
+                self.say(ml.MAV_SEVERITY_CRITICAL, f"Arm: Mode not armable")
+                return ml.MAV_RESULT_FAILED
+            if self.mode in _NEEDS_POSITION and not self.ready():
+                self.say(ml.MAV_SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
+                return ml.MAV_RESULT_FAILED
+        self.arm("command")
+        self._enter(self.mode, "armed")
+        return ml.MAV_RESULT_ACCEPTED
+
+    def disarm_request(self, force: bool) -> int:
+        if not self.armed:
+            return ml.MAV_RESULT_ACCEPTED
+        if not self.landed() and not force:
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Disarm: vehicle is flying")
+            return ml.MAV_RESULT_FAILED
+        self.disarm("command" + (" (forced)" if force else ""))
+        return ml.MAV_RESULT_ACCEPTED
+
+    def prearm_disarm_delay_s(self) -> float:
+        return float(self.params.get_int("DISARM_DELAY"))
+
+    def land_disarm_delay_s(self) -> float:
+        if self.mode in (CopterMode.LAND, CopterMode.RTL):
+            return LAND_DISARM_S
+        return float(self.params.get_int("DISARM_DELAY"))
+
+    def climb_speed_m_s(self) -> float:
+        return self.params.get("WPNAV_SPEED_UP") / 100.0
+
+    def land_speed_m_s(self) -> float:
+        return self.params.get_int("LAND_SPEED") / 100.0
+
+    def cruise_speed_m_s(self) -> float:
+        return self.params.get("WPNAV_SPEED") / 100.0
+
+    def return_height_m(self) -> float:
+        return self.params.get_int("RTL_ALT") / 100.0
+
+    def on_takeoff_complete(self) -> None:
+        self.set_nav(Nav.POS_HOLD, self._target_pos)  # stays in GUIDED, holding
+
+    # --- commands ----------------------------------------------------------------------------
+
+    def handle_command(self, command: int, p: tuple[float, ...], home_alt_amsl_m: float) -> list[int]:
+        if command == ml.MAV_CMD_DO_SET_MODE:
+            if not int(_num(p[0])) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return [ml.MAV_RESULT_FAILED]
+            return [self.set_mode(_num(p[1]))]
+        if command == ml.MAV_CMD_COMPONENT_ARM_DISARM:
+            force = abs(_num(p[1]) - FORCE_MAGIC) < 0.5
+            return [self.arm_request(force) if _num(p[0]) >= 0.5 else self.disarm_request(force)]
+        if command == ml.MAV_CMD_NAV_TAKEOFF:
+            return [self._takeoff(_num(p[6]))]
+        if command == ml.MAV_CMD_NAV_LAND:
+            return [self.set_mode(CopterMode.LAND)]
+        if command == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return [self.set_mode(CopterMode.RTL)]
+        return [ml.MAV_RESULT_UNSUPPORTED]
+
+    def _takeoff(self, height_m: float) -> int:
+        if self.mode != CopterMode.GUIDED or not self.armed or not self.landed():
+            return ml.MAV_RESULT_FAILED
+        self.start_takeoff(max(height_m, 0.5))
+        self.event(f"guided takeoff to {height_m:.2f} m")
+        return ml.MAV_RESULT_ACCEPTED
+
+    def system_status(self) -> int:
+        return ml.MAV_STATE_ACTIVE if self.armed else ml.MAV_STATE_STANDBY
+
+
+def _num(v: float) -> float:
+    return float(v) if v == v else 0.0
+
+
+__all__ = ["CopterAutopilot", "CopterMode", "COPTER_PARAMS", "MAV_PARAM_TYPE_INT8",
+           "MAV_PARAM_TYPE_INT16"]

@@ -1,0 +1,98 @@
+"""Everything that configures one mock vehicle, validated once (CLI and in-process use alike)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.vehicle_sim import InnerLoopKind
+from sitl_mock.protocol import validate_connection_string
+from sitl_mock.telemetry import ARDUPILOT_HOME, PX4_HOME, Home
+
+SCENARIOS = ("none", "A", "B", "C")
+DEFAULT_CONNECT = {AutopilotKind.PX4: "udpout:127.0.0.1:14540",
+                   AutopilotKind.ARDUPILOT: "tcpin:127.0.0.1:5760"}
+DEFAULT_READY_AFTER_S = {AutopilotKind.PX4: 2.0, AutopilotKind.ARDUPILOT: 5.0}
+NOISE_KEYS = ("pos_m", "vel_m_s", "att_rad", "rate_rad_s")
+
+
+@dataclass(frozen=True)
+class MockOptions:
+    """Configuration of a `MockVehicle`.
+
+    ``speedup``: simulated seconds per wall second. ``tick_s``: the autopilot tick (commands and
+    setpoints received are applied at the next tick; physics always steps at ``physics_dt_s``).
+    ``ready_after_s``: sim time after boot at which GPS/EKF/home become valid (None: personality
+    default, PX4 2 s, ArduPilot 5 s; the real SITLs took ~10 s and ~40 s).
+    ``wait_for_client``: hold the clock at 0 until a client is heard (ArduPilot SITL does this;
+    default on for ArduPilot when every link is a server link).
+    """
+
+    autopilot: AutopilotKind = AutopilotKind.PX4
+    connect: tuple[str, ...] = ()
+    speedup: float = 1.0
+    scenario: str = "none"
+    inner: InnerLoopKind = InnerLoopKind.ASMC
+    seed: int = 0
+    noise_std: dict[str, float] = field(default_factory=dict)
+    signing_key: bytes | None = None
+    home: Home | None = None
+    ready_after_s: float | None = None
+    tick_s: float = 0.002
+    physics_dt_s: float = 0.001
+    wait_for_client: bool | None = None
+    log_path: Path | None = None
+    log_every_s: float = 0.01
+    system_id: int = 1
+    component_id: int = 1
+    max_sim_s: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "autopilot", AutopilotKind.parse(self.autopilot)
+                           if not isinstance(self.autopilot, AutopilotKind) else self.autopilot)
+        object.__setattr__(self, "inner", InnerLoopKind(self.inner))
+        conns = self.connect or (DEFAULT_CONNECT[self.autopilot],)
+        object.__setattr__(self, "connect", tuple(validate_connection_string(c) for c in conns))
+        if not (math.isfinite(self.speedup) and 0.01 <= self.speedup <= 1000.0):
+            raise ValueError(f"speedup = {self.speedup!r}; allowed 0.01 .. 1000")
+        if self.scenario not in SCENARIOS:
+            raise ValueError(f"scenario = {self.scenario!r}; allowed {', '.join(SCENARIOS)}")
+        unknown = set(self.noise_std) - set(NOISE_KEYS)
+        if unknown or any(not (v >= 0.0 and math.isfinite(v)) for v in self.noise_std.values()):
+            raise ValueError(f"noise_std {self.noise_std!r}: keys from {', '.join(NOISE_KEYS)}, "
+                             "values finite and >= 0")
+        if not 1e-4 <= self.physics_dt_s <= 0.01:
+            raise ValueError(f"physics_dt_s = {self.physics_dt_s}; allowed 1e-4 .. 0.01")
+        ratio = self.tick_s / self.physics_dt_s
+        if not (1.0 <= ratio <= 50.0 and abs(ratio - round(ratio)) < 1e-9):
+            raise ValueError(f"tick_s = {self.tick_s}: must be 1..50 whole physics steps of "
+                             f"{self.physics_dt_s} s")
+        if self.ready_after_s is not None and not 0.0 <= self.ready_after_s <= 600.0:
+            raise ValueError(f"ready_after_s = {self.ready_after_s}; allowed 0 .. 600 s")
+        if not 1 <= self.system_id <= 255 or not 1 <= self.component_id <= 255:
+            raise ValueError("system_id and component_id must be in 1..255")
+        if self.signing_key is not None and len(self.signing_key) != 32:
+            raise ValueError("signing_key must be 32 bytes (see sitl_mock.signing.load_key)")
+        if self.log_every_s <= 0.0:
+            raise ValueError(f"log_every_s = {self.log_every_s}; must be > 0")
+
+    @property
+    def resolved_home(self) -> Home:
+        if self.home is not None:
+            return self.home
+        return PX4_HOME if self.autopilot is AutopilotKind.PX4 else ARDUPILOT_HOME
+
+    @property
+    def resolved_ready_after_s(self) -> float:
+        if self.ready_after_s is not None:
+            return float(self.ready_after_s)
+        return DEFAULT_READY_AFTER_S[self.autopilot]
+
+    @property
+    def resolved_wait_for_client(self) -> bool:
+        if self.wait_for_client is not None:
+            return self.wait_for_client
+        servers = all(c.startswith(("tcpin", "udpin")) for c in self.connect)
+        return self.autopilot is AutopilotKind.ARDUPILOT and servers

@@ -1,0 +1,352 @@
+"""PX4 personality: mode encoding, parameters and command rules as PX4 v1.16 SITL showed them.
+
+Mode: ``DO_SET_MODE(param1 = CUSTOM_MODE_ENABLED, param2 = main, param3 = sub)``; HEARTBEAT
+``custom_mode = main << 16 | sub << 24``. Rules recorded from the real PX4 (SPEC §6):
+
+* DO_SET_MODE to OFFBOARD is accepted while disarmed with no setpoint stream, but arming in
+  OFFBOARD is refused (TEMPORARILY_REJECTED, no STATUSTEXT) until SET_ATTITUDE_TARGET /
+  SET_POSITION_TARGET_LOCAL_NED has streamed for `OFFBOARD_STREAM_MIN_S`.
+* Every DO_SET_MODE is acknowledged twice.
+* In OFFBOARD, armed, with no setpoint for COM_OF_LOSS_T, the vehicle switches to the mode
+  COM_OBL_RC_ACT names (0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold, 6 Terminate,
+  7 Disarm) and says so in a STATUSTEXT carrying both sim times in ms.
+* Thrust is raw collective thrust 0..1, hovering at MPC_THR_HOVER.
+* COM_DISARM_PRFLT: disarm when no takeoff this long after arming; COM_DISARM_LAND after landing.
+* Integer parameters travel byte-wise in PARAM_VALUE.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+from asmc_offboard.link.modes import AutopilotKind
+from sitl_mock import setpoints as spd
+from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind
+from sitl_mock.params import (MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, ParamEncoding,
+                              ParamSpec, ParamTable)
+from sitl_mock.protocol import mavlink as ml
+
+OFFBOARD_STREAM_MIN_S = 1.0  # setpoints must have streamed this long before arming in OFFBOARD
+MODE_ACK_COPIES = 2
+FORCE_MAGIC = 21196.0
+
+PX4_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("MPC_THR_HOVER", MAV_PARAM_TYPE_REAL32, 0.5, 0.1, 0.8, "norm", "hover thrust"),
+    ParamSpec("COM_OF_LOSS_T", MAV_PARAM_TYPE_REAL32, 1.0, 0.0, 60.0, "s",
+              "offboard setpoint loss timeout"),
+    ParamSpec("COM_OBL_RC_ACT", MAV_PARAM_TYPE_INT32, 0, 0, 7, "",
+              "offboard loss action: 0 Pos 1 Alt 2 Manual 3 RTL 4 Land 5 Hold 6 Term 7 Disarm"),
+    ParamSpec("COM_DISARM_PRFLT", MAV_PARAM_TYPE_REAL32, 10.0, -1.0, 20.0, "s",
+              "disarm if no takeoff after arming (<= 0 off)"),
+    ParamSpec("COM_DISARM_LAND", MAV_PARAM_TYPE_REAL32, 2.0, -1.0, 20.0, "s",
+              "disarm after landing (<= 0 off)"),
+    ParamSpec("MIS_TAKEOFF_ALT", MAV_PARAM_TYPE_REAL32, 2.5, 0.0, 80.0, "m", "takeoff height"),
+    ParamSpec("MPC_TKO_SPEED", MAV_PARAM_TYPE_REAL32, 1.5, 1.0, 5.0, "m/s", "takeoff climb speed"),
+    ParamSpec("MPC_LAND_SPEED", MAV_PARAM_TYPE_REAL32, 0.7, 0.6, 2.0, "m/s", "landing speed"),
+    ParamSpec("MPC_XY_CRUISE", MAV_PARAM_TYPE_REAL32, 5.0, 3.0, 20.0, "m/s", "return speed"),
+    ParamSpec("RTL_RETURN_ALT", MAV_PARAM_TYPE_REAL32, 60.0, 0.0, 150.0, "m", "return height"),
+    ParamSpec("MAV_SYS_ID", MAV_PARAM_TYPE_INT32, 1, 1, 250, "", "system id (read only here)"),
+    ParamSpec("SYS_AUTOSTART", MAV_PARAM_TYPE_INT32, 1100, 0, 9999999, "", "airframe (SIH quad)"),
+    ParamSpec("NAV_DLL_ACT", MAV_PARAM_TYPE_INT32, 0, 0, 6, "", "GCS loss action (not emulated)"),
+    ParamSpec("COM_RC_IN_MODE", MAV_PARAM_TYPE_INT32, 4, 0, 4, "", "RC input (4: none)"),
+)
+
+
+class Px4Main(enum.IntEnum):
+    MANUAL = 1
+    ALTCTL = 2
+    POSCTL = 3
+    AUTO = 4
+    ACRO = 5
+    OFFBOARD = 6
+    STABILIZED = 7
+
+
+class Px4AutoSub(enum.IntEnum):
+    NONE = 0
+    READY = 1
+    TAKEOFF = 2
+    LOITER = 3
+    MISSION = 4
+    RTL = 5
+    LAND = 6
+
+
+# COM_OBL_RC_ACT value -> (main, sub) of the failsafe mode; 6/7 handled separately
+_OBL_ACTIONS = {0: (Px4Main.POSCTL, 0), 1: (Px4Main.ALTCTL, 0), 2: (Px4Main.STABILIZED, 0),
+                3: (Px4Main.AUTO, Px4AutoSub.RTL), 4: (Px4Main.AUTO, Px4AutoSub.LAND),
+                5: (Px4Main.AUTO, Px4AutoSub.LOITER)}
+_MANUAL_MAINS = (Px4Main.MANUAL, Px4Main.STABILIZED, Px4Main.ACRO)
+_NEEDS_POSITION = {(Px4Main.POSCTL, 0), (Px4Main.AUTO, Px4AutoSub.LOITER),
+                   (Px4Main.AUTO, Px4AutoSub.TAKEOFF), (Px4Main.AUTO, Px4AutoSub.RTL)}
+
+
+def px4_custom_mode(main: int, sub: int = 0) -> int:
+    return (int(main) << 16) | (int(sub) << 24)
+
+
+class Px4Autopilot(AutopilotCore):
+    """The PX4 multicopter as a MAVLink peer on its offboard link."""
+
+    kind = AutopilotKind.PX4
+    mav_autopilot = ml.MAV_AUTOPILOT_PX4
+    hover_param = "MPC_THR_HOVER"
+    flight_sw_version = (1 << 24) | (16 << 16) | (0 << 8) | 255  # 1.16.0 official
+    capabilities = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                    | ml.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                    | ml.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                    | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                    | ml.MAV_PROTOCOL_CAPABILITY_MISSION_INT)
+
+    @staticmethod
+    def make_params() -> ParamTable:
+        return ParamTable(PX4_PARAMS, ParamEncoding.BYTEWISE)
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.main = Px4Main.POSCTL
+        self.sub = 0
+        self.manual_thrust_norm = self.hover_norm()  # centred throttle stick hovers
+        self._stream_start_s: float | None = None
+        self._last_sp_s: float | None = None
+
+    # --- mode -------------------------------------------------------------------------------
+
+    def custom_mode(self) -> int:
+        return px4_custom_mode(self.main, self.sub)
+
+    def mode_name(self) -> str:
+        if self.main == Px4Main.AUTO:
+            return f"AUTO.{Px4AutoSub(self.sub).name}"
+        return Px4Main(self.main).name
+
+    def _enter(self, main: int, sub: int, why: str) -> None:
+        """Switch mode and start its behaviour (no checks: callers check)."""
+        old = self.mode_name()
+        self.main, self.sub = Px4Main(main), int(sub)
+        self.manual_thrust_norm = self.hover_norm()
+        if self.main == Px4Main.OFFBOARD:
+            self.set_nav(Nav.EXTERNAL)
+        elif self.main == Px4Main.ALTCTL:
+            self.set_nav(Nav.ALT_HOLD)
+        elif self.main in _MANUAL_MAINS:
+            self.set_nav(Nav.MANUAL)
+        elif (self.main, self.sub) == (Px4Main.AUTO, Px4AutoSub.TAKEOFF):
+            self._begin_takeoff(self.params.get("MIS_TAKEOFF_ALT"))
+        elif (self.main, self.sub) == (Px4Main.AUTO, Px4AutoSub.LAND):
+            self.set_nav(Nav.LAND)
+        elif (self.main, self.sub) == (Px4Main.AUTO, Px4AutoSub.RTL):
+            self.set_nav(Nav.RETURN)
+        else:
+            self.set_nav(Nav.POS_HOLD)
+        self.event(f"mode {old} -> {self.mode_name()} ({why})")
+
+    def _begin_takeoff(self, height_m: float) -> None:
+        if self.armed:
+            self.start_takeoff(height_m)
+        else:
+            self.set_nav(Nav.POS_HOLD)  # takes off when armed (see arm handling)
+        self._takeoff_height_m = float(height_m)
+
+    def on_takeoff_complete(self) -> None:
+        self._enter(Px4Main.AUTO, Px4AutoSub.LOITER, "takeoff complete")
+
+    def set_mode(self, main: int, sub: int) -> int:
+        """DO_SET_MODE / SET_MODE body; returns MAV_RESULT."""
+        try:
+            main = Px4Main(int(main))
+            sub = Px4AutoSub(int(sub)) if main == Px4Main.AUTO else 0
+        except ValueError:
+            return ml.MAV_RESULT_DENIED
+        if main == Px4Main.AUTO and sub in (Px4AutoSub.NONE, Px4AutoSub.READY):
+            sub = Px4AutoSub.LOITER
+        if main == Px4Main.AUTO and sub == Px4AutoSub.MISSION:
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Mission rejected: no mission uploaded")
+            return ml.MAV_RESULT_DENIED
+        if (main, sub) in _NEEDS_POSITION and not self.ready():
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Switching denied: no valid position estimate")
+            return ml.MAV_RESULT_TEMPORARILY_REJECTED
+        if main == Px4Main.OFFBOARD and self.armed and not self.stream_fresh():
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Switching to Offboard is currently not available")
+            return ml.MAV_RESULT_TEMPORARILY_REJECTED
+        if (main, sub) != (self.main, self.sub):
+            self._enter(main, sub, "command")
+        return ml.MAV_RESULT_ACCEPTED
+
+    # --- offboard stream ---------------------------------------------------------------------
+
+    def _note_setpoint(self, sp: Setpoint) -> None:
+        loss_t = self.params.get("COM_OF_LOSS_T")
+        if self._last_sp_s is None or sp.t_s - self._last_sp_s > loss_t:
+            self._stream_start_s = sp.t_s
+        self._last_sp_s = sp.t_s
+        self.setpoint = sp
+
+    def stream_fresh(self) -> bool:
+        return (self._last_sp_s is not None
+                and self.t_s - self._last_sp_s <= self.params.get("COM_OF_LOSS_T"))
+
+    def stream_duration_s(self) -> float:
+        if not self.stream_fresh() or self._stream_start_s is None:
+            return 0.0
+        return self.t_s - self._stream_start_s
+
+    def handle_attitude_target(self, msg: object, t_s: float) -> str:
+        """SET_ATTITUDE_TARGET; returns 'ok' or why it was ignored (for the counters)."""
+        f = spd.read_attitude_target(msg)
+        if f is None:
+            return "non_finite"
+        if f.attitude_ignored and f.rate_bits == spd.ATT_RATES_IGNORE:
+            return "nothing_to_track"
+        if f.throttle_ignored:
+            thrust = self.setpoint.thrust_norm if self.setpoint is not None else 0.0
+        elif f.type_mask & spd.ATT_THRUST_BODY_SET:
+            thrust = -f.thrust_body[2]
+        else:
+            thrust = f.thrust
+        thrust = float(np.clip(thrust, 0.0, 1.0))
+        try:
+            sp = spd.attitude_setpoint(f, t_s, thrust, use_rates=f.attitude_ignored)
+        except ValueError:
+            return "zero_quaternion"
+        self._note_setpoint(sp)
+        return "ok"
+
+    def handle_position_target(self, msg: object, t_s: float) -> str:
+        sp = spd.position_setpoint(msg, t_s, float(self.st.euler_rad[2]))
+        if sp is None:
+            return "unusable_position_target"
+        self._note_setpoint(sp)
+        return "ok"
+
+    def external_command(self, sp: Setpoint, dt_s: float) -> None:
+        if sp.kind is SetpointKind.POSITION:
+            spd.command_position_setpoint(self.sim, sp, self.st)
+            return
+        thrust_n = self.thrust_norm_to_n(sp.thrust_norm)
+        self.last_thrust_norm_cmd = sp.thrust_norm
+        if sp.kind is SetpointKind.RATES:
+            self.sim.command_body_rates(sp.rates_flu_rad_s, thrust_n)
+        else:
+            self.command_external_attitude(sp, thrust_n)
+
+    def check_failsafes(self, t_s: float) -> None:
+        self.t_s = t_s
+        if not (self.armed and self.main == Px4Main.OFFBOARD):
+            return
+        loss_t = self.params.get("COM_OF_LOSS_T")
+        last = self._last_sp_s if self._last_sp_s is not None else self.armed_at_s
+        if t_s - last <= loss_t:
+            return
+        action = self.params.get_int("COM_OBL_RC_ACT")
+        self.say(ml.MAV_SEVERITY_WARNING,
+                 f"Offboard lost: sp {last * 1e3:.0f} ms fs {t_s * 1e3:.0f} ms")
+        self.event(f"offboard loss failsafe: last setpoint {last:.3f} s, action {action}")
+        self.setpoint = None
+        if action == 6:
+            self.say(ml.MAV_SEVERITY_EMERGENCY, "Failsafe: flight termination")
+            self.disarm("termination")
+            self._enter(Px4Main.AUTO, Px4AutoSub.LOITER, "failsafe termination")
+        elif action == 7:
+            self.disarm("offboard loss")
+            self._enter(Px4Main.POSCTL, 0, "failsafe disarm")
+        else:
+            main, sub = _OBL_ACTIONS[action]
+            if (main, sub) in _NEEDS_POSITION and not self.ready():
+                main, sub = Px4Main.AUTO, Px4AutoSub.LAND
+            self._enter(main, sub, "failsafe offboard loss")
+
+    # --- arming ------------------------------------------------------------------------------
+
+    def arm_request(self, force: bool) -> int:
+        if self.armed:
+            return ml.MAV_RESULT_ACCEPTED
+        if not force:
+            if self.main == Px4Main.OFFBOARD and self.stream_duration_s() < OFFBOARD_STREAM_MIN_S:
+                return ml.MAV_RESULT_TEMPORARILY_REJECTED  # as recorded: no STATUSTEXT
+            if not self.ready():
+                self.say(ml.MAV_SEVERITY_CRITICAL, "Arming denied: no valid position estimate")
+                return ml.MAV_RESULT_TEMPORARILY_REJECTED
+            if (self.main, self.sub) in {(Px4Main.AUTO, Px4AutoSub.LAND),
+                                         (Px4Main.AUTO, Px4AutoSub.RTL)}:
+                self.say(ml.MAV_SEVERITY_CRITICAL, "Arming denied: not in an armable mode")
+                return ml.MAV_RESULT_TEMPORARILY_REJECTED
+        self.arm("command")
+        if (self.main, self.sub) == (Px4Main.AUTO, Px4AutoSub.TAKEOFF):
+            self.start_takeoff(getattr(self, "_takeoff_height_m", self.params.get("MIS_TAKEOFF_ALT")))
+        else:
+            self._enter(self.main, self.sub, "armed")
+        return ml.MAV_RESULT_ACCEPTED
+
+    def disarm_request(self, force: bool) -> int:
+        if not self.armed:
+            return ml.MAV_RESULT_ACCEPTED
+        if not self.landed() and not force:
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
+            return ml.MAV_RESULT_TEMPORARILY_REJECTED
+        self.disarm("command" + (" (forced)" if force else ""))
+        return ml.MAV_RESULT_ACCEPTED
+
+    def prearm_disarm_delay_s(self) -> float:
+        return self.params.get("COM_DISARM_PRFLT")
+
+    def land_disarm_delay_s(self) -> float:
+        return self.params.get("COM_DISARM_LAND")
+
+    def climb_speed_m_s(self) -> float:
+        return self.params.get("MPC_TKO_SPEED")
+
+    def land_speed_m_s(self) -> float:
+        return self.params.get("MPC_LAND_SPEED")
+
+    def cruise_speed_m_s(self) -> float:
+        return self.params.get("MPC_XY_CRUISE")
+
+    def return_height_m(self) -> float:
+        return self.params.get("RTL_RETURN_ALT")
+
+    # --- commands ----------------------------------------------------------------------------
+
+    def handle_command(self, command: int, p: tuple[float, ...], home_alt_amsl_m: float) -> list[int]:
+        """Flight commands; returns one MAV_RESULT per COMMAND_ACK to send (DO_SET_MODE: two)."""
+        if command == ml.MAV_CMD_DO_SET_MODE:
+            if not int(_num(p[0])) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return [ml.MAV_RESULT_DENIED] * MODE_ACK_COPIES
+            return [self.set_mode(_num(p[1]), _num(p[2]))] * MODE_ACK_COPIES
+        if command == ml.MAV_CMD_COMPONENT_ARM_DISARM:
+            force = abs(_num(p[1]) - FORCE_MAGIC) < 0.5
+            return [self.arm_request(force) if _num(p[0]) >= 0.5 else self.disarm_request(force)]
+        if command == ml.MAV_CMD_NAV_TAKEOFF:
+            return [self._takeoff_command(p[6], home_alt_amsl_m)]
+        if command == ml.MAV_CMD_NAV_LAND:
+            return [self.set_mode(Px4Main.AUTO, Px4AutoSub.LAND)]
+        if command == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return [self.set_mode(Px4Main.AUTO, Px4AutoSub.RTL)]
+        if command == ml.MAV_CMD_DO_FLIGHTTERMINATION:
+            if _num(p[0]) >= 0.5:
+                self.say(ml.MAV_SEVERITY_EMERGENCY, "Flight termination active")
+                self.disarm("termination")
+            return [ml.MAV_RESULT_ACCEPTED]
+        return [ml.MAV_RESULT_UNSUPPORTED]
+
+    def _takeoff_command(self, alt_amsl_m: float, home_alt_amsl_m: float) -> int:
+        if not self.ready():
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Takeoff denied: no valid position estimate")
+            return ml.MAV_RESULT_TEMPORARILY_REJECTED
+        height = self.params.get("MIS_TAKEOFF_ALT")
+        if alt_amsl_m == alt_amsl_m and abs(alt_amsl_m) < 1e6:  # finite: AMSL altitude
+            height = max(alt_amsl_m - home_alt_amsl_m, 0.5)
+        self.main, self.sub = Px4Main.AUTO, Px4AutoSub.TAKEOFF
+        self._begin_takeoff(height)
+        self.event(f"mode -> AUTO.TAKEOFF to {height:.2f} m")
+        return ml.MAV_RESULT_ACCEPTED
+
+    def system_status(self) -> int:
+        return ml.MAV_STATE_ACTIVE if self.armed else ml.MAV_STATE_STANDBY
+
+
+def _num(v: float) -> float:
+    """A command parameter as a number: NaN (MAVSDK's 'unset') reads as 0."""
+    return float(v) if v == v else 0.0

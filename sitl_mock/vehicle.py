@@ -1,0 +1,285 @@
+"""`MockVehicle`: the mock autopilot as one object (links + autopilot + physics + clock).
+
+Use it in-process::
+
+    with MockVehicle(MockOptions(autopilot="px4", connect=("udpout:127.0.0.1:14540",),
+                                 speedup=10)) as v:
+        ...            # a client talks to it over the socket; v.counters(), v.events()
+
+or through the CLI (`sitl_mock.cli`), which calls `run()` in the main thread.
+
+The loop, one autopilot tick at a time (``tick_s`` of simulated time, default 2 ms):
+
+1. read every link; messages that passed the protocol checks are applied *now*, at the current
+   sim time ``t`` (their effects start with this tick);
+2. the personality checks its failsafes at ``t``, then the autopilot sets the held command;
+3. the physics advances ``tick_s`` in 1 kHz steps (`VehicleSim.advance`);
+4. telemetry due at the new sim time is sent.
+
+Pacing: sim time runs ``speedup`` x wall time. When ahead, the loop sleeps in ``select`` (waking as
+soon as a packet arrives); when the machine cannot keep up, it runs as fast as it can and
+re-anchors the clock instead of bursting later (counted as ``overruns``). The simulation itself
+never depends on wall time: the same commands applied at the same sim ticks give the same flight
+at any speedup; only *when* (in sim time) a client's packet lands depends on speedup x latency.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import threading
+import time
+from pathlib import Path
+
+from asmc_offboard.config import load_vehicle
+from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.vehicle_sim import VehicleSim
+from sitl_mock.ardupilot import CopterAutopilot
+from sitl_mock.autopilot import AutopilotCore, AutopilotEvent
+from sitl_mock.handlers import MessageHandlers
+from sitl_mock.options import MockOptions
+from sitl_mock.protocol import VehicleLink, mavlink as ml, wait_readable
+from sitl_mock.px4 import Px4Autopilot
+from sitl_mock.signing import enable_signing
+from sitl_mock.streams import (ARDUPILOT_DEFAULT_RATES_HZ, PX4_DEFAULT_RATES_HZ,
+                               StreamScheduler)
+from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
+
+REANCHOR_LAG_S = 0.25  # wall seconds behind schedule before the clock is re-anchored
+_STOP_JOIN_TIMEOUT_S = 5.0
+
+
+def _make_sim(opts: MockOptions) -> VehicleSim:
+    vehicle = load_vehicle()
+    profile = None
+    if opts.scenario != "none":
+        from asmc_offboard.scenarios import load_scenario
+        profile = load_scenario(opts.scenario, nominal_mass_kg=vehicle.mass_kg).profile
+    sim = VehicleSim(vehicle, inner=opts.inner, profile=profile, dt_s=opts.physics_dt_s,
+                     seed=opts.seed, noise_std=dict(opts.noise_std) or None)
+    sim.reset(pos_enu_m=(0.0, 0.0, 0.0), yaw_rad=0.0)
+    return sim
+
+
+class MockVehicle:
+    """A PX4 or ArduPilot look-alike flying `VehicleSim`; sockets open in `start()`/`run()`."""
+
+    def __init__(self, options: MockOptions) -> None:
+        self.options = options
+        self.sim = _make_sim(options)
+        cls = Px4Autopilot if options.autopilot is AutopilotKind.PX4 else CopterAutopilot
+        params = cls.make_params()
+        self.ap: AutopilotCore = cls(self.sim, self.sim.vehicle, params,
+                                     options.resolved_ready_after_s)
+        rates = (PX4_DEFAULT_RATES_HZ if options.autopilot is AutopilotKind.PX4
+                 else ARDUPILOT_DEFAULT_RATES_HZ)
+        self.links = [VehicleLink(c, options.system_id, options.component_id)
+                      for c in options.connect]
+        self.streams = [StreamScheduler(rates, SUPPORTED) for _ in self.links]
+        self.telemetry = TelemetryBuilder(self.ap, options.resolved_home)
+        self.handlers = MessageHandlers(self)
+        self.overruns = 0
+        self.ticks = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._error: BaseException | None = None
+        self._log_file = None
+        self._log_writer = None
+        self._next_log_s = 0.0
+        self._events_logged = 0
+        self.clock_started = False
+
+    # --- lifecycle -----------------------------------------------------------------------------
+
+    def open(self) -> None:
+        """Open all sockets (OSError if a port is taken); idempotent."""
+        for link in self.links:
+            link.open()
+            if self.options.signing_key is not None:
+                enable_signing(link.mav, self.options.signing_key)
+        if self.options.log_path is not None and self._log_file is None:
+            self._open_log(Path(self.options.log_path))
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()
+        if self._log_file is not None:
+            self._write_events()
+            self._log_file.close()
+            self._log_file = None
+
+    def start(self) -> MockVehicle:
+        """Open the sockets and run the loop in a daemon thread."""
+        self.open()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._thread_main, name="sitl-mock", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the loop (within one tick), join the thread, close the sockets."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=_STOP_JOIN_TIMEOUT_S)
+            self._thread = None
+        self.close()
+        if self._error is not None:
+            err, self._error = self._error, None
+            raise RuntimeError("sitl-mock loop failed") from err
+
+    def __enter__(self) -> MockVehicle:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _thread_main(self) -> None:
+        try:
+            self.run()
+        except BaseException as exc:  # noqa: BLE001 - re-raised from stop()
+            self._error = exc
+
+    def request_stop(self) -> None:
+        self._stop.set()
+
+    # --- observation (thread-safe snapshots for tests and the CLI) -----------------------------
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.sim.t_s
+
+    def counters(self) -> dict[str, int]:
+        """Protocol counters summed over links, plus autopilot-level rejections."""
+        with self._lock:
+            total: dict[str, int] = {}
+            for link in self.links:
+                for k, v in link.counters.as_dict().items():
+                    total[k] = total.get(k, 0) + v
+            total["dropped_total"] = sum(lnk.counters.dropped_total() for lnk in self.links)
+            for k, v in self.handlers.rejected.items():
+                total[f"rejected_{k}"] = v
+            total["overruns"] = self.overruns
+            return total
+
+    def events(self) -> list[AutopilotEvent]:
+        with self._lock:
+            return list(self.ap.events)
+
+    # --- the loop ------------------------------------------------------------------------------
+
+    def run(self) -> None:
+        """Run until `request_stop()` / `stop()` (or ``max_sim_s`` of sim time)."""
+        self.open()
+        opts = self.options
+        tick = opts.tick_s
+        wall0: float | None = None
+        sim0 = 0.0
+        if not opts.resolved_wait_for_client:
+            self.clock_started = True
+        while not self._stop.is_set():
+            received = self._poll()
+            if not self.clock_started:
+                if received or any(lnk.has_peer for lnk in self.links):
+                    self.clock_started = True
+                else:
+                    wait_readable(self.links, 0.05)
+                    continue
+            if wall0 is None:
+                wall0, sim0 = time.monotonic(), self.sim.t_s
+            with self._lock:
+                self._tick(tick)
+            if opts.max_sim_s is not None and self.sim.t_s >= opts.max_sim_s:
+                break
+            target_wall = wall0 + (self.sim.t_s - sim0) / opts.speedup
+            now = time.monotonic()
+            if now < target_wall:
+                wait_readable(self.links, target_wall - now)
+            elif now - target_wall > REANCHOR_LAG_S:
+                self.overruns += 1
+                wall0, sim0 = now, self.sim.t_s
+
+    def _poll(self) -> int:
+        n = 0
+        for i, link in enumerate(self.links):
+            msgs = link.poll(i)
+            n += len(msgs)
+            if msgs:
+                with self._lock:
+                    self.ap.t_s = self.sim.t_s
+                    for rm in msgs:
+                        self.handlers.dispatch(rm.link_index, rm.msg)
+        return n
+
+    def _tick(self, tick_s: float) -> None:
+        ap = self.ap
+        t = self.sim.t_s
+        ap.t_s = t
+        ap.check_failsafes(t)
+        ap.update(t, tick_s)
+        self.sim.advance(tick_s)
+        self.ticks += 1
+        ap.t_s = self.sim.t_s
+        ap.st = self.sim.state()
+        self._send_due()
+        self._flush_statustexts()
+        if self._log_writer is not None and ap.t_s >= self._next_log_s - 1e-9:
+            self._log_row()
+            self._next_log_s += self.options.log_every_s
+
+    def _send_due(self) -> None:
+        t = self.ap.t_s
+        mode_before = getattr(self, "_last_mode", None)
+        mode_now = (self.ap.custom_mode(), self.ap.armed)
+        for link, sched in zip(self.links, self.streams):
+            due = sched.due(t)
+            if mode_before is not None and mode_now != mode_before:
+                # a mode/arming change shows in HEARTBEAT at once, not up to 1 s later
+                if ml.MAVLINK_MSG_ID_HEARTBEAT not in due:
+                    due.append(ml.MAVLINK_MSG_ID_HEARTBEAT)
+            for msg_id in due:
+                msg = self.telemetry.build(msg_id)
+                if msg is not None:
+                    link.send(msg)
+        self._last_mode = mode_now
+
+    def _flush_statustexts(self) -> None:
+        if not self.ap.statustexts:
+            return
+        texts, self.ap.statustexts = self.ap.statustexts, []
+        for severity, text in texts:
+            msg = ml.MAVLink_statustext_message(severity, text.encode("ascii", "replace")[:50])
+            for link in self.links:
+                link.send(msg)
+
+    def send_to(self, link_index: int, msg: object) -> None:
+        self.links[link_index].send(msg)
+
+    # --- trajectory log ------------------------------------------------------------------------
+
+    _LOG_FIELDS = ("t_s", "x_enu_m", "y_enu_m", "z_enu_m", "vx_enu_m_s", "vy_enu_m_s",
+                   "vz_enu_m_s", "roll_rad", "pitch_rad", "yaw_rad", "thrust_n", "armed", "nav",
+                   "mode")
+
+    def _open_log(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._log_file = path.open("w", newline="", encoding="utf-8")
+        self._log_writer = csv.writer(self._log_file)
+        self._log_writer.writerow(self._LOG_FIELDS)
+
+    def _log_row(self) -> None:
+        st, ap = self.ap.st, self.ap
+        self._log_writer.writerow(
+            [f"{ap.t_s:.4f}", *(f"{v:.6f}" for v in st.pos_enu_m),
+             *(f"{v:.6f}" for v in st.vel_enu_m_s), *(f"{v:.6f}" for v in st.euler_rad),
+             f"{st.thrust_n:.5f}", int(ap.armed), ap.nav.value, ap.mode_name()])
+
+    def _write_events(self) -> None:
+        path = Path(str(self.options.log_path) + ".events")
+        with path.open("w", encoding="utf-8") as f:
+            for ev in self.ap.events:
+                f.write(f"{ev.t_s:.4f},{ev.text}\n")
+
+
+def finite_or_none(v: float) -> float | None:
+    return v if math.isfinite(v) else None
