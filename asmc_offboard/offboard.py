@@ -61,7 +61,7 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
     path = Path(path) if path else DEFAULT_OFFBOARD
     sec = Section(read_yaml(path), path, "").section("offboard")
     sec.reject_unknown({"telemetry_rate_hz", "stream_before_s", "stale_after_s",
-                        "command_timeout_s", "arm_timeout_s", "land_timeout_s",
+                        "command_timeout_s", "arm_timeout_s", "land_timeout_s", "ready_timeout_s",
                         "idle_thrust_norm", "max_dt_s", "thrust", "rates"})
     thr = sec.section("thrust")
     thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
@@ -72,7 +72,8 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
         stream_before_s=sec.number("stream_before_s", 1.0, 10.0),
         stale_after_s=sec.number("stale_after_s", 0.05, 1.0),
         command_timeout_s=sec.number("command_timeout_s", 0.1, 30.0),
-        arm_timeout_s=sec.number("arm_timeout_s", 0.1, 60.0),
+        arm_timeout_s=sec.number("arm_timeout_s", 0.1, 120.0),
+        ready_timeout_s=sec.number("ready_timeout_s", 0.1, 600.0),
         land_timeout_s=sec.number("land_timeout_s", 0.0, 600.0),
         idle_thrust_norm=sec.number("idle_thrust_norm", 0.0, 0.3),
     )

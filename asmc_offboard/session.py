@@ -122,9 +122,10 @@ class SessionOptions:
     level: CommandLevel = CommandLevel.ATTITUDE
     telemetry_rate_hz: float = 100.0
     stream_before_s: float = 1.2  # vehicle time of idle setpoints before asking for the mode
+    ready_timeout_s: float = 60.0  # wall time to wait for the first position + attitude sample
     stale_after_s: float = 0.5  # wall time without a fresh sample that ends the flight
     command_timeout_s: float = 3.0
-    arm_timeout_s: float = 8.0  # wall time to keep retrying a temporarily rejected arm
+    arm_timeout_s: float = 20.0  # wall time to keep retrying a temporarily rejected arm
     land_timeout_s: float = 30.0  # wall time to wait for disarm after handing back into LAND
     idle_thrust_norm: float = 0.0
     set_guid_options: bool = False  # ArduPilot: allowed to set GUID_OPTIONS bit 3 ourselves
@@ -290,13 +291,16 @@ class OffboardSession:
         stream = asyncio.create_task(self._keepalive(self._idle_setpoint, streamed,
                                                      opt.stream_before_s))
         try:
-            wall = max(5.0, 3.0 * opt.stream_before_s)
+            # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (SPEC §6)
+            wall = opt.ready_timeout_s + 3.0 * opt.stream_before_s
             try:
                 await asyncio.wait_for(streamed.wait(), timeout=wall)
             except asyncio.TimeoutError:
                 raise LinkTimeout(f"no telemetry to stream setpoints against within {wall:.1f} s "
                                   "(is the vehicle sending LOCAL_POSITION_NED and attitude?)"
                                   ) from None
+            if stream.done():  # the stream task failed (e.g. a send raised): surface it
+                stream.result()
             self._enter(Phase.ENGAGING)
             await link.set_mode(offboard_mode(link.autopilot), timeout_s=opt.command_timeout_s)
             self._enter(Phase.ARMING)

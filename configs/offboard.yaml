@@ -5,7 +5,8 @@ offboard:
   stream_before_s: 1.2            # vehicle time of idle setpoints before asking for OFFBOARD/GUIDED (PX4 needs >= 1 s)
   stale_after_s: 0.5              # wall time without a fresh sample that ends the flight as a link loss (< 1 s)
   command_timeout_s: 3.0          # wall time to wait for a COMMAND_ACK / mode change
-  arm_timeout_s: 8.0              # wall time to keep retrying a TEMPORARILY_REJECTED arm
+  ready_timeout_s: 60.0           # wall time to wait for the first position + attitude (ArduPilot SITL: ~40 s after boot)
+  arm_timeout_s: 20.0             # wall time to keep retrying a TEMPORARILY_REJECTED arm
   land_timeout_s: 30.0            # wall time to wait for disarm after handing back into LAND
   idle_thrust_norm: 0.0           # thrust streamed before arming
   max_dt_s: 0.1                   # controller dt is clipped to this after a telemetry gap
