@@ -1,0 +1,443 @@
+"""MAVSDK-Python (>= 4, native core) backend of `Link`: ``pip install asmc-offboard[mavsdk]``.
+
+How it maps the interface onto MAVSDK (SPEC §6):
+
+* Connection: ``Mavsdk(Configuration.create_manual(sysid, 191, True))`` +
+  ``add_any_connection(url)`` + ``first_autopilot(timeout_s)``; the autopilot kind comes from
+  ``System.autopilot_type()``. URLs are MAVSDK's (``udpin://HOST:PORT``, ``tcpout://HOST:PORT``,
+  ``serial:///dev/ttyACM0:921600``); ``udpin:HOST:PORT``-style and ``tcp://`` are translated.
+* Telemetry and acks: ``MavlinkDirect.subscribe_message("")`` (every message as JSON), fed
+  to the same `TelemetryAssembler` as the pymavlink backend, so time stamps and frames are
+  identical. Commands: ``MavlinkDirect.send_command`` (MAVSDK retransmits). Parameters:
+  the Param plugin (it decodes PX4's byte-wise integers itself).
+* Setpoints: the Offboard plugin (``set_attitude`` in NED degrees, ``set_attitude_rate`` in
+  FRD deg/s). Entering OFFBOARD (PX4) / GUIDED (ArduPilot) is ``Offboard.start()``.
+* Watchdog: after ``Offboard.start()`` MAVSDK re-sends the last setpoint at 20 Hz by itself,
+  even if our control loop has died. A task checks every 50 ms; if the caller has not sent a
+  setpoint for ``stall_timeout_s`` (default 0.3 s), or reported itself unhealthy, it calls
+  ``Offboard.stop()`` (the vehicle goes to Hold) and counts ``watchdog_trips``.
+
+Known limits: MAVSDK's core sends its own HEARTBEAT (type GENERIC, component 191) that this
+backend cannot pause; the SPEC companion HEARTBEAT (ONBOARD_CONTROLLER) is sent in addition,
+only while healthy. MAVSDK does not expose parse errors, so ``LinkStats.rx_bad`` and
+``rx_lost`` are -1. The .tlog holds the received messages re-encoded by pymavlink (their
+sequence numbers renumbered) and the commands/heartbeats this backend sent; setpoints that
+MAVSDK's core transmits are not in it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import math
+import time
+from collections import deque
+from typing import Any, Sequence
+
+try:
+    from mavsdk.asyncio import Autopilot, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+    from mavsdk.asyncio.plugins.offboard import OffboardAsync
+    from mavsdk.asyncio.plugins.param import ParamAsync
+    from mavsdk.logging import LogLevel, log_subscribe
+    from mavsdk.plugins.mavlink_direct import MavlinkMessage
+    from mavsdk.plugins.offboard import Attitude, AttitudeRate
+    from mavsdk.plugins.param import ParamError, ParamResult
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError(
+        "the MAVSDK link backend needs MAVSDK-Python >= 4 (native core): "
+        "pip install asmc-offboard[mavsdk]"
+    ) from exc
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from asmc_offboard import frames
+from asmc_offboard.errors import AsmcError, CommandRejected, LinkTimeout
+from asmc_offboard.link.base import (
+    COMPANION_COMPONENT_ID,
+    COMPANION_HEARTBEAT_PERIOD_S,
+    DEFAULT_COMMAND_TIMEOUT_S,
+    CommandAck,
+    Link,
+    LinkStats,
+    Telemetry,
+    check_finite,
+    check_thrust_norm,
+)
+from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode, offboard_mode
+from asmc_offboard.link.pymavlink_backend import message_id, result_name
+from asmc_offboard.link.telemetry import TelemetryAssembler
+from asmc_offboard.link.tlog import TlogWriter
+
+log = logging.getLogger(__name__)
+WATCHDOG_PERIOD_S = 0.05
+DEFAULT_STALL_TIMEOUT_S = 0.3
+_MAVSDK_LOG_LEVELS = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.DEBUG,
+                      LogLevel.WARN: logging.WARNING, LogLevel.ERROR: logging.ERROR}
+
+
+def _route_mavsdk_logs(level: Any, message: str, file: str | None, line: int) -> bool:
+    log.log(_MAVSDK_LOG_LEVELS.get(level, logging.INFO), "mavsdk: %s", message)
+    return True  # suppress MAVSDK's own coloured stderr output
+
+
+def mavsdk_url(url: str) -> str:
+    """Our URL forms -> MAVSDK's: 'udpin:H:P' -> 'udpin://H:P', 'tcp://' -> 'tcpout://'."""
+    for scheme in ("udpin", "udpout", "tcpin", "tcpout", "tcp", "serial"):
+        if url.startswith(scheme + ":") and not url.startswith(scheme + "://"):
+            url = f"{scheme}://{url[len(scheme) + 1:]}"
+            break
+    if url.startswith("tcp://"):
+        url = "tcpout://" + url[len("tcp://"):]
+    return url
+
+
+class MavsdkLink(Link):
+    """`Link` over MAVSDK-Python's native core. Create with `open_link` / `Link.connect`."""
+
+    def __init__(self, url: str, mavsdk: Any, system: Any, autopilot: AutopilotKind,
+                 system_id: int, source_system: int, tlog: TlogWriter | None, healthy: bool,
+                 stall_timeout_s: float) -> None:
+        self.url = url
+        self.autopilot = autopilot
+        self.target_system = system_id
+        self.target_component = 1
+        self._mavsdk = mavsdk
+        self._system = system
+        self._source_system = source_system
+        self._direct = MavlinkDirectAsync(system)
+        self._offboard = OffboardAsync(system)
+        self._param = ParamAsync(system)
+        self._tlog = tlog
+        self._healthy = bool(healthy)
+        self.stall_timeout_s = float(stall_timeout_s)
+        self._tel = TelemetryAssembler()
+        self._tel.autopilot = autopilot
+        self._rx = 0
+        self._tx = 0
+        self._rx_times: deque[float] = deque(maxlen=4096)
+        self._t0 = time.monotonic()
+        self._offboard_started = False
+        self._last_setpoint_s = -math.inf
+        self.watchdog_trips = 0
+        self.tlog_skipped = 0
+        self._param_kinds: dict[str, str] = {}
+        self._tlog_mav = mavlink2.MAVLink(None)
+        self._tasks: list[asyncio.Task[None]] = []
+        self._closed = False
+
+    def start(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._tasks = [loop.create_task(self._receive_loop()),
+                       loop.create_task(self._heartbeat_loop()),
+                       loop.create_task(self._watchdog_loop())]
+
+    async def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._offboard_started:
+            await self._stop_offboard("link closing")
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        for plugin in (self._direct, self._offboard, self._param):
+            plugin.destroy()
+        self._mavsdk.destroy()
+        if self._tlog is not None:
+            self._tlog.close()
+
+    # --- receive ------------------------------------------------------------------------------
+    async def _receive_loop(self) -> None:
+        async for msg in self._direct.subscribe_message(""):
+            rx_s = time.monotonic()
+            try:
+                self._on_message(msg, rx_s)
+            except (ValueError, KeyError, TypeError) as exc:  # malformed JSON from the core
+                log.debug("dropped %s: %s", getattr(msg, "message_name", "?"), exc)
+
+    def _on_message(self, msg: Any, rx_s: float) -> None:
+        self._rx += 1
+        self._rx_times.append(rx_s)
+        name = msg.message_name
+        fields = json.loads(msg.fields_json)
+        if self._tlog is not None:
+            self._record(name, fields, msg.system_id, msg.component_id)
+        if msg.system_id != self.target_system:
+            return
+        tel = self._tel
+        if name == "HEARTBEAT":
+            if msg.component_id == self.target_component:
+                tel.on_heartbeat(fields["base_mode"], fields["custom_mode"], rx_s)
+        elif name == "LOCAL_POSITION_NED":
+            tel.on_local_position_ned(fields["time_boot_ms"], (fields["x"], fields["y"],
+                                      fields["z"]), (fields["vx"], fields["vy"], fields["vz"]),
+                                      rx_s)
+        elif name == "ATTITUDE_QUATERNION":
+            tel.on_attitude_quaternion(fields["time_boot_ms"], (fields["q1"], fields["q2"],
+                                       fields["q3"], fields["q4"]), (fields["rollspeed"],
+                                       fields["pitchspeed"], fields["yawspeed"]), rx_s)
+        elif name == "ATTITUDE":
+            tel.on_attitude_euler(fields["time_boot_ms"], (fields["roll"], fields["pitch"],
+                                  fields["yaw"]), (fields["rollspeed"], fields["pitchspeed"],
+                                  fields["yawspeed"]), rx_s)
+        elif name == "EXTENDED_SYS_STATE":
+            tel.on_landed_state(fields["landed_state"])
+
+    def _record(self, name: str, fields: dict[str, Any], sysid: int, compid: int) -> None:
+        cls = getattr(mavlink2, f"MAVLink_{name.lower()}_message", None)
+        try:
+            args = [fields[f].encode() if isinstance(fields.get(f), str) else fields[f]
+                    for f in cls.fieldnames]  # type: ignore[union-attr]
+            self._tlog_mav.srcSystem, self._tlog_mav.srcComponent = sysid, compid
+            self._tlog.write(cls(*args).pack(self._tlog_mav))  # type: ignore[union-attr,misc]
+        except Exception:  # noqa: BLE001 - a message pymavlink cannot re-encode is skipped
+            self.tlog_skipped += 1
+
+    # --- companion heartbeat and watchdog -----------------------------------------------------
+    async def _send_direct(self, name: str, fields: dict[str, Any]) -> None:
+        msg = MavlinkMessage(name, self._source_system, COMPANION_COMPONENT_ID,
+                             self.target_system, self.target_component, json.dumps(fields))
+        await self._direct.send_message(msg)
+        self._tx += 1
+        if self._tlog is not None:
+            self._record(name, fields, self._source_system, COMPANION_COMPONENT_ID)
+
+    async def _heartbeat_loop(self) -> None:
+        hb = {"type": mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+              "autopilot": mavlink2.MAV_AUTOPILOT_INVALID, "base_mode": 0, "custom_mode": 0,
+              "system_status": mavlink2.MAV_STATE_ACTIVE, "mavlink_version": 3}
+        while True:
+            if self._healthy:
+                try:
+                    await self._send_direct("HEARTBEAT", hb)
+                except Exception as exc:  # noqa: BLE001 - keep beating; the next may pass
+                    log.debug("companion heartbeat not sent: %s", exc)
+            await asyncio.sleep(COMPANION_HEARTBEAT_PERIOD_S)
+
+    async def _watchdog_loop(self) -> None:
+        while True:
+            await asyncio.sleep(WATCHDOG_PERIOD_S)
+            if not self._offboard_started:
+                continue
+            stalled = time.monotonic() - self._last_setpoint_s > self.stall_timeout_s
+            if stalled or not self._healthy:
+                self.watchdog_trips += 1
+                await self._stop_offboard("control loop stalled" if stalled else "unhealthy")
+
+    async def _stop_offboard(self, why: str) -> None:
+        """Stop MAVSDK's 20 Hz re-sending (Offboard.stop also puts the vehicle in Hold)."""
+        self._offboard_started = False
+        log.warning("stopping MAVSDK offboard: %s", why)
+        try:
+            await asyncio.wait_for(self._offboard.stop(), DEFAULT_COMMAND_TIMEOUT_S)
+        except Exception as exc:  # noqa: BLE001 - the re-sending stops even if the ack fails
+            log.warning("Offboard.stop did not confirm: %s", exc)
+
+    def set_healthy(self, healthy: bool) -> None:
+        self._healthy = bool(healthy)
+
+    # --- telemetry ----------------------------------------------------------------------------
+    def latest_telemetry(self) -> Telemetry | None:
+        return self._tel.latest()
+
+    async def next_telemetry(self, timeout_s: float) -> Telemetry:
+        return await self._tel.next(timeout_s)
+
+    def is_armed(self) -> bool:
+        return self._tel.armed
+
+    def current_mode(self) -> FlightMode:
+        return self._tel.mode
+
+    def telemetry_age_s(self) -> float:
+        return self._tel.age_s()
+
+    def heartbeat_age_s(self) -> float:
+        return self._tel.heartbeat_age_s()
+
+    def stats(self) -> LinkStats:
+        now = time.monotonic()
+        while self._rx_times and self._rx_times[0] < now - 1.0:
+            self._rx_times.popleft()
+        window = min(1.0, max(now - self._t0, 1e-3))
+        return LinkStats(rx_messages=self._rx, rx_bad=-1, rx_lost=-1, tx_messages=self._tx,
+                         rx_rate_hz=len(self._rx_times) / window,
+                         heartbeat_age_s=self._tel.heartbeat_age_s(),
+                         telemetry_age_s=self._tel.age_s(), telemetry_samples=self._tel.samples)
+
+    async def request_message_interval(self, message: str | int, rate_hz: float,
+                                       timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
+        rate = float(rate_hz)
+        if not math.isfinite(rate):
+            raise ValueError(f"rate_hz must be finite, got {rate_hz!r}")
+        await self.command_long(511, (message_id(message), -1.0 if rate <= 0 else 1e6 / rate),
+                                timeout_s)
+
+    # --- commands -----------------------------------------------------------------------------
+    async def command_long(self, command: int, params: Sequence[float] = (),
+                           timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> CommandAck:
+        values = list(check_finite(params, len(params), "command params")) if params else []
+        if len(values) > 7:
+            raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(values)}")
+        values += [0.0] * (7 - len(values))
+        fields = {"target_system": self.target_system, "target_component": self.target_component,
+                  "command": int(command), "confirmation": 0,
+                  **{f"param{i + 1}": v for i, v in enumerate(values)}}
+        msg = MavlinkMessage("COMMAND_LONG", self._source_system, COMPANION_COMPONENT_ID,
+                             self.target_system, self.target_component, json.dumps(fields))
+        self._tx += 1
+        try:
+            ack = await asyncio.wait_for(self._direct.send_command(msg), timeout_s)
+        except asyncio.TimeoutError:
+            raise LinkTimeout(f"no COMMAND_ACK for command {command} within {timeout_s:.2f} s")\
+                from None
+        except Exception as exc:  # MavlinkDirectError: MAVSDK gave up retransmitting
+            raise LinkTimeout(f"no COMMAND_ACK for command {command}: {exc}") from exc
+        if not ack.fields_json:
+            raise LinkTimeout(f"no COMMAND_ACK for command {command} (MAVSDK gave up)")
+        result = int(json.loads(ack.fields_json)["result"])
+        if result != mavlink2.MAV_RESULT_ACCEPTED:
+            exc = CommandRejected(f"command {command} rejected: {result_name(result)} ({result})")
+            exc.command, exc.result, exc.result_name = command, result, result_name(result)  # type: ignore[attr-defined]
+            raise exc
+        return CommandAck(int(command), result, result_name(result))
+
+    async def set_mode(self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
+                       confirm: bool = True) -> None:
+        deadline = time.monotonic() + float(timeout_s)
+        cmd = encode_mode(self.autopilot, mode)  # ValueError before any I/O
+        if mode is offboard_mode(self.autopilot):
+            if time.monotonic() - self._last_setpoint_s > self.stall_timeout_s:
+                raise CommandRejected(f"{mode.name} needs a live setpoint stream first "
+                                      "(send setpoints before asking for it)")
+            try:
+                await asyncio.wait_for(self._offboard.start(), timeout_s)
+            except asyncio.TimeoutError:
+                raise LinkTimeout(f"Offboard.start gave no answer within {timeout_s:.1f} s")\
+                    from None
+            except Exception as exc:  # OffboardError
+                raise CommandRejected(f"Offboard.start failed: {exc}") from exc
+            self._offboard_started = True
+        else:
+            if self._offboard_started:
+                await self._stop_offboard(f"switching to {mode.name}")
+            await self.command_long(176, (cmd.param1_base_mode, cmd.param2_custom_mode,
+                                          cmd.param3_custom_sub_mode), timeout_s)
+        if confirm and not await self._tel.wait_heartbeat_where(
+                lambda t: t.mode is mode, deadline - time.monotonic()):
+            raise LinkTimeout(f"{mode.name} was acknowledged but HEARTBEAT still reports "
+                              f"{self._tel.mode.name} after {timeout_s:.1f} s")
+
+    async def arm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
+        await self._arm_disarm(True, 0.0, timeout_s)
+
+    async def disarm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False) -> None:
+        await self._arm_disarm(False, 21196.0 if force else 0.0, timeout_s)
+
+    async def _arm_disarm(self, arm: bool, param2: float, timeout_s: float) -> None:
+        deadline = time.monotonic() + float(timeout_s)
+        await self.command_long(400, (1.0 if arm else 0.0, param2), timeout_s)
+        if not await self._tel.wait_heartbeat_where(lambda t: t.armed is arm,
+                                                    deadline - time.monotonic()):
+            raise LinkTimeout(f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
+                              f"show it after {timeout_s:.1f} s")
+
+    # --- parameters ---------------------------------------------------------------------------
+    async def _param_call(self, name: str, timeout_s: float, float_call: Any,
+                          int_call: Any) -> int | float:
+        if not name or len(name) > 16:
+            raise ValueError(f"parameter name must be 1-16 characters, got {name!r}")
+        deadline = time.monotonic() + float(timeout_s)
+        # try the type that worked last time first: a wrong guess costs a round trip
+        calls = [("float", float_call), ("int", int_call)]
+        if self._param_kinds.get(name) == "int":
+            calls.reverse()
+        try:
+            for kind, call in calls:
+                try:
+                    result = await asyncio.wait_for(call(), max(0.01, deadline - time.monotonic()))
+                    self._param_kinds[name] = kind
+                    return result
+                except ParamError as exc:
+                    if exc.result != ParamResult.WRONG_TYPE:
+                        raise
+            raise AsmcError(f"parameter {name}: neither float nor int")
+        except asyncio.TimeoutError:
+            raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:.2f} s") from None
+        except ParamError as exc:
+            if exc.result == ParamResult.TIMEOUT:
+                raise LinkTimeout(f"no PARAM_VALUE for {name}: {exc}") from exc
+            raise CommandRejected(f"parameter {name}: {exc}") from exc
+
+    async def get_param(self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
+        return await self._param_call(name, timeout_s, lambda: self._param.get_param_float(name),
+                                      lambda: self._param.get_param_int(name))
+
+    async def set_param(self, name: str, value: int | float,
+                        timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
+        v = float(value)
+        if not math.isfinite(v):
+            raise ValueError(f"parameter value must be finite, got {value!r}")
+
+        async def set_int() -> None:
+            if not v.is_integer():
+                raise ValueError(f"integer parameter {name} cannot take {value!r}")
+            await self._param.set_param_int(name, int(v))
+
+        await self._param_call(name, timeout_s, lambda: self._param.set_param_float(name, v),
+                               set_int)
+        return await self.get_param(name, timeout_s)
+
+    # --- setpoints ----------------------------------------------------------------------------
+    async def send_attitude_target(self, q_enu_flu: Sequence[float], thrust_norm: float) -> None:
+        q = check_finite(q_enu_flu, 4, "q_enu_flu (w, x, y, z)")
+        thrust = check_thrust_norm(thrust_norm)
+        euler_ned_deg = [math.degrees(float(a)) for a in
+                         frames.quat_to_euler(frames.quat_enu_flu_to_ned_frd(q))]
+        await self._offboard.set_attitude(Attitude(*euler_ned_deg, thrust))
+        self._last_setpoint_s = time.monotonic()
+        self._tx += 1
+
+    async def send_rates_target(self, rates_flu_rad_s: Sequence[float], thrust_norm: float) -> None:
+        p, q, r = check_finite(rates_flu_rad_s, 3, "rates_flu_rad_s")
+        thrust = check_thrust_norm(thrust_norm)
+        await self._offboard.set_attitude_rate(
+            AttitudeRate(math.degrees(p), -math.degrees(q), -math.degrees(r), thrust))
+        self._last_setpoint_s = time.monotonic()
+        self._tx += 1
+
+
+async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | None,
+                    tlog_path: str | None, healthy: bool, source_system: int = 1,
+                    stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S) -> MavsdkLink:
+    """Start MAVSDK's core, add the connection, wait for the first autopilot."""
+    if not stall_timeout_s > 0:
+        raise ValueError(f"stall_timeout_s must be positive, got {stall_timeout_s!r}")
+    log_subscribe(_route_mavsdk_logs)
+    mavsdk = Mavsdk(Configuration.create_manual(int(source_system), COMPANION_COMPONENT_ID, True))
+    try:
+        await asyncio.wait_for(mavsdk.add_any_connection(mavsdk_url(url)), timeout_s)
+        system = await mavsdk.first_autopilot(timeout_s=timeout_s)
+        if system is None:
+            raise LinkTimeout(f"no autopilot HEARTBEAT on {url} within {timeout_s:.1f} s (MAVSDK)")
+        kind = {Autopilot.PX4: AutopilotKind.PX4, Autopilot.ARDUPILOT: AutopilotKind.ARDUPILOT}.get(
+            await system.autopilot_type())
+        if kind is None:
+            raise ValueError(f"the autopilot on {url} is neither PX4 nor ArduPilot")
+        if autopilot is not None and kind is not autopilot:
+            raise ValueError(f"expected a {autopilot.value} autopilot on {url}, "
+                             f"but its HEARTBEAT says {kind.value}")
+        sysid = await system.get_system_id()
+    except asyncio.TimeoutError:
+        mavsdk.destroy()
+        raise LinkTimeout(f"could not open {url} within {timeout_s:.1f} s (MAVSDK)") from None
+    except BaseException:
+        mavsdk.destroy()
+        raise
+    tlog = TlogWriter(tlog_path).open() if tlog_path else None
+    link = MavsdkLink("mavsdk+" + url, mavsdk, system, kind, sysid, int(source_system), tlog,
+                      healthy, stall_timeout_s)
+    link.start()
+    return link
