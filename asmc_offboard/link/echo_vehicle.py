@@ -131,6 +131,7 @@ class EchoVehicle:
             self.pending_tel_s = now
         elif msg_id == mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
             mav.attitude_quaternion_send(t, *self.q_ned_frd, *RATES_FRD_RAD_S)
+            self.pending_tel_s = now  # the later half of the pair starts the latency clock
         elif msg_id == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
             mav.attitude_send(t, *EULER_NED_RAD, *RATES_FRD_RAD_S)
         elif msg_id == mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
@@ -203,8 +204,10 @@ class EchoVehicle:
             if interval_us < 0:
                 self.intervals_s.pop(msg_id, None)
             else:
-                self.intervals_s[msg_id] = max(interval_us, 1000.0) / 1e6
-                self.next_send_s[msg_id] = now
+                period = max(interval_us, 1000.0) / 1e6
+                self.intervals_s[msg_id] = period
+                # phase-align streams of equal rate so a position + attitude pair leaves together
+                self.next_send_s[msg_id] = (int(now / period) + 1) * period
         elif cmd == mavlink2.MAV_CMD_DO_SET_MODE:
             if self.kind is AutopilotKind.PX4:
                 self.custom_mode = px4_custom_mode(int(msg.param2), int(msg.param3))
@@ -251,8 +254,10 @@ class EchoVehicle:
                 for msg_id, period in list(self.intervals_s.items()):
                     if now >= self.next_send_s.get(msg_id, now):
                         self.send_stream(msg_id, now)
-                        self.next_send_s[msg_id] = max(self.next_send_s.get(msg_id, now) + period,
-                                                       now - period)
+                        nxt = self.next_send_s.get(msg_id, now) + period
+                        if nxt < now:  # fell behind: back onto the shared phase grid
+                            nxt = (int(now / period) + 1) * period
+                        self.next_send_s[msg_id] = nxt
                 if self.args.garbage_hz > 0 and now >= next_garbage:
                     self.send_garbage()
                     next_garbage = now + 1.0 / self.args.garbage_hz
