@@ -312,9 +312,14 @@ def _pid(sec: Section) -> PidConfig:
     return PidConfig(**kwargs)
 
 
-def load_controller(path: str | Path | None = None) -> ControllerConfig:
-    path = Path(path) if path else DEFAULT_CONTROLLER
-    root = Section(read_yaml(path), path, "")
+def controller_from_dict(data: dict[str, Any], source: str) -> ControllerConfig:
+    """Validate an already-parsed controller mapping; `source` names it in errors."""
+    root = Section(data, source, "")
     root.reject_unknown({"asmc", "pid"})
     return ControllerConfig(asmc=_asmc(root.section("asmc")), pid=_pid(root.section("pid")),
-                            source=str(path))
+                            source=str(source))
+
+
+def load_controller(path: str | Path | None = None) -> ControllerConfig:
+    path = Path(path) if path else DEFAULT_CONTROLLER
+    return controller_from_dict(read_yaml(path), str(path))

@@ -19,6 +19,8 @@ SUBCOMMANDS: dict[str, str] = {
     "fly": "asmc_offboard.cli.fly_cmd",
     "check": "asmc_offboard.cli.check_cmd",
     "report": "asmc_offboard.cli.report_cmd",
+    "sweep": "asmc_offboard.cli.sweep_cmd",
+    "tune": "asmc_offboard.cli.tune_cmd",
 }
 
 
