@@ -16,13 +16,18 @@ import numpy as np
 import yaml
 from scipy.optimize import differential_evolution
 
+from asmc_offboard import sweep as S
 from asmc_offboard.config import (
-    CONFIG_DIR, DEFAULT_CONTROLLER, ControllerConfig, Section, VehicleParams, controller_from_dict,
+    CONFIG_DIR,
+    DEFAULT_CONTROLLER,
+    ControllerConfig,
+    Section,
+    VehicleParams,
+    controller_from_dict,
     read_yaml,
 )
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.scenarios import Scenario
-from asmc_offboard import sweep as S
 
 DEFAULT_TUNE = CONFIG_DIR / "tune.yaml"
 

@@ -36,6 +36,7 @@ def _setup():
 def time_scenario(seconds: float | None, repeat: int) -> dict:
     """Wall time per controller of scenario C (optionally truncated to `seconds`)."""
     import dataclasses
+
     from asmc_offboard.simulate import run_scenario
     vehicle, ctrl, scen = _setup()
     if seconds is not None:

@@ -12,7 +12,7 @@ import pytest
 
 from asmc_offboard import sweep as S
 from asmc_offboard import tune as T
-from asmc_offboard.config import load_controller, load_vehicle, read_yaml, DEFAULT_CONTROLLER
+from asmc_offboard.config import DEFAULT_CONTROLLER, load_controller, load_vehicle, read_yaml
 from asmc_offboard.core import layout as L
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.scenarios import load_scenario

@@ -9,12 +9,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from asmc_offboard import metrics as M
 from asmc_offboard import plots
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.report_data import flight_metrics
 from asmc_offboard.scenarios import SCENARIO_NAMES, load_scenario
 from asmc_offboard.simulate import ControllerKind, run_scenario
-from asmc_offboard import metrics as M
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -8,13 +8,16 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from asmc_offboard import sweep as S
 from asmc_offboard import tune as T
-from asmc_offboard.config import DEFAULT_CONTROLLER, controller_from_dict, load_controller, \
-    load_vehicle, read_yaml
+from asmc_offboard.config import (
+    DEFAULT_CONTROLLER,
+    load_controller,
+    load_vehicle,
+    read_yaml,
+)
 from asmc_offboard.scenarios import SCENARIO_NAMES, load_scenario
 
 

@@ -13,8 +13,21 @@ import numpy as np
 from numba import njit
 
 from asmc_offboard.core.layout import (
-    PR_DIST, PR_M0, PR_M1, PR_T0, PR_T1, VP_B, VP_D, VP_G, VP_IX, VP_IY, VP_IZ, VP_JR, VP_L,
-    VP_LIMITS, VP_WMAX,
+    PR_DIST,
+    PR_M0,
+    PR_M1,
+    PR_T0,
+    PR_T1,
+    VP_B,
+    VP_D,
+    VP_G,
+    VP_IX,
+    VP_IY,
+    VP_IZ,
+    VP_JR,
+    VP_L,
+    VP_LIMITS,
+    VP_WMAX,
 )
 
 

@@ -16,8 +16,19 @@ import math
 from numba import njit
 
 from asmc_offboard.core.layout import (
-    CH_ALPHA, CH_BND, CH_C0, CH_C1, CH_C2, CH_CMAX, CH_EPS, CH_GAMMA, CH_GMAX, CH_K1, CH_K2,
-    CH_PHIDN, CH_PHIUP,
+    CH_ALPHA,
+    CH_BND,
+    CH_C0,
+    CH_C1,
+    CH_C2,
+    CH_CMAX,
+    CH_EPS,
+    CH_GAMMA,
+    CH_GMAX,
+    CH_K1,
+    CH_K2,
+    CH_PHIDN,
+    CH_PHIUP,
 )
 
 C_HAT_RATE_LIMIT = 50.0   # SPEC §3: |dĈ/dt| is clipped to 50 per second

@@ -15,8 +15,14 @@ import math
 from numba import njit
 
 from asmc_offboard.core.converter import convert
-from asmc_offboard.core.dynamics import actuate, derivative, disturbance, ground_contact, \
-    plant_mass, rk4_step
+from asmc_offboard.core.dynamics import (
+    actuate,
+    derivative,
+    disturbance,
+    ground_contact,
+    plant_mass,
+    rk4_step,
+)
 from asmc_offboard.core.layout import CP_G, CP_M0, CP_TILT, CS_INIT, CS_UACC, VP_G
 from asmc_offboard.core.loops import attitude_loop, finish_command, pid_outer, rate_loop
 
