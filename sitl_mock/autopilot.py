@@ -32,6 +32,7 @@ from sitl_mock.params import ParamTable
 LANDED_DEBOUNCE_S = 0.2  # on the ground this long before the motors are cut in LAND
 TAKEOFF_DONE_TOL_M = 0.15
 RETURN_ARRIVE_TOL_M = 0.3
+REF_DECEL_M_S2 = 1.0  # references slow down before their target (a trapezoid, not a step)
 
 
 class Nav(enum.Enum):
@@ -284,6 +285,7 @@ class AutopilotCore:
         """Move the reference toward ``target`` at ``speed_m_s``; return the feed-forward velocity."""
         delta = target - self._ref_pos
         dist = float(np.linalg.norm(delta))
+        speed_m_s = min(speed_m_s, math.sqrt(2.0 * REF_DECEL_M_S2 * dist))
         step = speed_m_s * dt_s
         if dist <= step or dist < 1e-9:
             self._ref_pos = target.copy()

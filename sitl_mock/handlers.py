@@ -73,10 +73,13 @@ class MessageHandlers:
             self._ack(li, m, command, result)
             if followup is not None:
                 self.v.send_to(li, followup)
+            self.v.ap.event(f"command {command} p1={p[0]:g} p2={p[1]:g} -> {result}")
             return
         home_alt = self.v.telemetry.home.alt_amsl_m
-        for result in self.v.ap.handle_command(command, p, home_alt):
+        results = self.v.ap.handle_command(command, p, home_alt)
+        for result in results:
             self._ack(li, m, command, result)
+        self.v.ap.event(f"command {command} p1={p[0]:g} p2={p[1]:g} -> {results[0]}")
 
     def _generic_command(self, li: int, command: int, p: tuple[float, ...]
                          ) -> tuple[int, object | None] | None:

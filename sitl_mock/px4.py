@@ -122,7 +122,7 @@ class Px4Autopilot(AutopilotCore):
             return f"AUTO.{Px4AutoSub(self.sub).name}"
         return Px4Main(self.main).name
 
-    def _enter(self, main: int, sub: int, why: str) -> None:
+    def _enter(self, main: int, sub: int, why: str, hold_target=None) -> None:
         """Switch mode and start its behaviour (no checks: callers check)."""
         old = self.mode_name()
         self.main, self.sub = Px4Main(main), int(sub)
@@ -140,7 +140,7 @@ class Px4Autopilot(AutopilotCore):
         elif (self.main, self.sub) == (Px4Main.AUTO, Px4AutoSub.RTL):
             self.set_nav(Nav.RETURN)
         else:
-            self.set_nav(Nav.POS_HOLD)
+            self.set_nav(Nav.POS_HOLD, hold_target)
         self.event(f"mode {old} -> {self.mode_name()} ({why})")
 
     def _begin_takeoff(self, height_m: float) -> None:
@@ -151,7 +151,7 @@ class Px4Autopilot(AutopilotCore):
         self._takeoff_height_m = float(height_m)
 
     def on_takeoff_complete(self) -> None:
-        self._enter(Px4Main.AUTO, Px4AutoSub.LOITER, "takeoff complete")
+        self._enter(Px4Main.AUTO, Px4AutoSub.LOITER, "takeoff complete", self._target_pos.copy())
 
     def set_mode(self, main: int, sub: int) -> int:
         """DO_SET_MODE / SET_MODE body; returns MAV_RESULT."""

@@ -221,8 +221,8 @@ class MockVehicle:
         self.ticks += 1
         ap.t_s = self.sim.t_s
         ap.st = self.sim.state()
+        self._flush_statustexts()  # the text explaining a change comes before the HEARTBEAT
         self._send_due()
-        self._flush_statustexts()
         if self._log_writer is not None and ap.t_s >= self._next_log_s - 1e-9:
             self._log_row()
             self._next_log_s += self.options.log_every_s

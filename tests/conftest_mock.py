@@ -1,0 +1,197 @@
+"""Helpers for the sitl_mock tests: free ports, the mock in its own process, a pymavlink client.
+
+Imported by tests/test_mock_*.py (pytest puts tests/ on sys.path). Everything binds 127.0.0.1
+only, every wait is bounded, and the subprocess is always killed on exit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as ml
+
+REPO = Path(__file__).resolve().parent.parent
+GCS_SYSID, GCS_COMPID = 245, 190
+
+
+def free_port(kind: int = socket.SOCK_DGRAM) -> int:
+    """A port on 127.0.0.1 that was free a moment ago (bind to port 0 and release it)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class MockProcess:
+    """`python -m sitl_mock ...` as a subprocess; `stop()` terminates it and returns its summary."""
+
+    def __init__(self, args: list[str]) -> None:
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.proc = subprocess.Popen([sys.executable, "-m", "sitl_mock", *args], cwd=REPO,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+        self.summary: dict | None = None
+
+    def stop(self, timeout_s: float = 10.0) -> dict:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            out, err = self.proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, err = self.proc.communicate(timeout=5)
+        lines = [ln for ln in out.decode().splitlines() if ln.startswith("{")]
+        self.summary = json.loads(lines[-1]) if lines else {}
+        self.stderr = err.decode()
+        return self.summary
+
+
+@contextmanager
+def mock_process(args: list[str]):
+    mp = MockProcess(args)
+    try:
+        yield mp
+    finally:
+        if mp.proc.poll() is None or mp.summary is None:
+            mp.stop()
+
+
+class Client:
+    """A small pymavlink GCS/companion: MAVLink 2, sysid 245, with bounded waits."""
+
+    def __init__(self, conn: str, signing_key: bytes | None = None) -> None:
+        deadline = time.monotonic() + 10.0
+        while True:
+            try:
+                self.m = mavutil.mavlink_connection(conn, source_system=GCS_SYSID,
+                                                    source_component=GCS_COMPID,
+                                                    dialect="ardupilotmega", retries=0)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
+        # force MAVLink 2 (pymavlink picks v1 unless MAVLINK20 is set in the environment)
+        self.m.mav = ml.MAVLink(self.m, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self.m.mav.robust_parsing = True
+        if signing_key is not None:
+            self.m.setup_signing(signing_key, sign_outgoing=True)
+        self.mav = self.m.mav
+        self.last_boot_ms = 0
+        self.statustexts: list[str] = []
+
+    def close(self) -> None:
+        self.m.close()
+
+    def recv(self, timeout_s: float = 1.0):
+        m = self.m.recv_match(blocking=True, timeout=timeout_s)
+        if m is not None:
+            tb = getattr(m, "time_boot_ms", None)
+            if tb is not None and m.get_srcComponent() == 1:
+                self.last_boot_ms = tb
+            if m.get_type() == "STATUSTEXT":
+                self.statustexts.append(m.text)
+        return m
+
+    def wait(self, mtype: str | tuple[str, ...], cond=None, timeout_s: float = 5.0):
+        """The next message of type(s) ``mtype`` for which ``cond(msg)`` holds; AssertionError on timeout."""
+        types = (mtype,) if isinstance(mtype, str) else mtype
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            m = self.recv(min(0.2, max(0.01, deadline - time.monotonic())))
+            if m is not None and m.get_type() in types and (cond is None or cond(m)):
+                return m
+        raise AssertionError(f"no {types} within {timeout_s} s")
+
+    def drain(self, duration_s: float) -> list:
+        out = []
+        deadline = time.monotonic() + duration_s
+        while time.monotonic() < deadline:
+            m = self.recv(0.05)
+            if m is not None:
+                out.append(m)
+        return out
+
+    def hello(self, timeout_s: float = 10.0):
+        """Send heartbeats until the vehicle's HEARTBEAT arrives (opens udpin/tcpin peers)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.mav.heartbeat_send(ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            m = self.m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.3)
+            if m is not None and m.get_srcComponent() == 1:
+                return m
+        raise AssertionError("no HEARTBEAT from the mock")
+
+    def command(self, cmd: int, *params: float, timeout_s: float = 2.0, collect_s: float = 0.0):
+        """Send COMMAND_LONG; return the list of COMMAND_ACKs for it (first within timeout)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.mav.command_long_send(1, 1, cmd, 0, *p)
+        acks = [self.wait("COMMAND_ACK", lambda m: m.command == cmd, timeout_s)]
+        end = time.monotonic() + collect_s
+        while time.monotonic() < end:
+            m = self.recv(0.05)
+            if m is not None and m.get_type() == "COMMAND_ACK" and m.command == cmd:
+                acks.append(m)
+        return acks
+
+    def ack(self, cmd: int, *params: float, timeout_s: float = 2.0) -> int:
+        return self.command(cmd, *params, timeout_s=timeout_s)[0].result
+
+    def sim_time_s(self) -> float:
+        """The vehicle's sim time, from the freshest time_boot_ms seen (refreshes first)."""
+        self.wait(("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME"), timeout_s=3.0)
+        return self.last_boot_ms / 1000.0
+
+    def wait_sim(self, t_s: float, timeout_s: float = 30.0) -> None:
+        """Consume messages until the vehicle's sim time passes ``t_s``."""
+        self.wait(("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME"),
+                  lambda m: m.time_boot_ms / 1000.0 >= t_s, timeout_s)
+
+    def param_read(self, name: str, timeout_s: float = 2.0):
+        self.mav.param_request_read_send(1, 1, name.encode(), -1)
+        return self.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout_s)
+
+    def param_set(self, name: str, wire_value: float, param_type: int, timeout_s: float = 2.0):
+        self.mav.param_set_send(1, 1, name.encode(), wire_value, param_type)
+        return self.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout_s)
+
+    def set_rate(self, msg_id: int, hz: float) -> int:
+        return self.ack(ml.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
+
+    def attitude_target(self, q=(1.0, 0.0, 0.0, 0.0), thrust: float = 0.5, type_mask: int = 7,
+                        rates=(0.0, 0.0, 0.0)) -> None:
+        self.mav.set_attitude_target_send(0, 1, 1, type_mask, list(q), *rates, thrust)
+
+    def banner_counters(self, timeout_s: float = 3.0) -> dict[str, int]:
+        """Ask DO_SEND_BANNER and parse the mock's counter STATUSTEXTs."""
+        self.statustexts.clear()
+        self.command(ml.MAV_CMD_DO_SEND_BANNER)
+        deadline = time.monotonic() + timeout_s
+        out: dict[str, int] = {}
+        while time.monotonic() < deadline and len(out) < 9:
+            self.recv(0.1)
+            for text in self.statustexts:
+                if text.startswith("mock "):
+                    for tok in text.split()[2:]:
+                        k, _, v = tok.partition("=")
+                        out[k] = int(v)
+        return out
+
+
+def quat_from_euler_ned(roll: float, pitch: float, yaw: float) -> list[float]:
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
+def px4_mode(main: int, sub: int = 0) -> int:
+    return (main << 16) | (sub << 24)
