@@ -78,6 +78,9 @@ class Client:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.1)
+        sock = getattr(self.m, "port", None)
+        if isinstance(sock, socket.socket):  # room for bursts at high --speedup
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         # force MAVLink 2 (pymavlink picks v1 unless MAVLINK20 is set in the environment)
         self.m.mav = ml.MAVLink(self.m, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         self.m.mav.robust_parsing = True

@@ -1,0 +1,145 @@
+"""Fuzz: >= 10,000 seeded random and mutated packets at the mock (UDP, PX4) and a garbage byte
+stream (TCP, ArduPilot); afterwards the vehicle still answers and flies, and its counters show
+what it dropped and why."""
+
+from __future__ import annotations
+
+import random
+import socket
+import time
+
+import pytest
+from conftest_mock import Client, free_port, mock_process
+from pymavlink.dialects.v20 import ardupilotmega as ml
+
+pytestmark = pytest.mark.e2e
+
+N_PACKETS = 10_000
+SEED = 20221001
+
+
+class _Sink:
+    def write(self, buf: bytes) -> None:
+        pass
+
+
+def _encoder() -> ml.MAVLink:
+    return ml.MAVLink(_Sink(), srcSystem=245, srcComponent=190)
+
+
+def _valid_pool(enc: ml.MAVLink) -> list[bytes]:
+    msgs = [
+        ml.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3),
+        ml.MAVLink_command_long_message(1, 1, ml.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0,
+                                        0, 0),
+        ml.MAVLink_command_long_message(1, 1, ml.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0),
+        ml.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.9),
+        ml.MAVLink_param_set_message(1, 1, b"MPC_THR_HOVER", 0.2, 9),
+        ml.MAVLink_param_request_list_message(1, 1),
+    ]
+    return [m.pack(enc) for m in msgs]
+
+
+def _fuzz_packets(rng: random.Random, enc: ml.MAVLink) -> tuple[list[bytes], dict[str, int]]:
+    pool = _valid_pool(enc)
+    kinds = {"random": 0, "mutated": 0, "truncated": 0, "unknown_id": 0, "wrong_target": 0}
+    out = []
+    for _ in range(N_PACKETS):
+        r = rng.random()
+        if r < 0.3:
+            kinds["random"] += 1
+            out.append(bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 280))))
+        elif r < 0.65:
+            kinds["mutated"] += 1
+            pkt = bytearray(rng.choice(pool))
+            # 1-3 distinct bytes changed (never undone), keeping the magic so the parser tries it
+            for i in rng.sample(range(1, len(pkt)), rng.randint(1, 3)):
+                pkt[i] ^= 1 << rng.randrange(8)
+            out.append(bytes(pkt))
+        elif r < 0.8:
+            kinds["truncated"] += 1
+            pkt = rng.choice(pool)
+            out.append(pkt[: rng.randint(1, len(pkt) - 1)])
+        elif r < 0.9:
+            kinds["unknown_id"] += 1
+            payload = bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 40)))
+            msgid = rng.randint(60000, 0xFFFFFF)
+            hdr = bytes([0xFD, len(payload), 0, 0, rng.randrange(256), 245, 190, msgid & 0xFF,
+                         (msgid >> 8) & 0xFF, msgid >> 16])
+            out.append(hdr + payload + bytes([rng.randrange(256), rng.randrange(256)]))
+        else:
+            kinds["wrong_target"] += 1
+            m = ml.MAVLink_command_long_message(rng.randint(2, 250), 1,
+                                                ml.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0,
+                                                0, 0, 0)
+            out.append(m.pack(enc))
+    return out, kinds
+
+
+def test_that_ten_thousand_bad_udp_packets_are_dropped_and_counted_and_the_vehicle_still_flies():
+    port = free_port()
+    with mock_process(["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}",
+                       "--speedup", "5", "--ready-after", "0.5"]) as mp:
+        c = Client(f"udpin:127.0.0.1:{port}")
+        try:
+            c.hello()
+            mock_addr = next(iter(c.m.clients))
+            packets, kinds = _fuzz_packets(random.Random(SEED), _encoder())
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                for i, pkt in enumerate(packets):
+                    s.sendto(pkt, mock_addr)
+                    if i % 100 == 99:
+                        time.sleep(0.002)  # stay under the kernel's socket buffer
+                # a flood: one burst of valid HEARTBEATs, more than one tick may process
+                hb = ml.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(_encoder())
+                for _ in range(600):
+                    s.sendto(hb, mock_addr)
+            c.drain(0.5)  # the client was busy sending: catch up with the telemetry backlog
+            counters = c.banner_counters()
+            # the vehicle is unharmed: still disarmed, hover parameter untouched, and it flies
+            assert c.param_read("MPC_THR_HOVER").param_value == pytest.approx(0.5)
+            assert not c.wait("HEARTBEAT").base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
+            assert c.ack(ml.MAV_CMD_DO_SET_MODE, 1, 3, 0) == ml.MAV_RESULT_ACCEPTED
+            assert c.ack(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ml.MAV_RESULT_ACCEPTED
+            assert c.ack(ml.MAV_CMD_NAV_TAKEOFF, *[float("nan")] * 7) == ml.MAV_RESULT_ACCEPTED
+            top = c.wait("LOCAL_POSITION_NED", lambda m: m.z < -2.3, timeout_s=8)
+            assert abs(top.x) < 0.05 and abs(top.y) < 0.05
+            assert c.ack(ml.MAV_CMD_NAV_LAND) == ml.MAV_RESULT_ACCEPTED
+            c.wait("HEARTBEAT", lambda m: not m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED,
+                   timeout_s=15)
+        finally:
+            c.close()
+        summary = mp.stop()
+    print(f"fuzz sent {kinds}; mock counters at banner: {counters}; final: {summary}")
+    dropped = (counters["bad"] + counters["unk"] + counters["trunc"] + counters["tgt"]
+               + counters["err"])
+    assert dropped >= 0.9 * (N_PACKETS - kinds["wrong_target"])  # kernel may drop a few
+    assert counters["unk"] >= 0.9 * kinds["unknown_id"]
+    assert counters["tgt"] >= 0.9 * kinds["wrong_target"]
+    assert counters["trunc"] > 0 and counters["bad"] > 0
+    assert summary["flood_dropped"] > 0
+    assert summary["dropped_total"] >= dropped
+
+
+def test_that_a_garbage_tcp_stream_is_survived_by_the_copter():
+    port = free_port(socket.SOCK_STREAM)
+    rng = random.Random(SEED + 1)
+    with mock_process(["--autopilot", "ardupilot", "--connect", f"tcpin:127.0.0.1:{port}",
+                       "--speedup", "4"]) as mp:
+        c = Client(f"tcp:127.0.0.1:{port}")
+        try:
+            c.hello()
+            enc = _encoder()
+            pool = _valid_pool(enc)
+            for _ in range(2000):
+                chunk = bytearray(rng.choice(pool))
+                chunk[rng.randrange(1, len(chunk))] ^= 1 << rng.randrange(8)
+                c.m.write(bytes(chunk) + bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 30))))
+            c.drain(0.3)
+            c.hello()
+            assert c.param_read("GUID_OPTIONS").param_value == 0.0
+            assert c.ack(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
+        finally:
+            c.close()
+        summary = mp.stop()
+    assert summary["bad_frames"] + summary["unknown_messages"] + summary["decode_errors"] > 100
