@@ -82,6 +82,10 @@ class Client:
         if isinstance(sock, socket.socket):  # room for bursts at high --speedup
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         # force MAVLink 2 (pymavlink picks v1 unless MAVLINK20 is set in the environment)
+        # (and stop mavutil's auto-switch, which would replace this object and set MAVLINK20
+        # in os.environ for the whole test process)
+        self.m.first_byte = False
+        self.m.WIRE_PROTOCOL_VERSION = "2.0"
         self.m.mav = ml.MAVLink(self.m, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         self.m.mav.robust_parsing = True
         if signing_key is not None:
