@@ -20,14 +20,22 @@ Mode: one number in ``DO_SET_MODE.param2`` (or SET_MODE.custom_mode) and in HEAR
 from __future__ import annotations
 
 import enum
+import math
 
 import numpy as np
 
 from asmc_offboard.link.modes import AutopilotKind
 from sitl_mock import setpoints as spd
 from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind
-from sitl_mock.params import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
-                              MAV_PARAM_TYPE_REAL32, ParamEncoding, ParamSpec, ParamTable)
+from sitl_mock.params import (
+    MAV_PARAM_TYPE_INT8,
+    MAV_PARAM_TYPE_INT16,
+    MAV_PARAM_TYPE_INT32,
+    MAV_PARAM_TYPE_REAL32,
+    ParamEncoding,
+    ParamSpec,
+    ParamTable,
+)
 from sitl_mock.protocol import mavlink as ml
 
 GUID_OPTION_THRUST = 8  # GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not climb rate
@@ -236,7 +244,7 @@ class CopterAutopilot(AutopilotCore):
             return ml.MAV_RESULT_ACCEPTED
         if not force and self.params.get_int("ARMING_CHECK") != 0:
             if self.mode not in _ARMABLE:
-                self.say(ml.MAV_SEVERITY_CRITICAL, f"Arm: Mode not armable")
+                self.say(ml.MAV_SEVERITY_CRITICAL, "Arm: Mode not armable")
                 return ml.MAV_RESULT_FAILED
             if self.mode in _NEEDS_POSITION and not self.ready():
                 self.say(ml.MAV_SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
@@ -307,8 +315,13 @@ class CopterAutopilot(AutopilotCore):
 
 
 def _num(v: float) -> float:
-    return float(v) if v == v else 0.0
+    return 0.0 if math.isnan(v) else float(v)
 
 
-__all__ = ["CopterAutopilot", "CopterMode", "COPTER_PARAMS", "MAV_PARAM_TYPE_INT8",
-           "MAV_PARAM_TYPE_INT16"]
+__all__ = [
+    "COPTER_PARAMS",
+    "MAV_PARAM_TYPE_INT8",
+    "MAV_PARAM_TYPE_INT16",
+    "CopterAutopilot",
+    "CopterMode",
+]

@@ -12,6 +12,7 @@ protocol counters (``mock rx ok=... bytes=...``, ``mock drop bad=... unk=... tru
 
 from __future__ import annotations
 
+import math
 import time
 from typing import TYPE_CHECKING
 
@@ -202,4 +203,4 @@ class MessageHandlers:
 
 
 def _num(v: float) -> float:
-    return float(v) if v == v else 0.0
+    return 0.0 if math.isnan(v) else float(v)

@@ -112,8 +112,7 @@ class VehicleLink:
         """Open the socket (bind/listen/connect as the scheme says). OSError if the port is taken."""
         if self._file is not None:
             return
-        scheme, host, port = self.conn_str.split(":")
-        if scheme == "tcp":
+        if self.conn_str.startswith("tcp:"):
             # Dial out without pymavlink's blocking retry loop: a refused connection is an error.
             self._file = mavutil.mavlink_connection(self.conn_str, source_system=self.system_id,
                                                     source_component=self.component_id,
@@ -283,5 +282,11 @@ def wait_readable(links: list[VehicleLink], timeout_s: float) -> None:
         pass
 
 
-__all__ = ["VehicleLink", "LinkCounters", "ReceivedMessage", "validate_connection_string",
-           "wait_readable", "mavlink"]
+__all__ = [
+    "LinkCounters",
+    "ReceivedMessage",
+    "VehicleLink",
+    "mavlink",
+    "validate_connection_string",
+    "wait_readable",
+]

@@ -18,14 +18,20 @@ Mode: ``DO_SET_MODE(param1 = CUSTOM_MODE_ENABLED, param2 = main, param3 = sub)``
 from __future__ import annotations
 
 import enum
+import math
 
 import numpy as np
 
 from asmc_offboard.link.modes import AutopilotKind
 from sitl_mock import setpoints as spd
 from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind
-from sitl_mock.params import (MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, ParamEncoding,
-                              ParamSpec, ParamTable)
+from sitl_mock.params import (
+    MAV_PARAM_TYPE_INT32,
+    MAV_PARAM_TYPE_REAL32,
+    ParamEncoding,
+    ParamSpec,
+    ParamTable,
+)
 from sitl_mock.protocol import mavlink as ml
 
 OFFBOARD_STREAM_MIN_S = 1.0  # setpoints must have streamed this long before arming in OFFBOARD
@@ -336,7 +342,7 @@ class Px4Autopilot(AutopilotCore):
             self.say(ml.MAV_SEVERITY_CRITICAL, "Takeoff denied: no valid position estimate")
             return ml.MAV_RESULT_TEMPORARILY_REJECTED
         height = self.params.get("MIS_TAKEOFF_ALT")
-        if alt_amsl_m == alt_amsl_m and abs(alt_amsl_m) < 1e6:  # finite: AMSL altitude
+        if math.isfinite(alt_amsl_m) and abs(alt_amsl_m) < 1e6:  # given: AMSL altitude
             height = max(alt_amsl_m - home_alt_amsl_m, 0.5)
         self.main, self.sub = Px4Main.AUTO, Px4AutoSub.TAKEOFF
         self._begin_takeoff(height)
@@ -349,4 +355,4 @@ class Px4Autopilot(AutopilotCore):
 
 def _num(v: float) -> float:
     """A command parameter as a number: NaN (MAVSDK's 'unset') reads as 0."""
-    return float(v) if v == v else 0.0
+    return 0.0 if math.isnan(v) else float(v)

@@ -12,6 +12,8 @@ REQUEST_DATA_STREAM groups).
 
 from __future__ import annotations
 
+import math
+
 from sitl_mock.protocol import mavlink as ml
 
 HEARTBEAT = ml.MAVLINK_MSG_ID_HEARTBEAT
@@ -70,7 +72,7 @@ class StreamScheduler:
 
         Returns False for a message this vehicle cannot send or a nonsensical interval.
         """
-        if msg_id not in self.supported or interval_us != interval_us:
+        if msg_id not in self.supported or math.isnan(interval_us):
             return False
         if interval_us < -0.5:
             self._interval.pop(msg_id, None)

@@ -119,7 +119,7 @@ class TelemetryBuilder:
         return ml.MAVLink_system_time_message(int(time.time() * 1e6), self._time_boot_ms())
 
     def gps_raw_int(self) -> object:
-        pos, vel, euler, _, _ = self._ned()
+        pos, vel, _, _, _ = self._ned()
         lat, lon = self.home.geodetic(pos[0], pos[1])
         ready = self.ap.ready()
         ground_speed = math.hypot(vel[0], vel[1])

@@ -38,11 +38,11 @@ from sitl_mock.ardupilot import CopterAutopilot
 from sitl_mock.autopilot import AutopilotCore, AutopilotEvent
 from sitl_mock.handlers import MessageHandlers
 from sitl_mock.options import MockOptions
-from sitl_mock.protocol import VehicleLink, mavlink as ml, wait_readable
+from sitl_mock.protocol import VehicleLink, wait_readable
+from sitl_mock.protocol import mavlink as ml
 from sitl_mock.px4 import Px4Autopilot
 from sitl_mock.signing import enable_signing
-from sitl_mock.streams import (ARDUPILOT_DEFAULT_RATES_HZ, PX4_DEFAULT_RATES_HZ,
-                               StreamScheduler)
+from sitl_mock.streams import ARDUPILOT_DEFAULT_RATES_HZ, PX4_DEFAULT_RATES_HZ, StreamScheduler
 from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
 
 REANCHOR_LAG_S = 0.25  # wall seconds behind schedule before the clock is re-anchored

@@ -17,14 +17,14 @@ import pytest
 from conftest_mock import free_port, mock_process
 
 mavsdk = pytest.importorskip("mavsdk.asyncio")
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
-from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync  # noqa: E402
-from mavsdk.asyncio.plugins.offboard import OffboardAsync  # noqa: E402
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
-from mavsdk.plugins.mavlink_direct import MavlinkMessage  # noqa: E402
-from mavsdk.plugins.offboard import Attitude  # noqa: E402
-from mavsdk.plugins.telemetry import FlightMode  # noqa: E402
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.plugins.mavlink_direct import MavlinkMessage
+from mavsdk.plugins.offboard import Attitude
+from mavsdk.plugins.telemetry import FlightMode
 
 pytestmark = pytest.mark.e2e
 

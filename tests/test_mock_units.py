@@ -21,9 +21,16 @@ from sitl_mock import cli
 from sitl_mock.ardupilot import CopterAutopilot, CopterMode
 from sitl_mock.autopilot import Nav
 from sitl_mock.options import MockOptions
-from sitl_mock.params import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32,
-                              MAV_PARAM_TYPE_UINT16, ParamEncoding, decode_wire, encode_wire,
-                              int_range)
+from sitl_mock.params import (
+    MAV_PARAM_TYPE_INT8,
+    MAV_PARAM_TYPE_INT32,
+    MAV_PARAM_TYPE_REAL32,
+    MAV_PARAM_TYPE_UINT16,
+    ParamEncoding,
+    decode_wire,
+    encode_wire,
+    int_range,
+)
 from sitl_mock.protocol import VehicleLink
 from sitl_mock.px4 import OFFBOARD_STREAM_MIN_S, Px4Autopilot
 from sitl_mock.streams import StreamScheduler
@@ -212,7 +219,7 @@ def test_that_px4_offboard_loss_switches_to_the_configured_mode_after_com_of_los
 
 
 def test_that_copter_ignores_bad_targets_and_reads_thrust_by_guid_options():
-    ap, sim = _autopilot(CopterAutopilot)
+    ap, _ = _autopilot(CopterAutopilot)
     assert ap.handle_attitude_target(_AttTarget(), 0.0) == "not_guided"
     assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
     assert ap.handle_attitude_target(_AttTarget(q=(1.01, 0, 0, 0)), 0.0) == "non_unit_quaternion"
@@ -230,7 +237,7 @@ def test_that_copter_ignores_bad_targets_and_reads_thrust_by_guid_options():
 
 
 def test_that_copter_needs_a_gps_origin_for_guided_but_not_for_guided_nogps():
-    ap, sim = _autopilot(CopterAutopilot, ready_after_s=40.0)
+    ap, _ = _autopilot(CopterAutopilot, ready_after_s=40.0)
     assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_FAILED
     assert ap.set_mode(CopterMode.GUIDED_NOGPS) == ml.MAV_RESULT_ACCEPTED
     assert ap.arm_request(False) == ml.MAV_RESULT_ACCEPTED
@@ -261,5 +268,5 @@ def test_that_the_cli_reports_bad_arguments_and_exits_2(capsys):
     with pytest.raises(SystemExit):
         cli.main(["--autopilot", "inav"])
     assert Home.parse("1,2,3").geodetic(0.0, 0.0) == (1.0, 2.0)
-    lat, lon = Home.parse("0,0,0").geodetic(1000.0, 0.0)
+    lat, _ = Home.parse("0,0,0").geodetic(1000.0, 0.0)
     assert lat == pytest.approx(math.degrees(1000.0 / 6_378_137.0))
