@@ -89,7 +89,16 @@ def encode_wire(value: float, param_type: int, encoding: ParamEncoding) -> float
     if encoding is ParamEncoding.C_CAST:
         return float(int(value))
     raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
+    if is_signalling_nan_pattern(raw):
+        raise ValueError(f"integer {int(value)} is a signalling-NaN bit pattern in the float "
+                         "field; a float round trip would change it")
     return struct.unpack("<f", raw)[0]
+
+
+def is_signalling_nan_pattern(raw4: bytes) -> bool:
+    """True if 4 little-endian bytes read as a float32 signalling NaN (quieted by any copy)."""
+    (u,) = struct.unpack("<I", raw4)
+    return (u & 0x7F800000) == 0x7F800000 and (u & 0x007FFFFF) != 0 and not u & 0x00400000
 
 
 def decode_wire(field: float, param_type: int, encoding: ParamEncoding) -> float:
@@ -169,6 +178,8 @@ class ParamTable:
             raise ValueError(f"{name}: {value!r} is not an integer")
         if not spec.min_value <= value <= spec.max_value:
             raise ValueError(f"{name}: {value} outside [{spec.min_value}, {spec.max_value}]")
+        if spec.is_integer:
+            encode_wire(value, spec.param_type, self.encoding)  # refuses unsendable patterns
         self._values[self._index[name]] = _float32(value) if not spec.is_integer else value
 
     def set_from_wire(self, name: str, field: float, param_type: int) -> None:

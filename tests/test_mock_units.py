@@ -30,6 +30,7 @@ from sitl_mock.params import (
     decode_wire,
     encode_wire,
     int_range,
+    is_signalling_nan_pattern,
 )
 from sitl_mock.protocol import VehicleLink
 from sitl_mock.px4 import OFFBOARD_STREAM_MIN_S, Px4Autopilot
@@ -54,7 +55,19 @@ def test_that_integer_params_round_trip_through_the_wire_field(ptype, enc, data)
     if enc is ParamEncoding.C_CAST:
         lo, hi = max(lo, -(2**24)), min(hi, 2**24)  # exact in a float32
     v = data.draw(st.integers(lo, hi))
+    raw = struct.pack({2: "<b", 3: "<H", 6: "<i"}[ptype], v).ljust(4, b"\0")
+    if enc is ParamEncoding.BYTEWISE and is_signalling_nan_pattern(raw):
+        with pytest.raises(ValueError, match="signalling-NaN"):
+            encode_wire(v, ptype, enc)
+        return
     assert decode_wire(encode_wire(v, ptype, enc), ptype, enc) == v
+
+
+def test_that_a_signalling_nan_integer_is_refused_not_corrupted():
+    with pytest.raises(ValueError, match="signalling-NaN"):
+        encode_wire(-4194305, MAV_PARAM_TYPE_INT32, ParamEncoding.BYTEWISE)
+    assert decode_wire(encode_wire(-1, MAV_PARAM_TYPE_INT32, ParamEncoding.BYTEWISE),
+                       MAV_PARAM_TYPE_INT32, ParamEncoding.BYTEWISE) == -1
 
 
 def test_that_bad_wire_values_are_refused():
