@@ -33,6 +33,7 @@ mavlink = mavlink2  # the dialect module: constants and message classes
 
 ALLOWED_SCHEMES = ("udpin", "udpout", "udp", "tcpin", "tcp")
 _MAX_READS_PER_POLL = 512
+UDP_RCVBUF_BYTES = 1 << 20
 
 
 @dataclass
@@ -40,6 +41,7 @@ class LinkCounters:
     """What one link received and what it dropped, by reason (counts of messages or frames)."""
 
     bytes_received: int = 0
+    datagrams_received: int = 0  # reads: UDP datagrams, TCP chunks
     messages_received: int = 0
     messages_accepted: int = 0
     bad_frames: int = 0  # bad prefix, CRC, length, incompat flags: pymavlink's bad_data
@@ -120,6 +122,12 @@ class VehicleLink:
         else:
             self._file = mavutil.mavlink_connection(self.conn_str, source_system=self.system_id,
                                                     source_component=self.component_id)
+        sock = getattr(self._file, "port", None)
+        if self._is_udp and isinstance(sock, socket.socket):
+            try:  # room for bursts while a tick is busy (the kernel caps it at rmem_max)
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
+            except OSError:
+                pass
         mav = mavlink2.MAVLink(self._file, srcSystem=self.system_id,
                                srcComponent=self.component_id, use_native=False)
         mav.robust_parsing = True
@@ -213,6 +221,7 @@ class VehicleLink:
             if not data:
                 break
             self.counters.bytes_received += len(data)
+            self.counters.datagrams_received += 1
             self._parse(data, link_index, out)
             if self._is_udp and self.mav.buf_len() > 0:
                 self.counters.truncated_frames += 1

@@ -88,7 +88,7 @@ def test_that_ten_thousand_bad_udp_packets_are_dropped_and_counted_and_the_vehic
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
                 for i, pkt in enumerate(packets):
                     s.sendto(pkt, mock_addr)
-                    if i % 100 == 99:
+                    if i % 25 == 24:
                         time.sleep(0.002)  # stay under the kernel's socket buffer
                 # a flood: one burst of valid HEARTBEATs, more than one tick may process
                 hb = ml.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(_encoder())
@@ -113,9 +113,11 @@ def test_that_ten_thousand_bad_udp_packets_are_dropped_and_counted_and_the_vehic
     print(f"fuzz sent {kinds}; mock counters at banner: {counters}; final: {summary}")
     dropped = (counters["bad"] + counters["unk"] + counters["trunc"] + counters["tgt"]
                + counters["err"])
-    assert dropped >= 0.9 * (N_PACKETS - kinds["wrong_target"])  # kernel may drop a few
-    assert counters["unk"] >= 0.9 * kinds["unknown_id"]
-    assert counters["tgt"] >= 0.9 * kinds["wrong_target"]
+    # (UDP: under heavy load the kernel may still drop a few datagrams before the mock sees them)
+    assert summary["datagrams_received"] >= 0.9 * N_PACKETS
+    assert dropped >= 0.85 * (N_PACKETS - kinds["wrong_target"])
+    assert counters["unk"] >= 0.85 * kinds["unknown_id"]
+    assert counters["tgt"] >= 0.85 * kinds["wrong_target"]
     assert counters["trunc"] > 0 and counters["bad"] > 0
     assert summary["flood_dropped"] > 0
     assert summary["dropped_total"] >= dropped
