@@ -86,7 +86,7 @@ class MockVehicle:
         self._error: BaseException | None = None
         self._log_file = None
         self._log_writer = None
-        self._next_log_s = 0.0
+        self._next_log_s = options.log_every_s
         self._events_logged = 0
         self.clock_started = False
 

@@ -40,6 +40,7 @@ def copter():
     port = free_port(__import__("socket").SOCK_STREAM)
     with mock_process(["--autopilot", "ardupilot", "--connect", f"tcpin:127.0.0.1:{port}",
                        "--speedup", "8", "--ready-after", "10"]) as mp:
+        time.sleep(1.5)  # 12 s of sim time at speedup 8, if the clock were running
         c = Client(f"tcp:127.0.0.1:{port}")
         try:
             yield c, mp
@@ -59,6 +60,7 @@ def test_that_copter_streams_only_on_request_and_has_no_local_position_before_gp
         assert c.set_rate(msg_id, hz) == ml.MAV_RESULT_ACCEPTED
     c.mav.request_data_stream_send(1, 1, ml.MAV_DATA_STREAM_EXTENDED_STATUS, 4, 1)
     early = c.drain(0.4)
+    # ArduPilot SITL waits for its client before simulating: the clock started at connect
     assert c.last_boot_ms < 10_000, "this check must run before the GPS origin (10 s)"
     assert "LOCAL_POSITION_NED" not in {m.get_type() for m in early}
     assert {"ATTITUDE", "SYS_STATUS", "EXTENDED_SYS_STATE", "GPS_RAW_INT"} <= {

@@ -1,0 +1,41 @@
+"""The `sitl-mock` command line: a scripted run with a scenario, noise and a log, and bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest_mock import REPO, free_port
+
+
+@pytest.mark.e2e
+def test_that_a_cli_run_logs_the_trajectory_and_prints_its_counters(tmp_path):
+    log = tmp_path / "mock.csv"
+    out = subprocess.run(
+        [sys.executable, "-m", "sitl_mock", "--autopilot", "px4", "--connect",
+         f"udpout:127.0.0.1:{free_port()}", "--speedup", "50", "--duration", "2", "--scenario",
+         "C", "--inner", "pid", "--noise", "pos_m=0.01", "--seed", "3", "--log", str(log),
+         "--log-every", "0.02"], cwd=REPO, capture_output=True, timeout=60, check=True)
+    summary = json.loads(out.stdout.decode().strip().splitlines()[-1])
+    assert summary["sim_time_s"] == pytest.approx(2.0)
+    assert summary["messages_sent"] > 100 and summary["dropped_total"] == 0
+    rows = list(csv.DictReader(log.open()))
+    assert len(rows) == 100
+    assert [float(r["t_s"]) for r in rows[:3]] == pytest.approx([0.02, 0.04, 0.06])
+    z = [float(r["z_enu_m"]) for r in rows]
+    assert 0.002 < max(abs(v) for v in z) < 0.06  # noise of 1 cm on a vehicle at rest
+    assert {r["armed"] for r in rows} == {"0"} and {r["mode"] for r in rows} == {"POSCTL"}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--speedup", "0"], "speedup"),
+    (["--signing-key", "/nonexistent/key"], "cannot read signing key"),
+])
+def test_that_bad_cli_input_exits_2_with_a_clear_message(args, message):
+    out = subprocess.run([sys.executable, "-m", "sitl_mock", *args], cwd=REPO,
+                         capture_output=True, timeout=30)
+    assert out.returncode == 2
+    assert message in out.stderr.decode()
