@@ -9,7 +9,8 @@ How it maps the interface onto MAVSDK (SPEC §6):
 * Telemetry and acks: ``MavlinkDirect.subscribe_message("")`` (every message as JSON), fed
   to the same `TelemetryAssembler` as the pymavlink backend, so time stamps and frames are
   identical. Commands: ``MavlinkDirect.send_command`` (MAVSDK retransmits). Parameters:
-  the Param plugin (it decodes PX4's byte-wise integers itself).
+  PARAM_REQUEST_READ / PARAM_SET sent through MavlinkDirect and decoded by
+  `asmc_offboard.link.params` (not the Param plugin: its blocking calls cannot be cancelled).
 * Setpoints: the Offboard plugin (``set_attitude`` in NED degrees, ``set_attitude_rate`` in
   FRD deg/s). Entering OFFBOARD (PX4) / GUIDED (ArduPilot) is ``Offboard.start()``.
 * Watchdog: after ``Offboard.start()`` MAVSDK re-sends the last setpoint at 20 Hz by itself,
@@ -31,6 +32,7 @@ import asyncio
 import json
 import logging
 import math
+import struct
 import time
 from collections import deque
 from typing import Any, Sequence
@@ -39,11 +41,9 @@ try:
     from mavsdk.asyncio import Autopilot, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
     from mavsdk.asyncio.plugins.offboard import OffboardAsync
-    from mavsdk.asyncio.plugins.param import ParamAsync
     from mavsdk.logging import LogLevel, log_subscribe
     from mavsdk.plugins.mavlink_direct import MavlinkMessage
     from mavsdk.plugins.offboard import Attitude, AttitudeRate
-    from mavsdk.plugins.param import ParamError, ParamResult
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError(
         "the MAVSDK link backend needs MAVSDK-Python >= 4 (native core): "
@@ -66,13 +66,15 @@ from asmc_offboard.link.base import (
     check_thrust_norm,
 )
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode, offboard_mode
-from asmc_offboard.link.pymavlink_backend import message_id, result_name
+from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
+from asmc_offboard.link.pymavlink_backend import PARAM_RESEND_S, message_id, result_name
 from asmc_offboard.link.telemetry import TelemetryAssembler
 from asmc_offboard.link.tlog import TlogWriter
 
 log = logging.getLogger(__name__)
 WATCHDOG_PERIOD_S = 0.05
 DEFAULT_STALL_TIMEOUT_S = 0.3
+INFLIGHT_CLOSE_WAIT_S = 8.0  # MAVSDK gives up on an unanswered command after about 5 s
 _MAVSDK_LOG_LEVELS = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.DEBUG,
                       LogLevel.WARN: logging.WARNING, LogLevel.ERROR: logging.ERROR}
 
@@ -108,7 +110,6 @@ class MavsdkLink(Link):
         self._source_system = source_system
         self._direct = MavlinkDirectAsync(system)
         self._offboard = OffboardAsync(system)
-        self._param = ParamAsync(system)
         self._tlog = tlog
         self._healthy = bool(healthy)
         self.stall_timeout_s = float(stall_timeout_s)
@@ -122,7 +123,9 @@ class MavsdkLink(Link):
         self._last_setpoint_s = -math.inf
         self.watchdog_trips = 0
         self.tlog_skipped = 0
-        self._param_kinds: dict[str, str] = {}
+        self._param_waiters: dict[str, asyncio.Future[tuple[bytes, int]]] = {}
+        self._param_types: dict[str, int] = {}
+        self._inflight: set[asyncio.Future[Any]] = set()
         self._tlog_mav = mavlink2.MAVLink(None)
         self._tasks: list[asyncio.Task[None]] = []
         self._closed = False
@@ -142,11 +145,24 @@ class MavsdkLink(Link):
         for task in self._tasks:
             task.cancel()
         await asyncio.gather(*self._tasks, return_exceptions=True)
-        for plugin in (self._direct, self._offboard, self._param):
+        # MAVSDK's blocking calls run in executor threads that cannot be cancelled; destroying
+        # the plugins under them can hang them for good (and asyncio.run waits for them).
+        if self._inflight:
+            await asyncio.wait(self._inflight, timeout=INFLIGHT_CLOSE_WAIT_S)
+        for plugin in (self._direct, self._offboard):
             plugin.destroy()
         self._mavsdk.destroy()
         if self._tlog is not None:
             self._tlog.close()
+
+    def _track(self, coro: Any) -> asyncio.Future[Any]:
+        """Run a MAVSDK call as a task that survives our timeout (its thread does anyway),
+        so `close` can wait for it before destroying the plugins."""
+        task = asyncio.ensure_future(coro)
+        self._inflight.add(task)
+        task.add_done_callback(self._inflight.discard)
+        task.add_done_callback(lambda t: t.cancelled() or t.exception())  # mark as retrieved
+        return asyncio.shield(task)
 
     # --- receive ------------------------------------------------------------------------------
     async def _receive_loop(self) -> None:
@@ -184,6 +200,8 @@ class MavsdkLink(Link):
                                   fields["yawspeed"]), rx_s)
         elif name == "EXTENDED_SYS_STATE":
             tel.on_landed_state(fields["landed_state"])
+        elif name == "PARAM_VALUE":
+            self._on_param_value(fields)
 
     def _record(self, name: str, fields: dict[str, Any], sysid: int, compid: int) -> None:
         cls = getattr(mavlink2, f"MAVLink_{name.lower()}_message", None)
@@ -231,7 +249,7 @@ class MavsdkLink(Link):
         self._offboard_started = False
         log.warning("stopping MAVSDK offboard: %s", why)
         try:
-            await asyncio.wait_for(self._offboard.stop(), DEFAULT_COMMAND_TIMEOUT_S)
+            await asyncio.wait_for(self._track(self._offboard.stop()), DEFAULT_COMMAND_TIMEOUT_S)
         except Exception as exc:  # noqa: BLE001 - the re-sending stops even if the ack fails
             log.warning("Offboard.stop did not confirm: %s", exc)
 
@@ -289,7 +307,7 @@ class MavsdkLink(Link):
                              self.target_system, self.target_component, json.dumps(fields))
         self._tx += 1
         try:
-            ack = await asyncio.wait_for(self._direct.send_command(msg), timeout_s)
+            ack = await asyncio.wait_for(self._track(self._direct.send_command(msg)), timeout_s)
         except asyncio.TimeoutError:
             raise LinkTimeout(f"no COMMAND_ACK for command {command} within {timeout_s:.2f} s")\
                 from None
@@ -313,7 +331,7 @@ class MavsdkLink(Link):
                 raise CommandRejected(f"{mode.name} needs a live setpoint stream first "
                                       "(send setpoints before asking for it)")
             try:
-                await asyncio.wait_for(self._offboard.start(), timeout_s)
+                await asyncio.wait_for(self._track(self._offboard.start()), timeout_s)
             except asyncio.TimeoutError:
                 raise LinkTimeout(f"Offboard.start gave no answer within {timeout_s:.1f} s")\
                     from None
@@ -345,50 +363,61 @@ class MavsdkLink(Link):
                               f"show it after {timeout_s:.1f} s")
 
     # --- parameters ---------------------------------------------------------------------------
-    async def _param_call(self, name: str, timeout_s: float, float_call: Any,
-                          int_call: Any) -> int | float:
+    async def _fetch_param(self, name: str, timeout_s: float,
+                           fields: dict[str, Any], message: str) -> tuple[bytes, int]:
+        """Send PARAM_REQUEST_READ / PARAM_SET (re-sent every PARAM_RESEND_S) and wait for the
+        PARAM_VALUE naming ``name``. Our own protocol code rather than MAVSDK's Param plugin:
+        its blocking C calls cannot be cancelled and outlive a timeout."""
         if not name or len(name) > 16:
             raise ValueError(f"parameter name must be 1-16 characters, got {name!r}")
         deadline = time.monotonic() + float(timeout_s)
-        # try the type that worked last time first: a wrong guess costs a round trip
-        calls = [("float", float_call), ("int", int_call)]
-        if self._param_kinds.get(name) == "int":
-            calls.reverse()
+        loop = asyncio.get_running_loop()
         try:
-            for kind, call in calls:
+            while True:
+                fut: asyncio.Future[tuple[bytes, int]] = loop.create_future()
+                self._param_waiters[name] = fut
+                await self._send_direct(message, fields)
+                until = min(time.monotonic() + PARAM_RESEND_S, deadline)
                 try:
-                    result = await asyncio.wait_for(call(), max(0.01, deadline - time.monotonic()))
-                    self._param_kinds[name] = kind
-                    return result
-                except ParamError as exc:
-                    if exc.result != ParamResult.WRONG_TYPE:
-                        raise
-            raise AsmcError(f"parameter {name}: neither float nor int")
-        except asyncio.TimeoutError:
-            raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:.2f} s") from None
-        except ParamError as exc:
-            if exc.result == ParamResult.TIMEOUT:
-                raise LinkTimeout(f"no PARAM_VALUE for {name}: {exc}") from exc
-            raise CommandRejected(f"parameter {name}: {exc}") from exc
+                    return await asyncio.wait_for(fut, max(0.0, until - time.monotonic()))
+                except asyncio.TimeoutError:
+                    if time.monotonic() >= deadline:
+                        raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
+                                          "(does the vehicle have this parameter?)") from None
+        finally:
+            self._param_waiters.pop(name, None)
+
+    def _on_param_value(self, fields: dict[str, Any]) -> None:
+        name = param_id_str(fields["param_id"])
+        self._param_types[name] = int(fields["param_type"])
+        fut = self._param_waiters.get(name)
+        if fut is not None and not fut.done():
+            # JSON carries the float32 as a double; re-packing restores its bytes (except for
+            # signalling-NaN patterns, which no PX4 parameter uses)
+            fut.set_result((struct.pack("<f", float(fields["param_value"])),
+                            int(fields["param_type"])))
 
     async def get_param(self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
-        return await self._param_call(name, timeout_s, lambda: self._param.get_param_float(name),
-                                      lambda: self._param.get_param_int(name))
+        raw, ptype = await self._fetch_param(name, timeout_s, {
+            "target_system": self.target_system, "target_component": self.target_component,
+            "param_id": name, "param_index": -1}, "PARAM_REQUEST_READ")
+        return decode_param_value(raw, ptype, self.autopilot)
 
     async def set_param(self, name: str, value: int | float,
                         timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
-        v = float(value)
-        if not math.isfinite(v):
-            raise ValueError(f"parameter value must be finite, got {value!r}")
-
-        async def set_int() -> None:
-            if not v.is_integer():
-                raise ValueError(f"integer parameter {name} cannot take {value!r}")
-            await self._param.set_param_int(name, int(v))
-
-        await self._param_call(name, timeout_s, lambda: self._param.set_param_float(name, v),
-                               set_int)
-        return await self.get_param(name, timeout_s)
+        deadline = time.monotonic() + float(timeout_s)
+        if name not in self._param_types:
+            await self.get_param(name, timeout_s)
+        ptype = self._param_types[name]
+        wire = encode_param_value(value, ptype, self.autopilot)
+        raw, ptype = await self._fetch_param(name, max(0.0, deadline - time.monotonic()), {
+            "target_system": self.target_system, "target_component": self.target_component,
+            "param_id": name, "param_value": wire, "param_type": ptype}, "PARAM_SET")
+        echoed = decode_param_value(raw, ptype, self.autopilot)
+        wanted = decode_param_value(struct.pack("<f", wire), ptype, self.autopilot)
+        if echoed != wanted:
+            raise CommandRejected(f"parameter {name}: asked for {value!r}, vehicle kept {echoed!r}")
+        return echoed
 
     # --- setpoints ----------------------------------------------------------------------------
     async def send_attitude_target(self, q_enu_flu: Sequence[float], thrust_norm: float) -> None:

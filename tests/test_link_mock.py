@@ -1,0 +1,158 @@
+"""Both link backends against the bundled mock vehicle (`python -m sitl_mock`) in its own
+process, over UDP (PX4 personality) and TCP (ArduPilot personality) on 127.0.0.1; and the
+MAVSDK backend's own behaviour (watchdog, errors) against the echo vehicle."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from asmc_offboard.errors import CommandRejected, LinkTimeout
+from asmc_offboard.link import AutopilotKind, FlightMode, Link, offboard_mode
+
+pytestmark = [pytest.mark.timeout(45), pytest.mark.e2e]
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def endpoints(transport: str) -> tuple[str, str]:
+    """(the vehicle's pymavlink URL, our URL) on a fresh loopback port."""
+    if transport == "udp":
+        port = free_port(socket.SOCK_DGRAM)
+        return f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
+    port = free_port(socket.SOCK_STREAM)
+    return f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
+
+
+class Proc:
+    def __init__(self, cmd: list[str]) -> None:
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True)
+
+    def stop(self) -> str:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            out, _ = self.proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, _ = self.proc.communicate(timeout=5)
+        return out
+
+
+async def keep_streaming(link: Link, awaitable, rate_hz: float = 50.0):  # type: ignore[no-untyped-def]
+    """Await a command while the setpoint stream stays alive (PX4 needs it to arm)."""
+    task = asyncio.ensure_future(awaitable)
+    while not task.done():
+        await link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.2)
+        await asyncio.sleep(1.0 / rate_hz)
+    return await task
+
+
+CASES = [("pymavlink", "px4", "udp"), ("pymavlink", "ardupilot", "tcp"), ("mavsdk", "px4", "udp")]
+
+
+@pytest.mark.parametrize("backend, autopilot, transport", CASES)
+async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autopilot, transport):
+    if backend == "mavsdk":
+        pytest.importorskip("mavsdk", reason="the MAVSDK backend is an optional extra")
+    peer, url = endpoints(transport)
+    mock = Proc([sys.executable, "-m", "sitl_mock", "--autopilot", autopilot, "--connect", peer,
+                 "--ready-after", "1"])
+    try:
+        prefix = "mavsdk+" if backend == "mavsdk" else ""
+        link = await Link.connect(prefix + url, timeout_s=20.0)
+        try:
+            assert link.autopilot is AutopilotKind(autopilot)
+            await link.request_telemetry(rate_hz=50.0)
+            tel = await link.next_telemetry(timeout_s=10.0)
+            assert tel.pos_enu_m[2] == pytest.approx(0.0, abs=0.05)  # on the ground at home
+            assert abs(tel.euler_rad[0]) < 0.05 and abs(tel.euler_rad[1]) < 0.05
+            assert not tel.armed
+            hover = await link.get_param("MPC_THR_HOVER" if autopilot == "px4"
+                                         else "MOT_THST_HOVER")
+            assert 0.1 < hover < 0.9
+            if autopilot == "ardupilot":
+                assert await link.set_param("GUID_OPTIONS", 8) == 8
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 1.2:  # stream before asking for offboard (SPEC §6)
+                await link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.2)
+                await asyncio.sleep(0.02)
+            await keep_streaming(link, link.set_mode(offboard_mode(link.autopilot)))
+            await keep_streaming(link, link.arm(timeout_s=5.0))
+            assert link.is_armed() and link.current_mode() is offboard_mode(link.autopilot)
+            # the telemetry keeps flowing at about the requested rate, on the vehicle's clock
+            first = await link.next_telemetry(timeout_s=1.0)
+            for _ in range(10):
+                last = await link.next_telemetry(timeout_s=1.0)
+            assert 0.1 < last.time_boot_s - first.time_boot_s < 0.5  # 10 samples at 50 Hz
+            assert link.telemetry_age_s() < 0.5 and link.heartbeat_age_s() < 1.5
+            await keep_streaming(link, link.set_mode(FlightMode.LAND))
+        finally:
+            await link.close()
+    finally:
+        out = mock.stop()
+    counters = json.loads(out.strip().splitlines()[-1])
+    assert counters["messages_received"] > 50 and counters["decode_errors"] == 0
+
+
+async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls(tmp_path):
+    pytest.importorskip("mavsdk", reason="the MAVSDK backend is an optional extra")
+    peer, url = endpoints("udp")
+    echo = Proc([sys.executable, "-m", "asmc_offboard.link.echo_vehicle", "--autopilot", "px4",
+                 "--connect", peer, "--heartbeat-hz", "10", "--duration", "30",
+                 "--reject-command", "400:4"])
+    try:
+        tlog = tmp_path / "mavsdk.tlog"
+        link = await Link.connect("mavsdk+" + url, timeout_s=10.0, tlog_path=str(tlog),
+                                  stall_timeout_s=0.3)
+        try:
+            assert link.autopilot is AutopilotKind.PX4
+            assert await link.get_param("SYS_AUTOSTART") == 10040
+            assert await link.get_param("MPC_THR_HOVER") == pytest.approx(0.5)
+            with pytest.raises(CommandRejected, match="needs a live setpoint stream"):
+                await link.set_mode(FlightMode.OFFBOARD)
+            with pytest.raises(CommandRejected, match="MAV_RESULT_FAILED"):
+                await link.arm()
+            with pytest.raises(LinkTimeout, match="no PARAM_VALUE for NOPE"):
+                await link.get_param("NOPE", timeout_s=0.5)
+            await keep_streaming(link, asyncio.sleep(0.5))
+            await keep_streaming(link, link.set_mode(FlightMode.OFFBOARD))
+            assert link.current_mode() is FlightMode.OFFBOARD and link.watchdog_trips == 0
+            await keep_streaming(link, asyncio.sleep(0.5))
+            assert link.watchdog_trips == 0  # a live loop is left alone
+            t_stall = time.monotonic()
+            ok = await link._tel.wait_heartbeat_where(  # noqa: SLF001 - test hook
+                lambda t: t.mode is FlightMode.HOLD, 2.0)
+            assert ok and link.watchdog_trips == 1
+            assert time.monotonic() - t_stall < 1.0  # 0.3 s stall + Offboard.stop round trip
+            await link.send_rates_target((0.0, 0.1, 0.0), 0.4)
+            with pytest.raises(ValueError, match="thrust_norm"):
+                await link.send_attitude_target((1.0, 0.0, 0.0, 0.0), math.nan)
+        finally:
+            await link.close()
+    finally:
+        out = echo.stop()
+    report = json.loads(out.split("REPORT ", 1)[1])
+    assert report["custom_mode"] == (4 << 16 | 3 << 24)  # AUTO.LOITER (Hold) after the trip
+    assert report["companion_heartbeats"] >= 2
+    assert report["last_setpoint"]["type_mask"] == 128  # rates + thrust
+    assert report["last_setpoint"]["rates"] == pytest.approx([0.0, -0.1, 0.0], abs=1e-5)
+    from pymavlink import mavutil
+
+    conn = mavutil.mavlink_connection(str(tlog))
+    kinds: set[str] = set()
+    while (m := conn.recv_match()) is not None:
+        kinds.add(m.get_type())
+    assert {"HEARTBEAT", "PARAM_VALUE", "COMMAND_ACK"} <= kinds
