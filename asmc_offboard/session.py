@@ -264,12 +264,12 @@ class OffboardSession:
             assert sp.q_enu_flu is not None
             await self.link.send_attitude_target(sp.q_enu_flu, sp.thrust_norm)
 
-    async def _keepalive(self, make: Callable[[Telemetry | None], Setpoint],
+    async def _keepalive(self, make: Callable[[Telemetry | None], Setpoint], stop: asyncio.Event,
                          started: asyncio.Event | None = None, duration_s: float = 0.0) -> None:
-        """Send make(sample) on every fresh sample until cancelled; set `started` once
+        """Send make(sample) on every fresh sample until `stop` is set; set `started` once
         ``duration_s`` of vehicle time has been streamed."""
         t0: float | None = None
-        while True:
+        while not stop.is_set():
             try:
                 tel = await self.link.next_telemetry(timeout_s=self.options.stale_after_s)
             except LinkTimeout:
@@ -277,6 +277,8 @@ class OffboardSession:
                 await asyncio.sleep(0.02)
                 if tel is None:
                     continue
+            if stop.is_set():
+                break
             self._last_sample = tel
             await self._send(make(tel))
             if t0 is None:
@@ -284,11 +286,30 @@ class OffboardSession:
             if started is not None and tel.time_boot_s - t0 >= duration_s:
                 started.set()
 
+    @staticmethod
+    async def _stop_stream(task: asyncio.Task, stop: asyncio.Event) -> BaseException | None:
+        """Stop a keep-alive task, returning its exception if it failed.
+
+        A flag as well as cancel(): on Python 3.11 ``asyncio.wait_for`` can swallow a
+        cancellation that arrives as its inner wait completes (frequent at high telemetry
+        rates), so cancel() alone may leave the stream running; the flag ends it at the next
+        sample. Bounded: gives up after ~2 s (the task is then left cancelled-pending).
+        """
+        stop.set()
+        for _ in range(20):
+            if task.done():
+                break
+            task.cancel()
+            await asyncio.wait({task}, timeout=0.1)
+        if task.done() and not task.cancelled():
+            return task.exception()
+        return None
+
     async def _engage(self) -> None:
         link, opt = self.link, self.options
         self._enter(Phase.STREAMING)
-        streamed = asyncio.Event()
-        stream = asyncio.create_task(self._keepalive(self._idle_setpoint, streamed,
+        streamed, stop = asyncio.Event(), asyncio.Event()
+        stream = asyncio.create_task(self._keepalive(self._idle_setpoint, stop, streamed,
                                                      opt.stream_before_s))
         try:
             # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (SPEC §6)
@@ -306,10 +327,9 @@ class OffboardSession:
             self._enter(Phase.ARMING)
             await self._arm_with_retry()
         finally:
-            stream.cancel()
-            await asyncio.gather(stream, return_exceptions=True)
-            if stream.done() and not stream.cancelled() and stream.exception() is not None:
-                raise stream.exception()  # type: ignore[misc]
+            failure = await self._stop_stream(stream, stop)
+        if failure is not None:
+            raise failure
 
     async def _arm_with_retry(self) -> None:
         deadline = time.monotonic() + self.options.arm_timeout_s
@@ -395,9 +415,9 @@ class OffboardSession:
         lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)
         if lost:
             link.set_healthy(False)  # stop the companion heartbeat: the controller is not healthy
-        stream = None
+        stream, stop = None, asyncio.Event()
         if not lost:
-            stream = asyncio.create_task(self._keepalive(self._hover_setpoint))
+            stream = asyncio.create_task(self._keepalive(self._hover_setpoint, stop))
         try:
             await link.set_mode(mode, timeout_s=0.5 if lost else opt.command_timeout_s,
                                 confirm=not lost)
@@ -406,8 +426,7 @@ class OffboardSession:
             self.result.detail += f"; hand-back to {mode.value} failed: {exc}"
         finally:
             if stream is not None:
-                stream.cancel()
-                await asyncio.gather(stream, return_exceptions=True)
+                await self._stop_stream(stream, stop)
         if (self.result.handback_ok and mode is FlightMode.LAND
                 and reason in (ExitReason.FINISHED, ExitReason.INTERRUPTED)):
             await self._wait_disarmed(opt.land_timeout_s)

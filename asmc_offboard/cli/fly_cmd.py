@@ -103,13 +103,25 @@ def mock_command(autopilot: AutopilotKind, speedup: float, scenario: str | None,
     return argv + list(extra), url
 
 
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    """Linux: the mock gets SIGTERM when the fly process dies, even by SIGKILL."""
+    try:
+        import ctypes
+        import signal as _signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(_signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def start_mock(autopilot: AutopilotKind, speedup: float, scenario: str | None,
                extra: list[str], log_dir: Path | None = None) -> MockProcess:
     argv, url = mock_command(autopilot, speedup, scenario, extra)
     out = open(log_dir / "mock.log", "w") if log_dir is not None else subprocess.DEVNULL
     # own session: a Ctrl-C in the terminal reaches the controller, which lands the mock
     proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=_die_with_parent if sys.platform == "linux" else None)
     return MockProcess(proc, url)
 
 
