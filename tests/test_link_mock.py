@@ -133,7 +133,7 @@ async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls(tmp_
             await keep_streaming(link, asyncio.sleep(0.5))
             assert link.watchdog_trips == 0  # a live loop is left alone
             t_stall = time.monotonic()
-            ok = await link._tel.wait_heartbeat_where(  # noqa: SLF001 - test hook
+            ok = await link._tel.wait_heartbeat_where(
                 lambda t: t.mode is FlightMode.HOLD, 2.0)
             assert ok and link.watchdog_trips == 1
             assert time.monotonic() - t_stall < 1.0  # 0.3 s stall + Offboard.stop round trip

@@ -38,9 +38,9 @@ from __future__ import annotations
 import abc
 import importlib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Sequence
 
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
 
@@ -86,7 +86,7 @@ def resolve_url(url: str, backend: str | None = None) -> tuple[str, str]:
         if backend not in BACKENDS:
             raise ValueError(f"unknown link backend {backend!r}; choose from {sorted(BACKENDS)}")
         prefix = backend + "+"
-        return backend, url[len(prefix):] if url.startswith(prefix) else url
+        return backend, url.removeprefix(prefix)
     lowered = url.lower()
     for prefix, name in URL_PREFIXES:
         if lowered.startswith(prefix):
@@ -132,7 +132,10 @@ class Telemetry:
 
 @dataclass(frozen=True)
 class LinkStats:
-    """Link health counters; ages are seconds of time.monotonic() (inf if never received)."""
+    """Link health counters; ages are seconds of time.monotonic() (inf if never received).
+
+    A counter a backend cannot observe is -1 (MAVSDK does not expose rx_bad / rx_lost).
+    """
 
     rx_messages: int  # valid MAVLink messages received
     rx_bad: int  # garbage / CRC failures / unparsable bytes dropped (BAD_DATA)
@@ -259,7 +262,7 @@ class Link(abc.ABC):
 
     @abc.abstractmethod
     async def set_param(
-        self, name: str, value: int | float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+        self, name: str, value: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
     ) -> int | float:
         """Write one parameter (its type is read first) and return the value the vehicle echoes;
         CommandRejected if the echo differs."""

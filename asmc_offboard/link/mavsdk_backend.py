@@ -35,7 +35,8 @@ import math
 import struct
 import time
 from collections import deque
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 try:
     from mavsdk.asyncio import Autopilot, Configuration, Mavsdk
@@ -53,7 +54,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from asmc_offboard import frames
-from asmc_offboard.errors import AsmcError, CommandRejected, LinkTimeout
+from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.link.base import (
     COMPANION_COMPONENT_ID,
     COMPANION_HEARTBEAT_PERIOD_S,
@@ -308,7 +309,7 @@ class MavsdkLink(Link):
         self._tx += 1
         try:
             ack = await asyncio.wait_for(self._track(self._direct.send_command(msg)), timeout_s)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             raise LinkTimeout(f"no COMMAND_ACK for command {command} within {timeout_s:.2f} s")\
                 from None
         except Exception as exc:  # MavlinkDirectError: MAVSDK gave up retransmitting
@@ -332,7 +333,7 @@ class MavsdkLink(Link):
                                       "(send setpoints before asking for it)")
             try:
                 await asyncio.wait_for(self._track(self._offboard.start()), timeout_s)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 raise LinkTimeout(f"Offboard.start gave no answer within {timeout_s:.1f} s")\
                     from None
             except Exception as exc:  # OffboardError
@@ -380,7 +381,7 @@ class MavsdkLink(Link):
                 until = min(time.monotonic() + PARAM_RESEND_S, deadline)
                 try:
                     return await asyncio.wait_for(fut, max(0.0, until - time.monotonic()))
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     if time.monotonic() >= deadline:
                         raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
                                           "(does the vehicle have this parameter?)") from None
@@ -403,7 +404,7 @@ class MavsdkLink(Link):
             "param_id": name, "param_index": -1}, "PARAM_REQUEST_READ")
         return decode_param_value(raw, ptype, self.autopilot)
 
-    async def set_param(self, name: str, value: int | float,
+    async def set_param(self, name: str, value: float,
                         timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
         deadline = time.monotonic() + float(timeout_s)
         if name not in self._param_types:
@@ -459,7 +460,7 @@ async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | No
             raise ValueError(f"expected a {autopilot.value} autopilot on {url}, "
                              f"but its HEARTBEAT says {kind.value}")
         sysid = await system.get_system_id()
-    except asyncio.TimeoutError:
+    except TimeoutError:
         mavsdk.destroy()
         raise LinkTimeout(f"could not open {url} within {timeout_s:.1f} s (MAVSDK)") from None
     except BaseException:

@@ -72,7 +72,7 @@ def decode_param_value(
     return int(round(as_float))
 
 
-def encode_param_value(value: int | float, param_type: int, autopilot: AutopilotKind) -> float:
+def encode_param_value(value: float, param_type: int, autopilot: AutopilotKind) -> float:
     """Value -> the float to put in PARAM_SET.param_value for this autopilot and type.
 
     For PX4 integers the returned float carries the integer's bytes (it prints as a

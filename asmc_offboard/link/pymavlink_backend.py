@@ -27,7 +27,8 @@ import math
 import threading
 import time
 from collections import deque
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -172,7 +173,7 @@ class PymavlinkLink(Link):
     async def wait_detected(self, timeout_s: float) -> None:
         try:
             await asyncio.wait_for(asyncio.shield(self._detected), timeout_s)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             raise LinkTimeout(
                 f"no autopilot HEARTBEAT on {self.url} within {timeout_s:.1f} s "
                 f"({self._rx} messages, {self._rx_bad} bad packets received)"
@@ -419,7 +420,7 @@ class PymavlinkLink(Link):
     async def _await_ack(self, fut: asyncio.Future[CommandAck], until_s: float) -> CommandAck | None:
         try:
             return await asyncio.wait_for(fut, max(0.0, until_s - time.monotonic()))
-        except asyncio.TimeoutError:
+        except TimeoutError:
             return None
 
     async def set_mode(self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
@@ -463,7 +464,7 @@ class PymavlinkLink(Link):
                 until = min(time.monotonic() + PARAM_RESEND_S, deadline)
                 try:
                     return await asyncio.wait_for(fut, max(0.0, until - time.monotonic()))
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     if time.monotonic() >= deadline:
                         raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
                                           "(does the vehicle have this parameter?)") from None
@@ -476,7 +477,7 @@ class PymavlinkLink(Link):
                                                    name.encode("ascii"), -1)))
         return decode_param_value(raw, ptype, self.autopilot)
 
-    async def set_param(self, name: str, value: int | float,
+    async def set_param(self, name: str, value: float,
                         timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
         deadline = time.monotonic() + float(timeout_s)
         if name not in self._param_types:
@@ -543,7 +544,7 @@ async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | No
     try:
         conn = await asyncio.wait_for(asyncio.to_thread(_open_transport, url, timeout_s),
                                       timeout_s + 1.0)
-    except asyncio.TimeoutError:
+    except TimeoutError:
         raise LinkTimeout(f"could not open {url} within {timeout_s:.1f} s") from None
     except OSError as exc:
         raise LinkTimeout(f"could not open {url}: {exc}") from exc

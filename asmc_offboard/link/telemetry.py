@@ -145,7 +145,7 @@ class TelemetryAssembler:
             self._event.clear()
             try:
                 await asyncio.wait_for(self._event.wait(), remaining)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 pass
 
     async def wait_heartbeat_where(self, predicate, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
@@ -158,6 +158,6 @@ class TelemetryAssembler:
             self._heartbeat_event.clear()
             try:
                 await asyncio.wait_for(self._heartbeat_event.wait(), remaining)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 return bool(predicate(self))
         return True
