@@ -229,3 +229,58 @@ async def test_that_the_companion_heartbeat_stops_while_unhealthy():
             await link.close()
         report = v.stop()
     assert report["companion_heartbeats"] == 1  # only the one sent on detection
+
+
+PTY_VEHICLE = r"""
+import os, sys, time
+from pymavlink.dialects.v20 import ardupilotmega as m2
+fd, seconds = int(sys.argv[1]), float(sys.argv[2])
+class Out:
+    def write(self, buf):
+        os.write(fd, buf)
+mav = m2.MAVLink(Out(), srcSystem=1, srcComponent=1)
+parser = m2.MAVLink(None)
+parser.robust_parsing = True
+os.set_blocking(fd, False)
+companion, end = 0, time.monotonic() + seconds
+while time.monotonic() < end:
+    mav.heartbeat_send(2, 3, 1, 4, 4)  # QUADROTOR, ARDUPILOTMEGA, custom mode 4 = GUIDED
+    until = time.monotonic() + 0.1
+    while time.monotonic() < until:
+        try:
+            data = os.read(fd, 4096)
+        except (BlockingIOError, OSError):
+            data = b""
+        for m in parser.parse_buffer(data) or []:
+            if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 191 and m.type == 18:
+                companion += 1
+        time.sleep(0.01)
+print("COMPANION", companion, flush=True)
+"""
+
+
+async def test_that_a_serial_device_url_connects_through_pyserial():
+    import os
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    device = os.ttyname(slave)
+    proc = subprocess.Popen([sys.executable, "-c", PTY_VEHICLE, str(master), "1.5"],
+                            pass_fds=(master,), stdout=subprocess.PIPE, text=True)
+    try:
+        link = await Link.connect(f"{device},921600", timeout_s=5.0)
+        try:
+            assert link.autopilot is AutopilotKind.ARDUPILOT
+            assert link.current_mode() is FlightMode.GUIDED
+            await asyncio.sleep(0.3)
+        finally:
+            await link.close()
+        out, _ = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=5)
+        os.close(master)
+        os.close(slave)
+    assert int(out.split("COMPANION", 1)[1]) >= 1  # our heartbeat crossed the serial line
