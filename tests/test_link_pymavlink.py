@@ -76,7 +76,7 @@ async def stream(link: Link, seconds: float, rate_hz: float = 50.0) -> int:
 
 
 async def test_that_px4_over_udp_is_detected_and_its_telemetry_arrives_in_enu(tmp_path):
-    with vehicle("px4", "udp", "--garbage-hz", "20") as v:
+    with vehicle("px4", "udp", "--garbage-hz", "20", "--nonsense") as v:
         tlog = tmp_path / "px4.tlog"
         link = await Link.connect(v.url, timeout_s=5.0, tlog_path=str(tlog))
         try:
@@ -96,7 +96,11 @@ async def test_that_px4_over_udp_is_detected_and_its_telemetry_arrives_in_enu(tm
             assert link.telemetry_age_s() < 0.5 and link.heartbeat_age_s() < 0.5
             await asyncio.sleep(1.2)  # let garbage and a 1 Hz companion heartbeat accumulate
             stats = link.stats()
-            assert stats.rx_bad >= 5  # ~20 junk bursts/s, each dropped and counted
+            assert stats.rx_bad >= 10  # ~20 junk bursts + 40 NaN/zero-q messages/s, all dropped
+            for _ in range(20):  # no NaN or zero-quaternion sample ever comes out
+                tel = await link.next_telemetry(timeout_s=1.0)
+                assert tel.pos_enu_m == pytest.approx((2.0, 1.0, 3.0))
+                assert sum(c * c for c in tel.quat_enu_flu) == pytest.approx(1.0)
             assert 60.0 < stats.rx_rate_hz < 400.0  # 2 x 50 Hz telemetry + heartbeats
             assert stats.telemetry_samples >= 40
             assert link.latest_telemetry().landed_state is LandedState.ON_GROUND

@@ -14,7 +14,8 @@ Behaviour:
 * Parameters: PX4 sends integers byte-wise, ArduPilot as floats. PX4 acks DO_SET_MODE twice.
 * PX4 refuses to arm (TEMPORARILY_REJECTED) until SET_ATTITUDE_TARGET has streamed ≥ 1 s.
 * ``--ignore-command N`` never acks command N; ``--reject-command N:RESULT`` answers RESULT;
-  ``--garbage-hz`` sends random junk and corrupted packets between the valid ones;
+  ``--garbage-hz`` sends random junk and corrupted packets between the valid ones (with
+  ``--nonsense`` also NaN positions and zero quaternions);
   ``--silent-after S`` stops transmitting after S s (a cut link).
 * On exit (``--duration`` elapsed) it prints one JSON line with what it measured: setpoint
   count, receive-interval percentiles, and telemetry-sent -> next-setpoint-received latency.
@@ -139,6 +140,14 @@ class EchoVehicle:
         elif msg_id == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
             mav.sys_status_send(0, 0, 0, 0, 12000, -1, -1, 0, 0, 0, 0, 0, 0)
 
+    def send_nonsense(self) -> None:
+        """Well-framed messages with meaningless content: NaN position, zero quaternion."""
+        t = self.boot_ms()
+        nan = float("nan")
+        self.conn.mav.local_position_ned_send(t, nan, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.conn.mav.attitude_quaternion_send(t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.garbage_sent += 1
+
     def send_garbage(self) -> None:
         junk = bytes(self.rng.getrandbits(8) for _ in range(self.rng.randint(5, 40)))
         msg = mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3)
@@ -260,6 +269,8 @@ class EchoVehicle:
                         self.next_send_s[msg_id] = nxt
                 if self.args.garbage_hz > 0 and now >= next_garbage:
                     self.send_garbage()
+                    if self.args.nonsense:
+                        self.send_nonsense()
                     next_garbage = now + 1.0 / self.args.garbage_hz
             while (msg := self.conn.recv_msg()) is not None:
                 if msg.get_type() != "BAD_DATA" and not self.silent():
@@ -303,6 +314,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=30.0, help="seconds until exit")
     p.add_argument("--heartbeat-hz", type=float, default=1.0)
     p.add_argument("--garbage-hz", type=float, default=0.0)
+    p.add_argument("--nonsense", action="store_true",
+                   help="with --garbage-hz also send NaN positions and zero quaternions")
     p.add_argument("--silent-after", type=float, default=None)
     p.add_argument("--ignore-command", type=int, action="append", default=[])
     p.add_argument("--reject-command", action="append", default=[], metavar="CMD:RESULT")

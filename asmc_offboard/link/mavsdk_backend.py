@@ -124,6 +124,7 @@ class MavsdkLink(Link):
         self._last_setpoint_s = -math.inf
         self.watchdog_trips = 0
         self.tlog_skipped = 0
+        self.rx_invalid = 0  # messages dropped for bad content (wire errors are not visible)
         self._param_waiters: dict[str, asyncio.Future[tuple[bytes, int]]] = {}
         self._param_types: dict[str, int] = {}
         self._inflight: set[asyncio.Future[Any]] = set()
@@ -171,7 +172,9 @@ class MavsdkLink(Link):
             rx_s = time.monotonic()
             try:
                 self._on_message(msg, rx_s)
-            except (ValueError, KeyError, TypeError) as exc:  # malformed JSON from the core
+            except (ValueError, KeyError, TypeError, OverflowError) as exc:
+                # malformed JSON or meaningless values (NaN pose, zero quaternion)
+                self.rx_invalid += 1
                 log.debug("dropped %s: %s", getattr(msg, "message_name", "?"), exc)
 
     def _on_message(self, msg: Any, rx_s: float) -> None:

@@ -248,7 +248,11 @@ class PymavlinkLink(Link):
                 continue
             handler = self._HANDLERS.get(mtype)
             if handler is not None:
-                handler(self, msg, rx_s)
+                try:
+                    handler(self, msg, rx_s)
+                except (ValueError, TypeError, OverflowError):
+                    # well-framed but meaningless (NaN pose, zero quaternion): drop and count
+                    self._rx_bad += 1
 
     def _on_heartbeat(self, msg: Any, rx_s: float) -> None:
         if not self._detected.done():

@@ -19,6 +19,13 @@ from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState, decode_mode
 
 
+def _check_finite(*groups: tuple[float, ...], what: str) -> None:
+    """ValueError for a message carrying NaN/inf: such a sample must never reach a controller."""
+    for group in groups:
+        if not all(math.isfinite(v) for v in group):
+            raise ValueError(f"{what} with non-finite values {group!r} dropped")
+
+
 class TelemetryAssembler:
     """Latest vehicle state plus an awaitable stream of position + attitude pairs.
 
@@ -59,6 +66,7 @@ class TelemetryAssembler:
         self, time_boot_ms: float, pos_ned_m: tuple[float, float, float],
         vel_ned_m_s: tuple[float, float, float], rx_monotonic_s: float,
     ) -> None:
+        _check_finite(pos_ned_m, vel_ned_m_s, what="LOCAL_POSITION_NED")
         # ENU <- NED by swapping x/y and negating z; scalar code on the hot path.
         n, e, d = pos_ned_m
         vn, ve, vd = vel_ned_m_s
@@ -72,6 +80,7 @@ class TelemetryAssembler:
         self, time_boot_ms: float, q_ned_frd: tuple[float, float, float, float],
         rates_frd_rad_s: tuple[float, float, float], rx_monotonic_s: float,
     ) -> None:
+        _check_finite(q_ned_frd, rates_frd_rad_s, what="ATTITUDE_QUATERNION")
         q = frames.quat_ned_frd_to_enu_flu(np.asarray(q_ned_frd, dtype=np.float64))
         self._set_attitude(time_boot_ms, q, frames.quat_to_euler(q), rates_frd_rad_s, rx_monotonic_s)
 
@@ -79,6 +88,7 @@ class TelemetryAssembler:
         self, time_boot_ms: float, euler_ned_rad: tuple[float, float, float],
         rates_frd_rad_s: tuple[float, float, float], rx_monotonic_s: float,
     ) -> None:
+        _check_finite(euler_ned_rad, rates_frd_rad_s, what="ATTITUDE")
         euler = frames.euler_ned_frd_to_enu_flu_rad(np.asarray(euler_ned_rad, dtype=np.float64))
         self._set_attitude(time_boot_ms, frames.euler_to_quat(euler), euler, rates_frd_rad_s,
                            rx_monotonic_s)
