@@ -60,7 +60,8 @@ async def keep_streaming(link: Link, awaitable, rate_hz: float = 50.0):  # type:
     return await task
 
 
-CASES = [("pymavlink", "px4", "udp"), ("pymavlink", "ardupilot", "tcp"), ("mavsdk", "px4", "udp")]
+CASES = [("pymavlink", "px4", "udp"), ("pymavlink", "ardupilot", "tcp"), ("mavsdk", "px4", "udp"),
+         ("mavsdk", "ardupilot", "tcp")]
 
 
 @pytest.mark.parametrize("backend, autopilot, transport", CASES)
