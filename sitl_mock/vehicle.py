@@ -187,17 +187,19 @@ class MockVehicle:
                     continue
             if wall0 is None:
                 wall0, sim0 = time.monotonic(), self.sim.t_s
-            with self._lock:
-                self._tick(tick)
-            if opts.max_sim_s is not None and self.sim.t_s >= opts.max_sim_s:
-                break
+            # the tick that starts at sim time t runs once the wall clock reaches t
             target_wall = wall0 + (self.sim.t_s - sim0) / opts.speedup
             now = time.monotonic()
             if now < target_wall:
-                wait_readable(self.links, target_wall - now)
-            elif now - target_wall > REANCHOR_LAG_S:
+                wait_readable(self.links, target_wall - now)  # wakes early on a packet
+                continue
+            if now - target_wall > REANCHOR_LAG_S:
                 self.overruns += 1
                 wall0, sim0 = now, self.sim.t_s
+            with self._lock:
+                self._tick(tick)
+            if opts.max_sim_s is not None and self.sim.t_s >= opts.max_sim_s - 1e-9:
+                break
 
     def _poll(self) -> int:
         n = 0

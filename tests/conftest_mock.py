@@ -58,6 +58,12 @@ def mock_process(args: list[str]):
     mp = MockProcess(args)
     try:
         yield mp
+    except BaseException:
+        died = mp.proc.poll()
+        mp.stop()
+        if died is not None:  # the mock itself failed: show why
+            print(f"sitl-mock exited with {died}; stderr:\n{mp.stderr[-4000:]}")
+        raise
     finally:
         if mp.proc.poll() is None or mp.summary is None:
             mp.stop()

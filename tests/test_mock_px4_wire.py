@@ -31,6 +31,11 @@ def px4():
         client = Client(f"udpin:127.0.0.1:{port}")
         try:
             client.hello()
+            # fewer streams, so a pymavlink client on a loaded machine keeps up at speedup 8
+            for msg_id in (ml.MAVLINK_MSG_ID_ODOMETRY, ml.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                           ml.MAVLINK_MSG_ID_ATTITUDE_TARGET):
+                assert client.ack(ml.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1) == 0
+            client.set_rate(ml.MAVLINK_MSG_ID_ATTITUDE, 20.0)
             client.wait_sim(1.2)
             yield client, mp
         finally:
@@ -211,3 +216,30 @@ def test_that_px4_refuses_offboard_arming_until_streamed_and_fails_safe_after_lo
         summary = mp.stop()
     assert summary["dropped_total"] == 0
     assert summary["sim_time_s"] > 3.0
+
+
+def test_that_px4_takes_command_int_set_mode_messages_and_a_forced_disarm_in_flight(px4):
+    c, _ = px4
+    c.mav.command_int_send(1, 1, 0, ml.MAV_CMD_REQUEST_MESSAGE, 0, 0,
+                           ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+    assert c.wait("COMMAND_ACK", lambda m: m.command == ml.MAV_CMD_REQUEST_MESSAGE).result == 0
+    c.wait("AUTOPILOT_VERSION")
+    c.mav.set_mode_send(1, ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, px4_mode(2))  # ALTCTL
+    assert c.wait("COMMAND_ACK", lambda m: m.command == ml.MAVLINK_MSG_ID_SET_MODE).result == 0
+    c.wait("HEARTBEAT", lambda m: m.custom_mode == px4_mode(2))
+    assert c.ack(ml.MAV_CMD_DO_SET_MODE, 1, 9, 0) == ml.MAV_RESULT_DENIED  # no such main mode
+    assert c.ack(ml.MAV_CMD_DO_SET_MODE, 1, 4, 4) == ml.MAV_RESULT_DENIED  # no mission
+
+    assert c.ack(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ml.MAV_RESULT_ACCEPTED
+    c.mav.command_int_send(1, 1, ml.MAV_FRAME_GLOBAL, ml.MAV_CMD_NAV_TAKEOFF, 0, 0,
+                           float("nan"), 0, 0, float("nan"), 0, 0, HOME_ALT_M + 2.0)
+    assert c.wait("COMMAND_ACK", lambda m: m.command == ml.MAV_CMD_NAV_TAKEOFF).result == 0
+    c.wait("LOCAL_POSITION_NED", lambda m: m.z < -1.8, timeout_s=5)
+    assert c.ack(ml.MAV_CMD_COMPONENT_ARM_DISARM, 0) == ml.MAV_RESULT_TEMPORARILY_REJECTED
+    assert c.ack(ml.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == ml.MAV_RESULT_ACCEPTED
+    c.wait("HEARTBEAT", lambda m: not m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    falling = c.wait("LOCAL_POSITION_NED", lambda m: m.vz > 2.0, timeout_s=3)  # motors off
+    assert falling.z < 0.0
+    c.wait("EXTENDED_SYS_STATE", lambda m: m.landed_state == ml.MAV_LANDED_STATE_ON_GROUND,
+           timeout_s=3)
+    assert c.ack(ml.MAV_CMD_DO_FLIGHTTERMINATION, 1) == ml.MAV_RESULT_ACCEPTED
