@@ -10,9 +10,9 @@ Wire protocol, as this driver speaks it:
   ``call_soon_threadsafe``. All state lives in the loop's thread; sends happen there too.
 * Garbage (bytes that are not a valid MAVLink packet, CRC failures) arrives from the parser
   as ``BAD_DATA``: counted in ``LinkStats.rx_bad`` and dropped.
-* The vehicle is the first HEARTBEAT whose ``autopilot`` is PX4 or ArduPilot and whose
-  ``type`` is not a GCS / onboard controller / gimbal / ADS-B; only its system's messages
-  are used afterwards.
+* The vehicle is the first HEARTBEAT from component 1 (MAV_COMP_ID_AUTOPILOT1) whose
+  ``autopilot`` is PX4 or ArduPilot and whose ``type`` is not a GCS / onboard controller /
+  gimbal / ADS-B; only its system's messages are used afterwards.
 * Companion HEARTBEAT: 1 Hz, MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, component
   191, system id = the vehicle's, only while healthy.
 * COMMAND_LONG is re-sent every ``COMMAND_RESEND_S`` with a rising ``confirmation`` until
@@ -257,8 +257,9 @@ class PymavlinkLink(Link):
     def _on_heartbeat(self, msg: Any, rx_s: float) -> None:
         if not self._detected.done():
             kind = AutopilotKind.from_heartbeat_autopilot(msg.autopilot)
-            if kind is None or msg.type in _NOT_A_VEHICLE_TYPES:
-                return
+            if (kind is None or msg.type in _NOT_A_VEHICLE_TYPES
+                    or msg.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1):
+                return  # a GCS, another companion, or a camera/gimbal of the vehicle
             if self._expected is not None and kind is not self._expected:
                 self._detected.set_exception(ValueError(
                     f"expected a {self._expected.value} autopilot on {self.url}, "
