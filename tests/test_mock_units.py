@@ -283,3 +283,47 @@ def test_that_the_cli_reports_bad_arguments_and_exits_2(capsys):
     assert Home.parse("1,2,3").geodetic(0.0, 0.0) == (1.0, 2.0)
     lat, _ = Home.parse("0,0,0").geodetic(1000.0, 0.0)
     assert lat == pytest.approx(math.degrees(1000.0 / 6_378_137.0))
+
+
+class _PosTarget:
+    def __init__(self, x=0.0, y=0.0, z=0.0, type_mask=0b110111111000, frame=1):
+        self.coordinate_frame, self.type_mask = frame, type_mask
+        self.x, self.y, self.z = x, y, z
+        self.vx = self.vy = self.vz = 0.0
+        self.yaw = 0.0
+
+
+def _offboard_flight(make_target, seconds: float):
+    """PX4 in OFFBOARD, armed after 1.2 s of a 50 Hz stream of make_target(t)."""
+    ap, sim = _autopilot(Px4Autopilot)
+
+    def stream(a, t):
+        if round(t / 0.002) % 10 == 0:
+            target = make_target(t)
+            kind = a.handle_position_target if isinstance(target, _PosTarget) else \
+                a.handle_attitude_target
+            assert kind(target, t) == "ok"
+        if t >= 1.2 and not a.armed:
+            assert a.set_mode(6, 0) == 0 and a.arm_request(False) == 0
+
+    _run(ap, sim, seconds, every=stream)
+    return ap, sim.state()
+
+
+def test_that_px4_body_rate_targets_are_flown_in_frd():
+    # yaw rate +0.5 rad/s FRD is clockwise from above: ENU yaw decreases; thrust via thrust_body
+    def target(t):
+        tgt = _AttTarget(type_mask=128 | 32, rates=(0.0, 0.0, 0.5))
+        tgt.thrust_body = [0.0, 0.0, -0.52]
+        return tgt
+
+    ap, st = _offboard_flight(target, 3.2)
+    assert st.body_rates_flu_rad_s[2] == pytest.approx(-0.5, abs=0.05)
+    assert st.pos_enu_m[2] > 0.1  # 0.52 > hover 0.5: it climbs
+    assert ap.setpoint.thrust_norm == pytest.approx(0.52)
+
+
+def test_that_px4_position_targets_in_ned_move_the_vehicle_in_enu():
+    ap, st = _offboard_flight(lambda t: _PosTarget(x=1.0, y=0.0, z=-1.5), 12.0)
+    assert st.pos_enu_m == pytest.approx([0.0, 1.0, 1.5], abs=0.15)  # north -> ENU y
+    assert ap.handle_position_target(_PosTarget(frame=8), 12.0) == "unusable_position_target"
