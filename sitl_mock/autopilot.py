@@ -218,7 +218,8 @@ class AutopilotCore:
     def update(self, t_s: float, dt_s: float) -> None:
         """Run one autopilot tick at sim time ``t_s``: landed logic, then the held command."""
         self.t_s = t_s
-        self.st = self.sim.state()
+        if self.st.t_s != self.sim.t_s:  # the loop refreshes it after each advance
+            self.st = self.sim.state()
         if not self.armed:
             self.sim.command_motors_off()
             return

@@ -76,6 +76,7 @@ class TelemetryBuilder:
     def __init__(self, ap: AutopilotCore, home: Home) -> None:
         self.ap = ap
         self.home = home
+        self._ned_cache: tuple[object, tuple] | None = None
 
     # --- conversions -----------------------------------------------------------------------------
 
@@ -86,7 +87,16 @@ class TelemetryBuilder:
         return int(round(self.ap.t_s * 1e6))
 
     def _ned(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(pos, vel, euler, body rates, q) on the wire frames, computed once per state."""
         st = self.ap.st
+        if self._ned_cache is not None and self._ned_cache[0] is st:
+            return self._ned_cache[1]
+        out = self._ned_of(st)
+        self._ned_cache = (st, out)
+        return out
+
+    @staticmethod
+    def _ned_of(st) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         pos = frames.pos_enu_to_ned_m(st.pos_enu_m)
         vel = frames.vel_enu_to_ned_m_s(st.vel_enu_m_s)
         euler = frames.euler_enu_flu_to_ned_frd_rad(st.euler_rad)
