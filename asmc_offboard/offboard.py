@@ -22,6 +22,7 @@ from typing import Callable
 import numpy as np
 
 from asmc_offboard.asmc import InnerAsmc, OuterAsmc
+from asmc_offboard.errors import ConfigError
 from asmc_offboard.config import (
     CONFIG_DIR, ControllerConfig, Section, VehicleParams, load_controller, load_vehicle, read_yaml,
 )
@@ -62,7 +63,7 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
     sec = Section(read_yaml(path), path, "").section("offboard")
     sec.reject_unknown({"telemetry_rate_hz", "stream_before_s", "stale_after_s",
                         "command_timeout_s", "arm_timeout_s", "land_timeout_s", "ready_timeout_s",
-                        "idle_thrust_norm", "max_dt_s", "thrust", "rates"})
+                        "idle_thrust_norm", "max_dt_s", "thrust", "rates", "streams_off"})
     thr = sec.section("thrust")
     thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
     rat = sec.section("rates")
@@ -76,6 +77,7 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
         ready_timeout_s=sec.number("ready_timeout_s", 0.1, 600.0),
         land_timeout_s=sec.number("land_timeout_s", 0.0, 600.0),
         idle_thrust_norm=sec.number("idle_thrust_norm", 0.0, 0.3),
+        streams_off=_names(sec, "streams_off"),
     )
     if session_overrides:
         session = SessionOptions(**{**session.__dict__, **session_overrides})
@@ -91,6 +93,17 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
         rate_max_rad_s=tuple(rat.vector("rate_max_rad_s", 3, 0.1, 20.0)),
         source=str(path),
     )
+
+
+def _names(sec: Section, key: str) -> tuple[str, ...]:
+    """A list of MAVLink message names (upper case letters, digits, underscores)."""
+    raw = sec.data.get(key, [])
+    ok = isinstance(raw, list) and all(
+        isinstance(n, str) and n.replace("_", "").isalnum() and n.upper() == n for n in raw)
+    if not ok:
+        raise ConfigError(sec.path, sec.key(key),
+                          f"{raw!r}: allowed a list of MAVLink message names, e.g. [ATTITUDE]")
+    return tuple(raw)
 
 
 class AsmcPilot:

@@ -19,9 +19,14 @@ setpoint. The conversion has two steps:
    where η̇ are the measured Euler rates and W(η) maps Z-Y-X Euler rates to FLU body rates. If the
    rate loop really is that first-order lag, the vehicle's Euler acceleration equals η̈*, i.e. the
    torque the inner ASMC asked for; any mismatch of τ or of the rate loop's shape is a matched
-   uncertainty that the inner loop's adaptive terms (Γ̂, Ĉ) absorb. τ = 1 / (rate-loop P gain);
-   the mock's rate PID has P = 20, 20, 10 1/s (configs/controller.yaml pid.rate_p), hence
-   τ = 0.05, 0.05, 0.1 s in configs/offboard.yaml. Rate setpoints are clipped to rate_max_rad_s.
+   uncertainty that the inner loop's adaptive terms (Γ̂, Ĉ) absorb. Ideally τ = 1 / (rate-loop
+   P gain): 0.05, 0.05, 0.1 s on the mock (configs/controller.yaml pid.rate_p = 20, 20, 10 1/s).
+   The measured rate re-enters the setpoint with gain 1 − τ (k1 + C2 + Ĉ/Φ), negative for the
+   inner gains, and the loop only closes every sample (20 ms at 50 Hz) plus the link's delay: at
+   τ = 1/P this limit-cycled on the ArduPilot mock at 50 Hz once Ĉ had grown. configs/offboard.yaml
+   therefore assumes 0.6 × 1/P (0.03, 0.03, 0.06 s), which lowers that loop gain; the resulting
+   under-actuation is again absorbed by the adaptive terms. Rate setpoints are clipped to
+   rate_max_rad_s.
 
 Pure math: no I/O.
 """

@@ -121,6 +121,10 @@ class SessionOptions:
 
     level: CommandLevel = CommandLevel.ATTITUDE
     telemetry_rate_hz: float = 100.0
+    # streams this link does not need, turned off to save the companion's CPU (the autopilot's
+    # other links, e.g. a GCS's, keep their own rates); best-effort
+    streams_off: tuple[str, ...] = ("ATTITUDE", "ODOMETRY", "ATTITUDE_TARGET",
+                                    "GLOBAL_POSITION_INT")
     stream_before_s: float = 1.2  # vehicle time of idle setpoints before asking for the mode
     ready_timeout_s: float = 60.0  # wall time to wait for the first position + attitude sample
     stale_after_s: float = 0.5  # wall time without a fresh sample that ends the flight
@@ -222,6 +226,11 @@ class OffboardSession:
         self._enter(Phase.PREFLIGHT)
         link, opt = self.link, self.options
         await link.request_telemetry(rate_hz=opt.telemetry_rate_hz, timeout_s=opt.command_timeout_s)
+        for name in opt.streams_off:
+            try:
+                await link.request_message_interval(name, 0.0, timeout_s=opt.command_timeout_s)
+            except (CommandRejected, LinkTimeout, ValueError) as exc:
+                self.result.detail += f"; could not stop {name}: {exc}"
         self.hover_thrust_norm = float(await link.get_param(HOVER_PARAM[link.autopilot],
                                                             opt.command_timeout_s))
         if not 0.0 < self.hover_thrust_norm < 1.0:
