@@ -327,3 +327,32 @@ def test_that_px4_position_targets_in_ned_move_the_vehicle_in_enu():
     ap, st = _offboard_flight(lambda t: _PosTarget(x=1.0, y=0.0, z=-1.5), 12.0)
     assert st.pos_enu_m == pytest.approx([0.0, 1.0, 1.5], abs=0.15)  # north -> ENU y
     assert ap.handle_position_target(_PosTarget(frame=8), 12.0) == "unusable_position_target"
+
+
+def test_that_copter_rtl_climbs_to_rtl_alt_flies_home_lands_and_disarms_two_seconds_later():
+    ap, sim = _autopilot(CopterAutopilot)
+    ap.params.set("RTL_ALT", 500)
+    ap.params.set("LAND_SPEED", 150)
+    assert ap.set_mode(CopterMode.GUIDED) == 0 and ap.arm_request(False) == 0
+    assert ap.handle_command(ml.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, 3.0), 584.0) == [0]
+    _run(ap, sim, 4.0)
+    pos = _PosTarget(x=4.0, y=-3.0, z=-3.0)  # NED: 4 m north, 3 m west
+    for _ in range(3):
+        assert ap.handle_position_target(pos, sim.t_s) == "ok"
+        _run(ap, sim, 2.5)
+    assert sim.state().pos_enu_m == pytest.approx([-3.0, 4.0, 3.0], abs=0.3)
+    assert ap.handle_command(ml.MAV_CMD_NAV_RETURN_TO_LAUNCH, (0,) * 7, 584.0) == [0]
+    z_max, touchdown = 0.0, None
+    for _ in range(200):
+        _run(ap, sim, 0.1)
+        st = sim.state()
+        z_max = max(z_max, st.pos_enu_m[2])
+        if touchdown is None and st.on_ground:
+            touchdown = sim.t_s
+            assert np.hypot(*st.pos_enu_m[:2]) < 0.3  # landed at home
+        if not ap.armed:
+            break
+    assert z_max == pytest.approx(5.0, abs=0.3)
+    assert touchdown is not None and not ap.armed
+    disarm = [e.t_s for e in ap.events if e.text == "disarmed (landed)"][0]
+    assert disarm - touchdown == pytest.approx(2.0, abs=0.25)
