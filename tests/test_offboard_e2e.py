@@ -1,0 +1,299 @@
+"""End-to-end flights: the offboard controller against the mock vehicle in its own process.
+
+Every test starts `sitl-mock` as a subprocess on a free 127.0.0.1 port (PX4: it sends UDP to the
+port, as PX4 SITL does; ArduPilot: it serves TCP, as ArduPilot SITL does), flies over the real
+pymavlink link, and always kills the mock in teardown. The mock runs `SPEEDUP` times faster than
+real time; the controller's dt comes from the vehicle's clock, so the flight is the same.
+The mock's own trajectory log (`--log`, with mode names and its events) is the ground truth for
+what the vehicle did after the controller let go.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from asmc_offboard.cli.fly_cmd import connect_with_retry, mock_command
+from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.link.modes import AutopilotKind, FlightMode
+from asmc_offboard.mission import compile_mission
+from asmc_offboard.offboard import fly_mission, load_offboard
+from asmc_offboard.session import CommandLevel, ExitReason
+
+pytestmark = [pytest.mark.e2e, pytest.mark.timeout(90)]
+
+SPEEDUP = 3.0
+AUTOPILOTS = [AutopilotKind.PX4, AutopilotKind.ARDUPILOT]
+ROOT = Path(__file__).resolve().parent.parent
+
+# The paper's rising circle, short: 14 s on the circle (2 s speed ramps), then land.
+CIRCLE = {
+    "name": "e2e-rising-circle",
+    "safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 5]},
+               "max_tilt_deg": 35, "max_speed_m_s": 3.0, "min_altitude_m": 0.3},
+    "segments": [
+        {"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 1.0},
+        {"kind": "hold", "duration_s": 1.0},
+        {"kind": "trajectory", "shape": "rising_circle", "radius_m": 1.0, "omega_rad_s": 0.5,
+         "climb_m_s": 0.1, "duration_s": 14.0, "ramp_s": 2.0},
+        {"kind": "land", "speed_m_s": 1.0},
+    ],
+}
+# A goto that leaves the fence at x = 1.5 m (compile-time check skipped on purpose).
+BREACH = {
+    "name": "e2e-geofence",
+    "allow_geofence_breach": True,
+    "safety": {"geofence_enu_m": {"x": [-1.5, 1.5], "y": [-1.5, 1.5], "z": [-0.5, 3]}},
+    "segments": [
+        {"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 1.0},
+        {"kind": "goto", "position_enu_m": [3.0, 0.0, 1.0], "speed_m_s": 1.0},
+        {"kind": "land"},
+    ],
+}
+
+
+class Mock:
+    """sitl-mock in its own process with a trajectory log; stop() kills it for sure."""
+
+    def __init__(self, autopilot: AutopilotKind, directory: Path, scenario: str | None = None):
+        argv, self.url = mock_command(autopilot, SPEEDUP, scenario, [])
+        self.csv = directory / "mock.csv"
+        argv += ["--log", str(self.csv), "--log-every", "0.05"]
+        self.out = open(directory / "mock.out", "w")
+        self.proc = subprocess.Popen(argv, stdout=self.out, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, cwd=ROOT)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                os.kill(self.proc.pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        self.out.close()
+
+    def rows(self) -> list[dict]:
+        with open(self.csv, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def events(self) -> list[str]:
+        p = Path(str(self.csv) + ".events")
+        return p.read_text().splitlines() if p.exists() else []
+
+
+@pytest.fixture
+def mock_factory(tmp_path):
+    mocks: list[Mock] = []
+
+    def make(autopilot: AutopilotKind, scenario: str | None = None) -> Mock:
+        m = Mock(autopilot, tmp_path, scenario)
+        mocks.append(m)
+        return m
+
+    yield make
+    for m in mocks:
+        m.stop()
+
+
+OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
+
+
+async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=None):
+    """Connect to the mock and fly doc; `during(link)` runs alongside (e.g. to cut the link)."""
+    mission = compile_mission(doc, doc["name"], check_fence=not doc.get("allow_geofence_breach"))
+    link = await connect_with_retry(mock.url, 20.0, None, str(log_dir / TLOG_NAME))
+    side = asyncio.create_task(during(link)) if during else None
+    try:
+        result, _ = await fly_mission(link, mission, level, OFFBOARD, log_dir,
+                                      handle_signals=False)
+        after = link.latest_telemetry()
+    finally:
+        if side is not None:
+            side.cancel()
+            await asyncio.gather(side, return_exceptions=True)
+        await link.close()
+    return result, after
+
+
+def steady_rmse(log_dir: Path) -> float:
+    data, _ = read_flight_log(log_dir)
+    return position_rmse_m(data, steady_state_mask(data, settle_s=4.0, trim_end_s=2.0))
+
+
+@pytest.mark.parametrize("level", [CommandLevel.ATTITUDE, CommandLevel.RATES], ids=lambda l: l.value)
+@pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
+async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_path, autopilot,
+                                                              level):
+    mock = mock_factory(autopilot)
+    result, after = await fly(mock, CIRCLE, level, tmp_path / "log")
+    rmse = steady_rmse(tmp_path / "log")
+    print(f"\n{autopilot.value} {level.value}: steady-state position RMSE {rmse:.4f} m")
+    assert result.reason is ExitReason.FINISHED, result.detail
+    assert rmse <= 0.05
+    assert result.handback_mode is FlightMode.LAND and result.handback_ok
+    assert after is not None and not after.armed  # landed and disarmed by the autopilot
+    _, meta = read_flight_log(tmp_path / "log")
+    assert meta["exit_reason"] == "finished" and meta["hover_thrust_norm"] > 0
+    assert (tmp_path / "log" / TLOG_NAME).stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
+async def test_that_scenario_c_payload_and_disturbance_stay_within_10_cm(mock_factory, tmp_path,
+                                                                         autopilot):
+    mock = mock_factory(autopilot, scenario="C")
+    result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log")
+    rmse = steady_rmse(tmp_path / "log")
+    print(f"\n{autopilot.value} scenario C: steady-state position RMSE {rmse:.4f} m")
+    assert result.reason is ExitReason.FINISHED, result.detail
+    assert rmse <= 0.10
+    data, _ = read_flight_log(tmp_path / "log")
+    # the payload is a real uncertainty: early on the z estimate Γ̂ carries the extra weight
+    assert np.max(data["gamma_hat_z"]) > 0.5
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
+async def test_that_a_link_cut_is_detected_within_a_second_and_the_controller_stops(
+        mock_factory, tmp_path, autopilot):
+    mock = mock_factory(autopilot)
+    stopped = {}
+
+    async def cut(link):
+        while True:
+            tel = link.latest_telemetry()
+            if tel is not None and tel.armed and tel.pos_enu_m[2] > 0.8:
+                break
+            await asyncio.sleep(0.02)
+        os.kill(mock.proc.pid, signal.SIGSTOP)  # the vehicle stops answering
+        stopped["t"] = time.monotonic()
+
+    result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log", during=cut)
+    ended = time.monotonic()
+    print(f"\n{autopilot.value}: link loss detected {result.detect_latency_s:.3f} s after the "
+          f"last sample; session over {ended - stopped['t']:.3f} s after SIGSTOP")
+    assert result.reason is ExitReason.LINK_LOST
+    assert result.detect_latency_s <= 1.0
+    # detection (0.5 s) + the best-effort hand-back request (0.5 s) + closing
+    assert ended - stopped["t"] <= 2.0
+    data, meta = read_flight_log(tmp_path / "log")
+    assert meta["exit_reason"] == "link_lost" and meta["rows"] == len(data["t_boot_s"]) > 50
+
+
+def _fly_cli(args: list[str], log_dir: Path) -> subprocess.Popen:
+    argv = [sys.executable, "-m", "asmc_offboard", "fly", *args, "--log", str(log_dir),
+            "--quiet", "--set-guid-options"]
+    return subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, text=True)
+
+
+def _mission_file(tmp_path: Path, doc: dict) -> Path:
+    path = tmp_path / f"{doc['name']}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def _wait_flying(log_dir: Path, proc: subprocess.Popen, t_mission_s: float,
+                 timeout_s: float = 40.0) -> None:
+    """Wait until the fly process's log shows mission time t_mission_s."""
+    deadline = time.monotonic() + timeout_s
+    csv_path = log_dir / "flight.csv"
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
+        if csv_path.exists():
+            lines = csv_path.read_text().splitlines()
+            if len(lines) > 2:
+                last = lines[-2].split(",")  # [-1] may be half-written
+                if float(last[1]) >= t_mission_s:
+                    return
+        time.sleep(0.05)
+    raise AssertionError(f"the controller did not reach mission time {t_mission_s} s")
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
+def test_that_a_killed_controller_leaves_the_vehicle_to_its_own_failsafe(mock_factory, tmp_path,
+                                                                         autopilot):
+    mock = mock_factory(autopilot)
+    log_dir = tmp_path / "log"
+    proc = _fly_cli([str(_mission_file(tmp_path, CIRCLE)), "--connect", mock.url], log_dir)
+    try:
+        _wait_flying(log_dir, proc, 5.0)
+        proc.kill()  # SIGKILL: no hand-back, no cleanup
+        proc.wait(timeout=5)
+        time.sleep(5.0 / SPEEDUP)  # 5 s of vehicle time
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    mock.stop()
+    rows = mock.rows()
+    events = "\n".join(mock.events())
+    data, _ = read_flight_log(log_dir)  # the killed controller's log is readable up to its end
+    assert len(data["t_boot_s"]) > 100
+    t_kill = float(data["t_boot_s"][-1])
+    late = [r for r in rows if float(r["t_s"]) > t_kill + 4.0]
+    assert late, "the mock's log must cover 4 s after the kill"
+    last = late[-1]
+    if autopilot is AutopilotKind.PX4:
+        # COM_OF_LOSS_T = 1 s, COM_OBL_RC_ACT = 0: PX4 leaves OFFBOARD for Position
+        assert "offboard loss failsafe" in events
+        assert "OFFBOARD" not in last["mode"].upper()
+    else:
+        # GUID_TIMEOUT = 3 s: ArduPilot levels and holds its height (still GUIDED)
+        assert "guided timeout" in events
+        assert abs(float(last["roll_rad"])) < 0.05 and abs(float(last["pitch_rad"])) < 0.05
+    assert float(last["z_enu_m"]) > 0.5 and last["armed"] == "1"  # still flying, not crashed
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
+def test_that_ctrl_c_lands_and_leaves_a_complete_log(tmp_path, autopilot):
+    log_dir = tmp_path / "log"
+    # no --connect: the fly command starts the bundled mock itself (the README's first command)
+    proc = _fly_cli([str(_mission_file(tmp_path, CIRCLE)), "--autopilot", autopilot.value,
+                     "--speedup", f"{SPEEDUP:g}"], log_dir)
+    try:
+        _wait_flying(log_dir, proc, 6.0)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=40)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+    assert proc.returncode == 130, out
+    data, meta = read_flight_log(log_dir)
+    assert meta["exit_reason"] == "interrupted"
+    assert meta["handback_mode"] == "land" and meta["handback_ok"] is True
+    assert "still armed" not in meta["exit_detail"]  # it waited for the landing to finish
+    assert meta["rows"] == len(data["t_boot_s"]) == meta["cycles"]
+    assert data["t_mission_s"][-1] >= 6.0
+    assert (log_dir / TLOG_NAME).stat().st_size > 10_000
+    assert "exit: interrupted" in out
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
+async def test_that_a_geofence_breach_ends_offboard_into_hold(mock_factory, tmp_path, autopilot):
+    mock = mock_factory(autopilot)
+    result, after = await fly(mock, BREACH, CommandLevel.ATTITUDE, tmp_path / "log")
+    assert result.reason is ExitReason.SAFETY_BREACH and "geofence: x" in result.detail
+    assert result.handback_mode is FlightMode.HOLD and result.handback_ok
+    assert after.mode is FlightMode.HOLD and after.armed
+    time.sleep(3.0 / SPEEDUP)
+    mock.stop()
+    rows = mock.rows()
+    last = rows[-1]
+    # the autopilot holds near where offboard ended: just past the fence, in the air
+    assert 1.4 < float(last["x_enu_m"]) < 2.2 and float(last["z_enu_m"]) > 0.6
+    assert last["armed"] == "1"
