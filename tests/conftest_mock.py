@@ -175,6 +175,13 @@ class Client:
         self.mav.param_set_send(1, 1, name.encode(), wire_value, param_type)
         return self.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout_s)
 
+    def trim_px4_streams(self, attitude_hz: float = 20.0) -> None:
+        """Fewer default streams, so this Python client keeps up at high --speedup under load."""
+        for msg_id in (ml.MAVLINK_MSG_ID_ODOMETRY, ml.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                       ml.MAVLINK_MSG_ID_ATTITUDE_TARGET):
+            assert self.ack(ml.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1) == 0
+        assert self.set_rate(ml.MAVLINK_MSG_ID_ATTITUDE, attitude_hz) == 0
+
     def set_rate(self, msg_id: int, hz: float) -> int:
         return self.ack(ml.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
 

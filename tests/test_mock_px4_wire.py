@@ -31,11 +31,7 @@ def px4():
         client = Client(f"udpin:127.0.0.1:{port}")
         try:
             client.hello()
-            # fewer streams, so a pymavlink client on a loaded machine keeps up at speedup 8
-            for msg_id in (ml.MAVLINK_MSG_ID_ODOMETRY, ml.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-                           ml.MAVLINK_MSG_ID_ATTITUDE_TARGET):
-                assert client.ack(ml.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1) == 0
-            client.set_rate(ml.MAVLINK_MSG_ID_ATTITUDE, 20.0)
+            client.trim_px4_streams()
             client.wait_sim(1.2)
             yield client, mp
         finally:
