@@ -91,7 +91,7 @@ class MessageHandlers:
         if command == ml.MAV_CMD_GET_MESSAGE_INTERVAL:
             msg_id = int(_num(p[0]))
             iv = v.streams[li].interval_s(msg_id)
-            interval_us = -1 if iv is None else int(round(iv * 1e6))
+            interval_us = -1 if iv is None else round(iv * 1e6)
             return ml.MAV_RESULT_ACCEPTED, ml.MAVLink_message_interval_message(msg_id, interval_us)
         if command == ml.MAV_CMD_REQUEST_MESSAGE:
             msg = v.telemetry.build(int(_num(p[0])))

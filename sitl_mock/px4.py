@@ -115,6 +115,7 @@ class Px4Autopilot(AutopilotCore):
         self.main = Px4Main.POSCTL
         self.sub = 0
         self.manual_thrust_norm = self.hover_norm()  # centred throttle stick hovers
+        self._takeoff_height_m = self.params.get("MIS_TAKEOFF_ALT")
         self._stream_start_s: float | None = None
         self._last_sp_s: float | None = None
 
@@ -281,7 +282,7 @@ class Px4Autopilot(AutopilotCore):
                 return ml.MAV_RESULT_TEMPORARILY_REJECTED
         self.arm("command")
         if (self.main, self.sub) == (Px4Main.AUTO, Px4AutoSub.TAKEOFF):
-            self.start_takeoff(getattr(self, "_takeoff_height_m", self.params.get("MIS_TAKEOFF_ALT")))
+            self.start_takeoff(self._takeoff_height_m)
         else:
             self._enter(self.main, self.sub, "armed")
         return ml.MAV_RESULT_ACCEPTED

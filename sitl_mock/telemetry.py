@@ -81,10 +81,10 @@ class TelemetryBuilder:
     # --- conversions -----------------------------------------------------------------------------
 
     def _time_boot_ms(self) -> int:
-        return int(round(self.ap.t_s * 1000.0)) & 0xFFFFFFFF
+        return round(self.ap.t_s * 1000.0) & 0xFFFFFFFF
 
     def _time_usec(self) -> int:
-        return int(round(self.ap.t_s * 1e6))
+        return round(self.ap.t_s * 1e6)
 
     def _ned(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(pos, vel, euler, body rates, q) on the wire frames, computed once per state."""

@@ -26,10 +26,10 @@ at any speedup; only *when* (in sim time) a client's packet lands depends on spe
 from __future__ import annotations
 
 import csv
-import math
 import threading
 import time
 from pathlib import Path
+from typing import Self
 
 from asmc_offboard.config import load_vehicle
 from asmc_offboard.link.modes import AutopilotKind
@@ -128,7 +128,7 @@ class MockVehicle:
             err, self._error = self._error, None
             raise RuntimeError("sitl-mock loop failed") from err
 
-    def __enter__(self) -> MockVehicle:
+    def __enter__(self) -> Self:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
@@ -235,10 +235,10 @@ class MockVehicle:
         mode_now = (self.ap.custom_mode(), self.ap.armed)
         for link, sched in zip(self.links, self.streams):
             due = sched.due(t)
-            if mode_before is not None and mode_now != mode_before:
+            changed = mode_before is not None and mode_now != mode_before
+            if changed and ml.MAVLINK_MSG_ID_HEARTBEAT not in due:
                 # a mode/arming change shows in HEARTBEAT at once, not up to 1 s later
-                if ml.MAVLINK_MSG_ID_HEARTBEAT not in due:
-                    due.append(ml.MAVLINK_MSG_ID_HEARTBEAT)
+                due.append(ml.MAVLINK_MSG_ID_HEARTBEAT)
             for msg_id in due:
                 msg = self.telemetry.build(msg_id)
                 if msg is not None:
@@ -281,7 +281,3 @@ class MockVehicle:
         with path.open("w", encoding="utf-8") as f:
             for ev in self.ap.events:
                 f.write(f"{ev.t_s:.4f},{ev.text}\n")
-
-
-def finite_or_none(v: float) -> float | None:
-    return v if math.isfinite(v) else None
