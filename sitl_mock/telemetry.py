@@ -181,9 +181,10 @@ class TelemetryBuilder:
         if not self.ap.ready():
             return None
         pos, vel, _, rates, q = self._ned()
+        vel_frd = frames.quat_to_dcm(q).T @ vel  # ODOMETRY velocity is in the child frame
         nan21 = [float("nan")] * 21
         return ml.MAVLink_odometry_message(
-            self._time_usec(), ml.MAV_FRAME_LOCAL_NED, ml.MAV_FRAME_BODY_FRD, *pos, q, *vel,
+            self._time_usec(), ml.MAV_FRAME_LOCAL_NED, ml.MAV_FRAME_BODY_FRD, *pos, q, *vel_frd,
             *rates, nan21, nan21, 0, ml.MAV_ESTIMATOR_TYPE_GPS, 100)
 
     def highres_imu(self) -> object:

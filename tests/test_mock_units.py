@@ -356,3 +356,21 @@ def test_that_copter_rtl_climbs_to_rtl_alt_flies_home_lands_and_disarms_two_seco
     assert touchdown is not None and not ap.armed
     disarm = [e.t_s for e in ap.events if e.text == "disarmed (landed)"][0]
     assert disarm - touchdown == pytest.approx(2.0, abs=0.25)
+
+
+def test_that_telemetry_converts_enu_flu_state_to_ned_frd_messages():
+    from sitl_mock.telemetry import PX4_HOME, TelemetryBuilder
+
+    ap, sim = _autopilot(Px4Autopilot)
+    sim.reset(pos_enu_m=(3.0, 4.0, 0.0), yaw_rad=math.pi / 2)  # 3 m east, 4 m north, facing north
+    ap.st = sim.state()
+    tb = TelemetryBuilder(ap, PX4_HOME)
+    lpos = tb.local_position_ned()
+    assert (lpos.x, lpos.y, lpos.z) == pytest.approx((4.0, 3.0, 0.0))
+    att = tb.attitude()
+    assert att.yaw == pytest.approx(0.0, abs=1e-9)  # ENU yaw pi/2 = heading north
+    gpos = tb.global_position_int()
+    assert gpos.lat > int(PX4_HOME.lat_deg * 1e7) and gpos.lon > int(PX4_HOME.lon_deg * 1e7)
+    assert gpos.hdg in (0, 36000)
+    q = tb.attitude_quaternion()
+    assert (q.q1, q.q2, q.q3, q.q4) == pytest.approx((1.0, 0.0, 0.0, 0.0), abs=1e-9)
