@@ -171,9 +171,9 @@ def test_that_a_tcp_client_can_reconnect_after_closing():
 # --- personality rules (autopilot objects on a real VehicleSim, no sockets) --------------------
 
 
-def _autopilot(cls, ready_after_s: float = 0.0):
+def _autopilot(cls, ready_after_s: float = 0.0, profile=None):
     vehicle = load_vehicle()
-    sim = VehicleSim(vehicle)
+    sim = VehicleSim(vehicle, profile=profile)
     return cls(sim, vehicle, cls.make_params(), ready_after_s), sim
 
 
@@ -374,3 +374,26 @@ def test_that_telemetry_converts_enu_flu_state_to_ned_frd_messages():
     assert gpos.hdg in (0, 36000)
     q = tb.attitude_quaternion()
     assert (q.q1, q.q2, q.q3, q.q4) == pytest.approx((1.0, 0.0, 0.0, 0.0), abs=1e-9)
+
+
+def test_that_scenario_c_payload_is_an_uncertainty_the_hover_thrust_does_not_know():
+    from asmc_offboard.scenarios import load_scenario
+
+    profile = load_scenario("C").profile  # 0.83 kg until 5 s; the autopilot assumes 0.65 kg
+    results = {}
+    for thrust in (0.5, 0.5 * 0.83 / 0.65 * 1.02):
+        ap, sim = _autopilot(Px4Autopilot, profile=profile)
+
+        def stream(a, t, thrust=thrust):
+            if round(t / 0.002) % 10 == 0:
+                a.handle_attitude_target(_AttTarget(thrust=thrust), t)
+            if t >= 1.2 and not a.armed:
+                assert a.set_mode(6, 0) == 0 and a.arm_request(False) == 0
+
+        _run(ap, sim, 3.0, every=stream)
+        st = sim.state()
+        results[thrust] = st.pos_enu_m[2]
+        assert st.mass_kg == pytest.approx(0.83)
+    low, high = results.values()
+    assert low == pytest.approx(0.0, abs=1e-6)  # MPC_THR_HOVER thrust cannot lift the payload
+    assert high > 0.02  # thrust scaled by the true mass does
