@@ -122,7 +122,7 @@ async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=
     try:
         result, _ = await fly_mission(link, mission, level, OFFBOARD, log_dir,
                                       handle_signals=False)
-        after = link.latest_telemetry()
+        after = (link.latest_telemetry(), link.current_mode())
     finally:
         if side is not None:
             side.cancel()
@@ -141,7 +141,7 @@ def steady_rmse(log_dir: Path) -> float:
 async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_path, autopilot,
                                                               level):
     mock = mock_factory(autopilot)
-    result, after = await fly(mock, CIRCLE, level, tmp_path / "log")
+    result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
     print(f"\n{autopilot.value} {level.value}: steady-state position RMSE {rmse:.4f} m")
     assert result.reason is ExitReason.FINISHED, result.detail
@@ -162,9 +162,12 @@ async def test_that_scenario_c_payload_and_disturbance_stay_within_10_cm(mock_fa
     print(f"\n{autopilot.value} scenario C: steady-state position RMSE {rmse:.4f} m")
     assert result.reason is ExitReason.FINISHED, result.detail
     assert rmse <= 0.10
-    data, _ = read_flight_log(tmp_path / "log")
-    # the payload is a real uncertainty: early on the z estimate Γ̂ carries the extra weight
-    assert np.max(data["gamma_hat_z"]) > 0.5
+    data, meta = read_flight_log(tmp_path / "log")
+    # the payload is a real uncertainty: with 0.80-0.83 kg on a 0.65 kg model (vehicle time
+    # 5-9 s) the controller needs about 0.81 / 0.65 = 1.25 x the hover thrust parameter
+    t, z = data["t_boot_s"], data["pos_z_m"]
+    early = (t >= 5.0) & (t <= 9.0) & (z > 0.5)
+    assert np.median(data["thrust_norm"][early]) / meta["hover_thrust_norm"] > 1.15
 
 
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
@@ -286,10 +289,10 @@ def test_that_ctrl_c_lands_and_leaves_a_complete_log(tmp_path, autopilot):
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
 async def test_that_a_geofence_breach_ends_offboard_into_hold(mock_factory, tmp_path, autopilot):
     mock = mock_factory(autopilot)
-    result, after = await fly(mock, BREACH, CommandLevel.ATTITUDE, tmp_path / "log")
+    result, (after, mode) = await fly(mock, BREACH, CommandLevel.ATTITUDE, tmp_path / "log")
     assert result.reason is ExitReason.SAFETY_BREACH and "geofence: x" in result.detail
     assert result.handback_mode is FlightMode.HOLD and result.handback_ok
-    assert after.mode is FlightMode.HOLD and after.armed
+    assert mode is FlightMode.HOLD and after.armed  # HEARTBEAT after the hand-back
     time.sleep(3.0 / SPEEDUP)
     mock.stop()
     rows = mock.rows()
