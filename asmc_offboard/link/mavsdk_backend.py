@@ -68,9 +68,16 @@ from asmc_offboard.link.base import (
 )
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode, offboard_mode
 from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
-from asmc_offboard.link.pymavlink_backend import PARAM_RESEND_S, message_id, result_name
 from asmc_offboard.link.telemetry import TelemetryAssembler
 from asmc_offboard.link.tlog import TlogWriter
+from asmc_offboard.link.wire import (
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    MAV_CMD_SET_MESSAGE_INTERVAL,
+    PARAM_RESEND_S,
+    message_id,
+    result_name,
+)
 
 log = logging.getLogger(__name__)
 WATCHDOG_PERIOD_S = 0.05
@@ -83,6 +90,18 @@ _MAVSDK_LOG_LEVELS = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.DEBU
 def _route_mavsdk_logs(level: Any, message: str, file: str | None, line: int) -> bool:
     log.log(_MAVSDK_LOG_LEVELS.get(level, logging.INFO), "mavsdk: %s", message)
     return True  # suppress MAVSDK's own coloured stderr output
+
+
+_logs_routed = False
+
+
+def _route_logs_once() -> None:
+    """Subscribe our log router once per process. Never again: each log_subscribe call swaps
+    the C callback and frees the previous ctypes thunk, which a MAVSDK thread may be inside."""
+    global _logs_routed
+    if not _logs_routed:
+        log_subscribe(_route_mavsdk_logs)
+        _logs_routed = True
 
 
 def mavsdk_url(url: str) -> str:
@@ -294,7 +313,7 @@ class MavsdkLink(Link):
         rate = float(rate_hz)
         if not math.isfinite(rate):
             raise ValueError(f"rate_hz must be finite, got {rate_hz!r}")
-        await self.command_long(511, (message_id(message), -1.0 if rate <= 0 else 1e6 / rate),
+        await self.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, (message_id(message), -1.0 if rate <= 0 else 1e6 / rate),
                                 timeout_s)
 
     # --- commands -----------------------------------------------------------------------------
@@ -345,7 +364,7 @@ class MavsdkLink(Link):
         else:
             if self._offboard_started:
                 await self._stop_offboard(f"switching to {mode.name}")
-            await self.command_long(176, (cmd.param1_base_mode, cmd.param2_custom_mode,
+            await self.command_long(MAV_CMD_DO_SET_MODE, (cmd.param1_base_mode, cmd.param2_custom_mode,
                                           cmd.param3_custom_sub_mode), timeout_s)
         if confirm and not await self._tel.wait_heartbeat_where(
                 lambda t: t.mode is mode, deadline - time.monotonic()):
@@ -360,7 +379,7 @@ class MavsdkLink(Link):
 
     async def _arm_disarm(self, arm: bool, param2: float, timeout_s: float) -> None:
         deadline = time.monotonic() + float(timeout_s)
-        await self.command_long(400, (1.0 if arm else 0.0, param2), timeout_s)
+        await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, param2), timeout_s)
         if not await self._tel.wait_heartbeat_where(lambda t: t.armed is arm,
                                                     deadline - time.monotonic()):
             raise LinkTimeout(f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
@@ -448,7 +467,7 @@ async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | No
     """Start MAVSDK's core, add the connection, wait for the first autopilot."""
     if not stall_timeout_s > 0:
         raise ValueError(f"stall_timeout_s must be positive, got {stall_timeout_s!r}")
-    log_subscribe(_route_mavsdk_logs)
+    _route_logs_once()
     mavsdk = Mavsdk(Configuration.create_manual(int(source_system), COMPANION_COMPONENT_ID, True))
     try:
         await asyncio.wait_for(mavsdk.add_any_connection(mavsdk_url(url)), timeout_s)

@@ -30,7 +30,6 @@ from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from asmc_offboard import frames
@@ -48,63 +47,25 @@ from asmc_offboard.link.base import (
 )
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
 from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
+from asmc_offboard.link.pymavlink_transport import (
+    open_transport,
+    param_value_bytes,
+    reset_tcpin,
+)
 from asmc_offboard.link.telemetry import TelemetryAssembler
 from asmc_offboard.link.tlog import TlogWriter
-
-COMMAND_RESEND_S = 1.0
-PARAM_RESEND_S = 0.5
-ATTITUDE_TYPE_MASK = 7  # ignore body roll/pitch/yaw rates: attitude + thrust
-RATES_TYPE_MASK = 128  # ignore attitude: body rates + thrust
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-_NOT_A_VEHICLE_TYPES = frozenset({
-    mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_TYPE_GIMBAL,
-    mavlink2.MAV_TYPE_ADSB,
-})
-_RESULT_NAMES = {k: v.name for k, v in mavlink2.enums["MAV_RESULT"].items()}
-
-
-def result_name(result: int) -> str:
-    """MAV_RESULT number -> its name (e.g. 1 -> 'MAV_RESULT_TEMPORARILY_REJECTED')."""
-    return _RESULT_NAMES.get(int(result), f"MAV_RESULT_{int(result)}")
-
-
-def message_id(message: str | int) -> int:
-    """A MAVLink message name ('LOCAL_POSITION_NED') or id -> id; ValueError if unknown."""
-    if isinstance(message, int):
-        return message
-    name = str(message).upper()
-    msg_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}", None)
-    if msg_id is None:
-        raise ValueError(f"unknown MAVLink message {message!r}")
-    return int(msg_id)
-
-
-def _open_transport(url: str, connect_timeout_s: float) -> Any:
-    """Open a mavutil transport (blocking: run in a thread). Serial: '/dev/ttyX[,BAUD]'."""
-    if url.startswith("tcp:"):
-        deadline = time.monotonic() + connect_timeout_s
-        while True:
-            try:
-                return mavutil.mavtcp(url[4:], retries=0)
-            except OSError:
-                if time.monotonic() >= deadline:
-                    raise
-                time.sleep(0.1)
-    if url.startswith("tcpin:"):
-        return mavutil.mavtcpin(url[6:])
-    for prefix, is_input in (("udpin:", True), ("udp:", True), ("udpout:", False)):
-        if url.startswith(prefix):
-            return mavutil.mavudp(url[len(prefix):], input=is_input)
-    if url.startswith("udpbcast:"):
-        return mavutil.mavudp(url[9:], input=False, broadcast=True)
-    device, _, baud = url.partition(",")
-    try:
-        baud_rate = int(baud) if baud else 115200
-    except ValueError:
-        raise ValueError(f"serial baud rate must be an integer in {url!r}") from None
-    return mavutil.mavserial(device, baud=baud_rate)
+from asmc_offboard.link.wire import (
+    ATTITUDE_TYPE_MASK,
+    COMMAND_RESEND_S,
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    MAV_CMD_SET_MESSAGE_INTERVAL,
+    NOT_A_VEHICLE_TYPES,
+    PARAM_RESEND_S,
+    RATES_TYPE_MASK,
+    message_id,
+    result_name,
+)
 
 
 class PymavlinkLink(Link):
@@ -220,7 +181,7 @@ class PymavlinkLink(Link):
                 elif conn.select(0.05):
                     idle_readable += 1
                     if idle_readable > 8 or self.transport_eof:
-                        _reset_tcpin(conn)
+                        reset_tcpin(conn)
                         time.sleep(0.05)
             except Exception:  # noqa: BLE001 - a transport hiccup must not kill the reader
                 self.reader_errors += 1
@@ -257,7 +218,7 @@ class PymavlinkLink(Link):
     def _on_heartbeat(self, msg: Any, rx_s: float) -> None:
         if not self._detected.done():
             kind = AutopilotKind.from_heartbeat_autopilot(msg.autopilot)
-            if (kind is None or msg.type in _NOT_A_VEHICLE_TYPES
+            if (kind is None or msg.type in NOT_A_VEHICLE_TYPES
                     or msg.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1):
                 return  # a GCS, another companion, or a camera/gimbal of the vehicle
             if self._expected is not None and kind is not self._expected:
@@ -305,7 +266,7 @@ class PymavlinkLink(Link):
         self._param_types[name] = int(msg.param_type)
         fut = self._param_waiters.get(name)
         if fut is not None and not fut.done():
-            fut.set_result((_param_value_bytes(msg), int(msg.param_type)))
+            fut.set_result((param_value_bytes(msg), int(msg.param_type)))
 
     def _on_statustext(self, msg: Any, rx_s: float) -> None:
         self.statustexts.append((int(msg.severity), param_id_str(msg.text)))
@@ -521,25 +482,6 @@ class PymavlinkLink(Link):
         self._tx += 1
 
 
-def _reset_tcpin(conn: Any) -> None:
-    """After EOF on an accepted TCP client, drop it so a new client can be accepted."""
-    if isinstance(conn, mavutil.mavtcpin) and conn.port is not None:
-        try:
-            conn.port.close()
-        except OSError:
-            pass
-        conn.port = None
-        conn.fd = conn.listen.fileno()
-
-
-def _param_value_bytes(msg: Any) -> bytes:
-    """The 4 raw bytes of PARAM_VALUE.param_value as received (exact for any bit pattern)."""
-    buf = msg.get_msgbuf()
-    header = 10 if buf and buf[0] == 0xFD else 6
-    raw = bytes(buf[header:header + 4]).ljust(4, b"\x00")
-    return raw
-
-
 async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | None,
                     tlog_path: str | None, healthy: bool,
                     source_system: int | None = None) -> PymavlinkLink:
@@ -547,7 +489,7 @@ async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | No
     loop = asyncio.get_running_loop()
     deadline = time.monotonic() + timeout_s
     try:
-        conn = await asyncio.wait_for(asyncio.to_thread(_open_transport, url, timeout_s),
+        conn = await asyncio.wait_for(asyncio.to_thread(open_transport, url, timeout_s),
                                       timeout_s + 1.0)
     except TimeoutError:
         raise LinkTimeout(f"could not open {url} within {timeout_s:.1f} s") from None
