@@ -113,17 +113,13 @@ def yaw_enu_to_ned_rad(yaw_enu_rad: ArrayLike) -> FloatArray | float:
 def euler_ned_frd_to_enu_flu_rad(euler_ned_rad: ArrayLike) -> FloatArray:
     """(roll, pitch, yaw) of FRD in NED -> (roll, pitch, yaw) of FLU in ENU, Z-Y-X, rad."""
     e = _vec3(euler_ned_rad, "euler_ned_rad")
-    return np.stack(
-        [e[..., 0], -e[..., 1], np.asarray(yaw_ned_to_enu_rad(e[..., 2]))], axis=-1
-    )
+    return np.stack([e[..., 0], -e[..., 1], np.asarray(yaw_ned_to_enu_rad(e[..., 2]))], axis=-1)
 
 
 def euler_enu_flu_to_ned_frd_rad(euler_enu_rad: ArrayLike) -> FloatArray:
     """(roll, pitch, yaw) of FLU in ENU -> (roll, pitch, yaw) of FRD in NED, Z-Y-X, rad."""
     e = _vec3(euler_enu_rad, "euler_enu_rad")
-    return np.stack(
-        [e[..., 0], -e[..., 1], np.asarray(yaw_enu_to_ned_rad(e[..., 2]))], axis=-1
-    )
+    return np.stack([e[..., 0], -e[..., 1], np.asarray(yaw_enu_to_ned_rad(e[..., 2]))], axis=-1)
 
 
 # --- quaternions (w, x, y, z) -----------------------------------------------------------------
@@ -163,9 +159,15 @@ def quat_to_dcm(q: ArrayLike) -> FloatArray:
     w, x, y, z = u[..., 0], u[..., 1], u[..., 2], u[..., 3]
     r = np.stack(
         [
-            1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - w * z),
+            2 * (x * z + w * y),
+            2 * (x * y + w * z),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - w * x),
+            2 * (x * z - w * y),
+            2 * (y * z + w * x),
+            1 - 2 * (x * x + y * y),
         ],
         axis=-1,
     )

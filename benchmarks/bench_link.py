@@ -54,8 +54,19 @@ def start_vehicle(kind: str, port: int, seconds: float) -> subprocess.Popen[str]
     if kind == "mock":
         cmd = [sys.executable, "-m", "sitl_mock", "--autopilot", "px4", "--connect", peer]
     else:
-        cmd = [sys.executable, "-m", "asmc_offboard.link.echo_vehicle", "--autopilot", "px4",
-               "--connect", peer, "--duration", str(seconds + 30.0), "--heartbeat-hz", "5"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "asmc_offboard.link.echo_vehicle",
+            "--autopilot",
+            "px4",
+            "--connect",
+            peer,
+            "--duration",
+            str(seconds + 30.0),
+            "--heartbeat-hz",
+            "5",
+        ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
 
 
@@ -104,9 +115,13 @@ async def stream(link: Link, rate_hz: float, seconds: float) -> dict[str, Any]:
         k += 1
     t = np.asarray(sent)
     iv = np.diff(t) * 1e3
-    return {"sent": int(t.size), "rate_hz": float((t.size - 1) / (t[-1] - t[0])),
-            "interval_p50_ms": pct(iv, 50), "interval_p99_ms": pct(iv, 99),
-            "interval_max_ms": pct(iv, 100)}
+    return {
+        "sent": int(t.size),
+        "rate_hz": float((t.size - 1) / (t[-1] - t[0])),
+        "interval_p50_ms": pct(iv, 50),
+        "interval_p99_ms": pct(iv, 99),
+        "interval_max_ms": pct(iv, 100),
+    }
 
 
 async def telemetry_driven(link: Link, seconds: float) -> dict[str, Any]:
@@ -130,12 +145,26 @@ async def bench_mock(backend: str, seconds: float) -> list[dict[str, Any]]:
         link = await connect(backend, port)
         try:
             for rate in RATES_HZ:
-                rows.append({"backend": backend, "vehicle": "mock", "measured_at": "sender",
-                             "test": "stream", "target_hz": rate,
-                             **await stream(link, rate, seconds)})
-            rows.append({"backend": backend, "vehicle": "mock", "measured_at": "sender",
-                         "test": "latency", "target_hz": TELEMETRY_HZ,
-                         **await telemetry_driven(link, seconds)})
+                rows.append(
+                    {
+                        "backend": backend,
+                        "vehicle": "mock",
+                        "measured_at": "sender",
+                        "test": "stream",
+                        "target_hz": rate,
+                        **await stream(link, rate, seconds),
+                    }
+                )
+            rows.append(
+                {
+                    "backend": backend,
+                    "vehicle": "mock",
+                    "measured_at": "sender",
+                    "test": "latency",
+                    "target_hz": TELEMETRY_HZ,
+                    **await telemetry_driven(link, seconds),
+                }
+            )
         finally:
             await link.close()
     finally:
@@ -159,16 +188,29 @@ async def bench_echo(backend: str, seconds: float) -> list[dict[str, Any]]:
                 await link.close()
         finally:
             report = stop_vehicle(proc) or {}
-        rows.append({"backend": backend, "vehicle": "echo", "measured_at": "vehicle",
-                     "test": test, "target_hz": rate, "sent": report.get("setpoints"),
-                     "rate_hz": report.get("setpoint_rate_hz"),
-                     "interval_p50_ms": report.get("interval_p50_ms"),
-                     "interval_p99_ms": report.get("interval_p99_ms"),
-                     "interval_max_ms": report.get("interval_max_ms"),
-                     **({"samples": report.get("latency_samples"),
-                         "latency_p50_ms": report.get("latency_p50_ms"),
-                         "latency_p99_ms": report.get("latency_p99_ms")}
-                        if test == "latency" else {})})
+        rows.append(
+            {
+                "backend": backend,
+                "vehicle": "echo",
+                "measured_at": "vehicle",
+                "test": test,
+                "target_hz": rate,
+                "sent": report.get("setpoints"),
+                "rate_hz": report.get("setpoint_rate_hz"),
+                "interval_p50_ms": report.get("interval_p50_ms"),
+                "interval_p99_ms": report.get("interval_p99_ms"),
+                "interval_max_ms": report.get("interval_max_ms"),
+                **(
+                    {
+                        "samples": report.get("latency_samples"),
+                        "latency_p50_ms": report.get("latency_p50_ms"),
+                        "latency_p99_ms": report.get("latency_p99_ms"),
+                    }
+                    if test == "latency"
+                    else {}
+                ),
+            }
+        )
     return rows
 
 
@@ -177,15 +219,36 @@ def fmt(v: Any, nd: int = 2) -> str:
 
 
 def print_table(rows: list[dict[str, Any]]) -> None:
-    head = ("backend", "vehicle", "at", "test", "target Hz", "achieved Hz", "int p50 ms",
-            "int p99 ms", "int max ms", "lat p50 ms", "lat p99 ms")
+    head = (
+        "backend",
+        "vehicle",
+        "at",
+        "test",
+        "target Hz",
+        "achieved Hz",
+        "int p50 ms",
+        "int p99 ms",
+        "int max ms",
+        "lat p50 ms",
+        "lat p99 ms",
+    )
     lines = [head]
     for r in rows:
-        lines.append((r["backend"], r["vehicle"], r["measured_at"], r["test"],
-                      fmt(r["target_hz"], 0), fmt(r.get("rate_hz"), 1),
-                      fmt(r.get("interval_p50_ms")), fmt(r.get("interval_p99_ms")),
-                      fmt(r.get("interval_max_ms")), fmt(r.get("latency_p50_ms")),
-                      fmt(r.get("latency_p99_ms"))))
+        lines.append(
+            (
+                r["backend"],
+                r["vehicle"],
+                r["measured_at"],
+                r["test"],
+                fmt(r["target_hz"], 0),
+                fmt(r.get("rate_hz"), 1),
+                fmt(r.get("interval_p50_ms")),
+                fmt(r.get("interval_p99_ms")),
+                fmt(r.get("interval_max_ms")),
+                fmt(r.get("latency_p50_ms")),
+                fmt(r.get("latency_p99_ms")),
+            )
+        )
     widths = [max(len(str(line[i])) for line in lines) for i in range(len(head))]
     for n, line in enumerate(lines):
         print("  ".join(str(c).rjust(w) for c, w in zip(line, widths)))
@@ -199,9 +262,15 @@ async def run(args: argparse.Namespace) -> dict[str, Any]:
         for backend in args.backends:
             bench = bench_mock if vehicle == "mock" else bench_echo
             rows += await bench(backend, args.seconds)
-    return {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
-                        "platform": platform.platform()},
-            "seconds_per_test": args.seconds, "rows": rows}
+    return {
+        "machine": {
+            "python": platform.python_version(),
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+        },
+        "seconds_per_test": args.seconds,
+        "rows": rows,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

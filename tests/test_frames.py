@@ -19,7 +19,8 @@ angle = st.floats(-math.pi, math.pi, allow_nan=False)
 # pitch away from ±π/2, where roll/yaw are not unique
 euler = st.tuples(angle, st.floats(-1.5, 1.5), angle)
 quat = st.tuples(*(st.floats(-1, 1, allow_nan=False),) * 4).filter(
-    lambda q: sum(c * c for c in q) > 1e-3)
+    lambda q: sum(c * c for c in q) > 1e-3
+)
 
 
 def _sin_pitch(q):
@@ -42,8 +43,11 @@ def same_rotation(q1, q2, atol=1e-9):
 
 @pytest.mark.parametrize(
     "ned, enu",
-    [((1.0, 2.0, -3.0), (2.0, 1.0, 3.0)), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-     ((-5.0, 0.5, 10.0), (0.5, -5.0, -10.0))],
+    [
+        ((1.0, 2.0, -3.0), (2.0, 1.0, 3.0)),
+        ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        ((-5.0, 0.5, 10.0), (0.5, -5.0, -10.0)),
+    ],
 )
 def test_that_positions_swap_xy_and_negate_z(ned, enu):
     assert_allclose(frames.ned_to_enu(ned), enu)
@@ -72,8 +76,9 @@ def test_that_yaw_is_pi_over_2_minus_heading(yaw_ned, yaw_enu):
 
 
 def test_that_euler_conversion_keeps_roll_negates_pitch_and_maps_yaw():
-    assert_allclose(frames.euler_ned_frd_to_enu_flu_rad((0.1, -0.2, 0.3)),
-                    (0.1, 0.2, math.pi / 2 - 0.3))
+    assert_allclose(
+        frames.euler_ned_frd_to_enu_flu_rad((0.1, -0.2, 0.3)), (0.1, 0.2, math.pi / 2 - 0.3)
+    )
 
 
 def test_that_identity_ned_attitude_is_facing_north_in_enu():
@@ -85,8 +90,11 @@ def test_that_identity_ned_attitude_is_facing_north_in_enu():
 
 def test_that_known_quaternion_matches_textbook_values():
     # 90° yaw about z: (cos 45°, 0, 0, sin 45°)
-    assert_allclose(frames.euler_to_quat((0.0, 0.0, math.pi / 2)),
-                    (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)), atol=1e-12)
+    assert_allclose(
+        frames.euler_to_quat((0.0, 0.0, math.pi / 2)),
+        (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)),
+        atol=1e-12,
+    )
 
 
 @settings(max_examples=200, deadline=None)
@@ -111,8 +119,10 @@ def test_that_euler_quaternion_round_trips(e):
 @given(euler)
 def test_that_euler_frame_change_round_trips_and_matches_matrices(e_ned):
     e_enu = frames.euler_ned_frd_to_enu_flu_rad(e_ned)
-    assert same_rotation(frames.euler_to_quat(frames.euler_enu_flu_to_ned_frd_rad(e_enu)),
-                         frames.euler_to_quat(e_ned))
+    assert same_rotation(
+        frames.euler_to_quat(frames.euler_enu_flu_to_ned_frd_rad(e_enu)),
+        frames.euler_to_quat(e_ned),
+    )
     # R_enu_flu = T · R_ned_frd · D
     r_ned = frames.quat_to_dcm(frames.euler_to_quat(e_ned))
     r_enu = frames.quat_to_dcm(frames.euler_to_quat(e_enu))
@@ -131,7 +141,9 @@ def test_that_quaternion_frame_change_round_trips_and_matches_matrices(q):
     # it agrees with the Euler-angle route
     assert same_rotation(
         frames.euler_to_quat(frames.euler_ned_frd_to_enu_flu_rad(frames.quat_to_euler(q_ned))),
-        q_enu, atol=1e-7)
+        q_enu,
+        atol=1e-7,
+    )
 
 
 @settings(max_examples=100, deadline=None)

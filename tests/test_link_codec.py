@@ -45,7 +45,9 @@ def test_that_urls_pick_backends_from_the_table(url, backend, inner):
 
 def test_that_an_explicit_backend_overrides_the_prefix_and_bad_urls_are_refused():
     assert resolve_url("udpin://0.0.0.0:14540", backend="mavsdk") == (
-        "mavsdk", "udpin://0.0.0.0:14540")
+        "mavsdk",
+        "udpin://0.0.0.0:14540",
+    )
     with pytest.raises(ValueError, match="unrecognised connection URL 'http://x'"):
         resolve_url("http://x")
     with pytest.raises(ValueError, match="unknown link backend 'grpc'"):
@@ -56,8 +58,11 @@ def test_that_an_explicit_backend_overrides_the_prefix_and_bad_urls_are_refused(
 
 def test_that_px4_modes_encode_as_spec_says():
     offboard = encode_mode(PX4, FlightMode.OFFBOARD)
-    assert (offboard.param1_base_mode, offboard.param2_custom_mode,
-            offboard.param3_custom_sub_mode) == (1.0, 6.0, 0.0)
+    assert (
+        offboard.param1_base_mode,
+        offboard.param2_custom_mode,
+        offboard.param3_custom_sub_mode,
+    ) == (1.0, 6.0, 0.0)
     assert offboard.heartbeat_custom_mode == 6 << 16
     land = encode_mode(PX4, FlightMode.LAND)
     assert (land.param2_custom_mode, land.param3_custom_sub_mode) == (4.0, 6.0)

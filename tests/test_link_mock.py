@@ -37,8 +37,7 @@ def endpoints(transport: str) -> tuple[str, str]:
 
 class Proc:
     def __init__(self, cmd: list[str]) -> None:
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True)
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def stop(self) -> str:
         if self.proc.poll() is None:
@@ -60,8 +59,12 @@ async def keep_streaming(link: Link, awaitable, rate_hz: float = 50.0):  # type:
     return await task
 
 
-CASES = [("pymavlink", "px4", "udp"), ("pymavlink", "ardupilot", "tcp"), ("mavsdk", "px4", "udp"),
-         ("mavsdk", "ardupilot", "tcp")]
+CASES = [
+    ("pymavlink", "px4", "udp"),
+    ("pymavlink", "ardupilot", "tcp"),
+    ("mavsdk", "px4", "udp"),
+    ("mavsdk", "ardupilot", "tcp"),
+]
 
 
 @pytest.mark.parametrize("backend, autopilot, transport", CASES)
@@ -69,8 +72,19 @@ async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autop
     if backend == "mavsdk":
         pytest.importorskip("mavsdk", reason="the MAVSDK backend is an optional extra")
     peer, url = endpoints(transport)
-    mock = Proc([sys.executable, "-m", "sitl_mock", "--autopilot", autopilot, "--connect", peer,
-                 "--ready-after", "1"])
+    mock = Proc(
+        [
+            sys.executable,
+            "-m",
+            "sitl_mock",
+            "--autopilot",
+            autopilot,
+            "--connect",
+            peer,
+            "--ready-after",
+            "1",
+        ]
+    )
     try:
         prefix = "mavsdk+" if backend == "mavsdk" else ""
         link = await Link.connect(prefix + url, timeout_s=20.0)
@@ -81,8 +95,9 @@ async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autop
             assert tel.pos_enu_m[2] == pytest.approx(0.0, abs=0.05)  # on the ground at home
             assert abs(tel.euler_rad[0]) < 0.05 and abs(tel.euler_rad[1]) < 0.05
             assert not tel.armed
-            hover = await link.get_param("MPC_THR_HOVER" if autopilot == "px4"
-                                         else "MOT_THST_HOVER")
+            hover = await link.get_param(
+                "MPC_THR_HOVER" if autopilot == "px4" else "MOT_THST_HOVER"
+            )
             assert 0.1 < hover < 0.9
             if autopilot == "ardupilot":
                 assert await link.set_param("GUID_OPTIONS", 8) == 8
@@ -111,13 +126,28 @@ async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autop
 async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls(tmp_path):
     pytest.importorskip("mavsdk", reason="the MAVSDK backend is an optional extra")
     peer, url = endpoints("udp")
-    echo = Proc([sys.executable, "-m", "asmc_offboard.link.echo_vehicle", "--autopilot", "px4",
-                 "--connect", peer, "--heartbeat-hz", "10", "--duration", "30",
-                 "--reject-command", "400:4"])
+    echo = Proc(
+        [
+            sys.executable,
+            "-m",
+            "asmc_offboard.link.echo_vehicle",
+            "--autopilot",
+            "px4",
+            "--connect",
+            peer,
+            "--heartbeat-hz",
+            "10",
+            "--duration",
+            "30",
+            "--reject-command",
+            "400:4",
+        ]
+    )
     try:
         tlog = tmp_path / "mavsdk.tlog"
-        link = await Link.connect("mavsdk+" + url, timeout_s=10.0, tlog_path=str(tlog),
-                                  stall_timeout_s=0.3)
+        link = await Link.connect(
+            "mavsdk+" + url, timeout_s=10.0, tlog_path=str(tlog), stall_timeout_s=0.3
+        )
         try:
             assert link.autopilot is AutopilotKind.PX4
             assert await link.get_param("SYS_AUTOSTART") == 10040
@@ -134,8 +164,7 @@ async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls(tmp_
             await keep_streaming(link, asyncio.sleep(0.5))
             assert link.watchdog_trips == 0  # a live loop is left alone
             t_stall = time.monotonic()
-            ok = await link._tel.wait_heartbeat_where(
-                lambda t: t.mode is FlightMode.HOLD, 2.0)
+            ok = await link._tel.wait_heartbeat_where(lambda t: t.mode is FlightMode.HOLD, 2.0)
             assert ok and link.watchdog_trips == 1
             assert time.monotonic() - t_stall < 1.0  # 0.3 s stall + Offboard.stop round trip
             await link.send_rates_target((0.0, 0.1, 0.0), 0.4)

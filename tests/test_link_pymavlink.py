@@ -38,9 +38,24 @@ class Vehicle:
             port = free_port(socket.SOCK_STREAM)
             peer, self.url = f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "asmc_offboard.link.echo_vehicle", "--autopilot", autopilot,
-             "--connect", peer, "--duration", "25", "--heartbeat-hz", "10", *extra],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            [
+                sys.executable,
+                "-m",
+                "asmc_offboard.link.echo_vehicle",
+                "--autopilot",
+                autopilot,
+                "--connect",
+                peer,
+                "--duration",
+                "25",
+                "--heartbeat-hz",
+                "10",
+                *extra,
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
 
     def stop(self) -> dict:
         if self.proc.poll() is None:
@@ -148,7 +163,8 @@ async def test_that_px4_params_modes_and_arming_follow_the_wire_protocol():
     # attitude setpoints: type_mask 7, identity ENU/FLU = facing east = NED yaw +90°
     assert report["type_masks"] == {"7": report["setpoints"]}
     assert report["last_setpoint"]["q"] == pytest.approx(
-        [math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)], abs=1e-6)
+        [math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)], abs=1e-6
+    )
     assert report["last_setpoint"]["thrust"] == pytest.approx(0.5)
 
 
@@ -183,8 +199,16 @@ async def test_that_ardupilot_over_tcp_is_detected_with_float_params_and_copter_
 
 
 async def test_that_rejections_and_silence_raise_typed_errors():
-    with vehicle("ardupilot", "udp", "--reject-command", "400:4", "--ignore-command", "176",
-                 "--silent-after", "3.0") as v:
+    with vehicle(
+        "ardupilot",
+        "udp",
+        "--reject-command",
+        "400:4",
+        "--ignore-command",
+        "176",
+        "--silent-after",
+        "3.0",
+    ) as v:
         link = await Link.connect(v.url, timeout_s=5.0)
         try:
             with pytest.raises(CommandRejected, match="MAV_RESULT_FAILED") as info:
@@ -270,8 +294,12 @@ async def test_that_a_serial_device_url_connects_through_pyserial():
     master, slave = os.openpty()
     tty.setraw(slave)
     device = os.ttyname(slave)
-    proc = subprocess.Popen([sys.executable, "-c", PTY_VEHICLE, str(master), "1.5"],
-                            pass_fds=(master,), stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", PTY_VEHICLE, str(master), "1.5"],
+        pass_fds=(master,),
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         link = await Link.connect(f"{device},921600", timeout_s=5.0)
         try:

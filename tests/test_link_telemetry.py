@@ -75,8 +75,7 @@ async def test_that_next_returns_at_once_when_a_newer_sample_exists_and_then_wai
     assert (await tel.next(timeout_s=0.01)).sample_index == 1
     loop = asyncio.get_running_loop()
     loop.call_later(0.05, tel.on_local_position_ned, 20, *POS, time.monotonic())
-    loop.call_later(0.06, tel.on_attitude_quaternion, 20, Q_IDENTITY_NED, RATES,
-                    time.monotonic())
+    loop.call_later(0.06, tel.on_attitude_quaternion, 20, Q_IDENTITY_NED, RATES, time.monotonic())
     t0 = time.monotonic()
     second = await tel.next(timeout_s=1.0)
     assert second.sample_index == 2 and 0.04 < time.monotonic() - t0 < 0.5

@@ -90,7 +90,7 @@ def resolve_url(url: str, backend: str | None = None) -> tuple[str, str]:
     lowered = url.lower()
     for prefix, name in URL_PREFIXES:
         if lowered.startswith(prefix):
-            inner = url[len(prefix):] if prefix.endswith("+") else url
+            inner = url[len(prefix) :] if prefix.endswith("+") else url
             return name, inner
     raise ValueError(
         f"unrecognised connection URL {url!r}; expected one of udpin:HOST:PORT, "
@@ -194,8 +194,12 @@ class Link(abc.ABC):
         expected = AutopilotKind.parse(autopilot) if autopilot is not None else None
         module = importlib.import_module(BACKENDS[name])
         return await module.open_link(
-            inner, timeout_s=float(timeout_s), autopilot=expected, tlog_path=tlog_path,
-            healthy=healthy, **options,
+            inner,
+            timeout_s=float(timeout_s),
+            autopilot=expected,
+            tlog_path=tlog_path,
+            healthy=healthy,
+            **options,
         )
 
     # --- telemetry ---------------------------------------------------------------------------
@@ -257,7 +261,9 @@ class Link(abc.ABC):
 
     # --- parameters and commands --------------------------------------------------------------
     @abc.abstractmethod
-    async def get_param(self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
+    async def get_param(
+        self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> int | float:
         """Read one parameter, decoded by its MAV_PARAM_TYPE (PX4 byte-wise integers)."""
 
     @abc.abstractmethod
@@ -269,7 +275,9 @@ class Link(abc.ABC):
 
     @abc.abstractmethod
     async def command_long(
-        self, command: int, params: Sequence[float] = (),
+        self,
+        command: int,
+        params: Sequence[float] = (),
         timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
     ) -> CommandAck:
         """Send COMMAND_LONG (up to 7 params) and wait for its ACCEPTED ack (retrying the send
@@ -287,7 +295,9 @@ class Link(abc.ABC):
         """MAV_CMD_COMPONENT_ARM_DISARM(1); waits for the ack and the armed HEARTBEAT."""
 
     @abc.abstractmethod
-    async def disarm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False) -> None:
+    async def disarm(
+        self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False
+    ) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM(0) (force: param2 = 21196); waits for disarmed."""
 
     # --- setpoints ----------------------------------------------------------------------------
@@ -308,9 +318,7 @@ class Link(abc.ABC):
         await self.send_attitude_target(tuple(euler_to_quat(euler_enu_rad)), thrust_norm)
 
     @abc.abstractmethod
-    async def send_rates_target(
-        self, rates_flu_rad_s: Sequence[float], thrust_norm: float
-    ) -> None:
+    async def send_rates_target(self, rates_flu_rad_s: Sequence[float], thrust_norm: float) -> None:
         """SET_ATTITUDE_TARGET, type_mask 128 (body rates + thrust, attitude ignored).
 
         Body rates (p, q, r) about FLU axes in rad/s, converted to FRD."""
@@ -324,7 +332,9 @@ class Link(abc.ABC):
         return self
 
     async def __aexit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None,
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
         await self.close()

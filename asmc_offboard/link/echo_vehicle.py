@@ -82,8 +82,11 @@ class EchoVehicle:
         self.conn: Any = None
         self.t0 = time.monotonic()
         self.armed = False
-        self.custom_mode = (px4_custom_mode(4, 3) if self.kind is AutopilotKind.PX4
-                            else ARDUPILOT_COPTER_MODES[FlightMode.STABILIZE])
+        self.custom_mode = (
+            px4_custom_mode(4, 3)
+            if self.kind is AutopilotKind.PX4
+            else ARDUPILOT_COPTER_MODES[FlightMode.STABILIZE]
+        )
         self.params = {k: [v, t] for k, (v, t) in PARAMS[self.kind].items()}
         self.intervals_s: dict[int, float] = {}
         self.next_send_s: dict[int, float] = {}
@@ -112,17 +115,26 @@ class EchoVehicle:
 
     def silent(self) -> bool:
         return self.args.silent_after is not None and (
-            time.monotonic() - self.t0 > self.args.silent_after)
+            time.monotonic() - self.t0 > self.args.silent_after
+        )
 
     # --- transmit -----------------------------------------------------------------------------
     def heartbeat(self) -> None:
         base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
-            mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-        ap = (mavlink2.MAV_AUTOPILOT_PX4 if self.kind is AutopilotKind.PX4
-              else mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA)
-        self.conn.mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, ap, base, self.custom_mode,
-                                     mavlink2.MAV_STATE_ACTIVE if self.armed
-                                     else mavlink2.MAV_STATE_STANDBY)
+            mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
+        )
+        ap = (
+            mavlink2.MAV_AUTOPILOT_PX4
+            if self.kind is AutopilotKind.PX4
+            else mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA
+        )
+        self.conn.mav.heartbeat_send(
+            mavlink2.MAV_TYPE_QUADROTOR,
+            ap,
+            base,
+            self.custom_mode,
+            mavlink2.MAV_STATE_ACTIVE if self.armed else mavlink2.MAV_STATE_STANDBY,
+        )
 
     def send_stream(self, msg_id: int, now: float) -> None:
         t = self.boot_ms()
@@ -157,8 +169,9 @@ class EchoVehicle:
         self.garbage_sent += 1
 
     def ack(self, command: int, result: int, msg: Any) -> None:
-        self.conn.mav.command_ack_send(command, result, 0, 0, msg.get_srcSystem(),
-                                       msg.get_srcComponent())
+        self.conn.mav.command_ack_send(
+            command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
 
     def param_value(self, name: str) -> None:
         value, ptype = self.params[name]
@@ -170,20 +183,26 @@ class EchoVehicle:
     def on_message(self, msg: Any, now: float) -> None:
         mtype = msg.get_type()
         if mtype == "HEARTBEAT":
-            if (msg.get_srcComponent() == 191
-                    and msg.type == mavlink2.MAV_TYPE_ONBOARD_CONTROLLER
-                    and msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID):
+            if (
+                msg.get_srcComponent() == 191
+                and msg.type == mavlink2.MAV_TYPE_ONBOARD_CONTROLLER
+                and msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID
+            ):
                 self.companion_heartbeats += 1
         elif mtype == "SET_ATTITUDE_TARGET":
             prev = self.setpoint_rx_s[-1] if self.setpoint_rx_s else None
             if prev is None or now - prev > 0.5:
                 self.stream_start_s = now
             self.setpoint_rx_s.append(now)
-            self.setpoint_type_masks[msg.type_mask] = self.setpoint_type_masks.get(
-                msg.type_mask, 0) + 1
-            self.last_setpoint = {"q": list(msg.q), "thrust": msg.thrust,
-                                  "rates": [msg.body_roll_rate, msg.body_pitch_rate,
-                                            msg.body_yaw_rate], "type_mask": msg.type_mask}
+            self.setpoint_type_masks[msg.type_mask] = (
+                self.setpoint_type_masks.get(msg.type_mask, 0) + 1
+            )
+            self.last_setpoint = {
+                "q": list(msg.q),
+                "thrust": msg.thrust,
+                "rates": [msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate],
+                "type_mask": msg.type_mask,
+            }
             if self.pending_tel_s is not None:
                 self.latencies_s.append(now - self.pending_tel_s)
                 self.pending_tel_s = None
@@ -225,9 +244,12 @@ class EchoVehicle:
                 self.custom_mode = int(msg.param2)
         elif cmd == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
             if msg.param1 == 1.0:
-                streaming = (self.stream_start_s is not None and self.setpoint_rx_s
-                             and now - self.setpoint_rx_s[-1] < 0.5
-                             and now - self.stream_start_s >= 1.0)
+                streaming = (
+                    self.stream_start_s is not None
+                    and self.setpoint_rx_s
+                    and now - self.setpoint_rx_s[-1] < 0.5
+                    and now - self.stream_start_s >= 1.0
+                )
                 if self.kind is AutopilotKind.PX4 and not streaming:
                     result = mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
                 else:
@@ -293,13 +315,17 @@ class EchoVehicle:
         return {
             "setpoints": int(rx.size),
             "setpoint_rate_hz": float((rx.size - 1) / (rx[-1] - rx[0])) if rx.size > 1 else 0.0,
-            "interval_p50_ms": pct(intervals_ms, 50), "interval_p99_ms": pct(intervals_ms, 99),
+            "interval_p50_ms": pct(intervals_ms, 50),
+            "interval_p99_ms": pct(intervals_ms, 99),
             "interval_max_ms": pct(intervals_ms, 100),
-            "latency_p50_ms": pct(lat_ms, 50), "latency_p99_ms": pct(lat_ms, 99),
+            "latency_p50_ms": pct(lat_ms, 50),
+            "latency_p99_ms": pct(lat_ms, 99),
             "latency_samples": int(lat_ms.size),
             "type_masks": {str(k): v for k, v in self.setpoint_type_masks.items()},
-            "last_setpoint": self.last_setpoint, "armed": self.armed,
-            "custom_mode": self.custom_mode, "garbage_sent": self.garbage_sent,
+            "last_setpoint": self.last_setpoint,
+            "armed": self.armed,
+            "custom_mode": self.custom_mode,
+            "garbage_sent": self.garbage_sent,
             "companion_heartbeats": self.companion_heartbeats,
             "params": {k: v[0] for k, v in self.params.items()},
         }
@@ -308,14 +334,20 @@ class EchoVehicle:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--autopilot", choices=[k.value for k in AutopilotKind], default="px4")
-    p.add_argument("--connect", required=True,
-                   help="pymavlink URL on 127.0.0.1: udpout:/udpin:/tcpin:/tcp:HOST:PORT")
+    p.add_argument(
+        "--connect",
+        required=True,
+        help="pymavlink URL on 127.0.0.1: udpout:/udpin:/tcpin:/tcp:HOST:PORT",
+    )
     p.add_argument("--sysid", type=int, default=1)
     p.add_argument("--duration", type=float, default=30.0, help="seconds until exit")
     p.add_argument("--heartbeat-hz", type=float, default=1.0)
     p.add_argument("--garbage-hz", type=float, default=0.0)
-    p.add_argument("--nonsense", action="store_true",
-                   help="with --garbage-hz also send NaN positions and zero quaternions")
+    p.add_argument(
+        "--nonsense",
+        action="store_true",
+        help="with --garbage-hz also send NaN positions and zero quaternions",
+    )
     p.add_argument("--silent-after", type=float, default=None)
     p.add_argument("--ignore-command", type=int, action="append", default=[])
     p.add_argument("--reject-command", action="append", default=[], metavar="CMD:RESULT")

@@ -83,8 +83,12 @@ log = logging.getLogger(__name__)
 WATCHDOG_PERIOD_S = 0.05
 DEFAULT_STALL_TIMEOUT_S = 0.3
 INFLIGHT_CLOSE_WAIT_S = 8.0  # MAVSDK gives up on an unanswered command after about 5 s
-_MAVSDK_LOG_LEVELS = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.DEBUG,
-                      LogLevel.WARN: logging.WARNING, LogLevel.ERROR: logging.ERROR}
+_MAVSDK_LOG_LEVELS = {
+    LogLevel.DEBUG: logging.DEBUG,
+    LogLevel.INFO: logging.DEBUG,
+    LogLevel.WARN: logging.WARNING,
+    LogLevel.ERROR: logging.ERROR,
+}
 
 
 def _route_mavsdk_logs(level: Any, message: str, file: str | None, line: int) -> bool:
@@ -108,19 +112,28 @@ def mavsdk_url(url: str) -> str:
     """Our URL forms -> MAVSDK's: 'udpin:H:P' -> 'udpin://H:P', 'tcp://' -> 'tcpout://'."""
     for scheme in ("udpin", "udpout", "tcpin", "tcpout", "tcp", "serial"):
         if url.startswith(scheme + ":") and not url.startswith(scheme + "://"):
-            url = f"{scheme}://{url[len(scheme) + 1:]}"
+            url = f"{scheme}://{url[len(scheme) + 1 :]}"
             break
     if url.startswith("tcp://"):
-        url = "tcpout://" + url[len("tcp://"):]
+        url = "tcpout://" + url[len("tcp://") :]
     return url
 
 
 class MavsdkLink(Link):
     """`Link` over MAVSDK-Python's native core. Create with `open_link` / `Link.connect`."""
 
-    def __init__(self, url: str, mavsdk: Any, system: Any, autopilot: AutopilotKind,
-                 system_id: int, source_system: int, tlog: TlogWriter | None, healthy: bool,
-                 stall_timeout_s: float) -> None:
+    def __init__(
+        self,
+        url: str,
+        mavsdk: Any,
+        system: Any,
+        autopilot: AutopilotKind,
+        system_id: int,
+        source_system: int,
+        tlog: TlogWriter | None,
+        healthy: bool,
+        stall_timeout_s: float,
+    ) -> None:
         self.url = url
         self.autopilot = autopilot
         self.target_system = system_id
@@ -153,9 +166,11 @@ class MavsdkLink(Link):
 
     def start(self) -> None:
         loop = asyncio.get_running_loop()
-        self._tasks = [loop.create_task(self._receive_loop()),
-                       loop.create_task(self._heartbeat_loop()),
-                       loop.create_task(self._watchdog_loop())]
+        self._tasks = [
+            loop.create_task(self._receive_loop()),
+            loop.create_task(self._heartbeat_loop()),
+            loop.create_task(self._watchdog_loop()),
+        ]
 
     async def close(self) -> None:
         if self._closed:
@@ -210,17 +225,26 @@ class MavsdkLink(Link):
             if msg.component_id == self.target_component:
                 tel.on_heartbeat(fields["base_mode"], fields["custom_mode"], rx_s)
         elif name == "LOCAL_POSITION_NED":
-            tel.on_local_position_ned(fields["time_boot_ms"], (fields["x"], fields["y"],
-                                      fields["z"]), (fields["vx"], fields["vy"], fields["vz"]),
-                                      rx_s)
+            tel.on_local_position_ned(
+                fields["time_boot_ms"],
+                (fields["x"], fields["y"], fields["z"]),
+                (fields["vx"], fields["vy"], fields["vz"]),
+                rx_s,
+            )
         elif name == "ATTITUDE_QUATERNION":
-            tel.on_attitude_quaternion(fields["time_boot_ms"], (fields["q1"], fields["q2"],
-                                       fields["q3"], fields["q4"]), (fields["rollspeed"],
-                                       fields["pitchspeed"], fields["yawspeed"]), rx_s)
+            tel.on_attitude_quaternion(
+                fields["time_boot_ms"],
+                (fields["q1"], fields["q2"], fields["q3"], fields["q4"]),
+                (fields["rollspeed"], fields["pitchspeed"], fields["yawspeed"]),
+                rx_s,
+            )
         elif name == "ATTITUDE":
-            tel.on_attitude_euler(fields["time_boot_ms"], (fields["roll"], fields["pitch"],
-                                  fields["yaw"]), (fields["rollspeed"], fields["pitchspeed"],
-                                  fields["yawspeed"]), rx_s)
+            tel.on_attitude_euler(
+                fields["time_boot_ms"],
+                (fields["roll"], fields["pitch"], fields["yaw"]),
+                (fields["rollspeed"], fields["pitchspeed"], fields["yawspeed"]),
+                rx_s,
+            )
         elif name == "EXTENDED_SYS_STATE":
             tel.on_landed_state(fields["landed_state"])
         elif name == "PARAM_VALUE":
@@ -229,8 +253,10 @@ class MavsdkLink(Link):
     def _record(self, name: str, fields: dict[str, Any], sysid: int, compid: int) -> None:
         cls = getattr(mavlink2, f"MAVLink_{name.lower()}_message", None)
         try:
-            args = [fields[f].encode() if isinstance(fields.get(f), str) else fields[f]
-                    for f in cls.fieldnames]  # type: ignore[union-attr]
+            args = [
+                fields[f].encode() if isinstance(fields.get(f), str) else fields[f]
+                for f in cls.fieldnames
+            ]  # type: ignore[union-attr]
             self._tlog_mav.srcSystem, self._tlog_mav.srcComponent = sysid, compid
             self._tlog.write(cls(*args).pack(self._tlog_mav))  # type: ignore[union-attr,misc]
         except Exception:  # noqa: BLE001 - a message pymavlink cannot re-encode is skipped
@@ -238,17 +264,28 @@ class MavsdkLink(Link):
 
     # --- companion heartbeat and watchdog -----------------------------------------------------
     async def _send_direct(self, name: str, fields: dict[str, Any]) -> None:
-        msg = MavlinkMessage(name, self._source_system, COMPANION_COMPONENT_ID,
-                             self.target_system, self.target_component, json.dumps(fields))
+        msg = MavlinkMessage(
+            name,
+            self._source_system,
+            COMPANION_COMPONENT_ID,
+            self.target_system,
+            self.target_component,
+            json.dumps(fields),
+        )
         await self._direct.send_message(msg)
         self._tx += 1
         if self._tlog is not None:
             self._record(name, fields, self._source_system, COMPANION_COMPONENT_ID)
 
     async def _heartbeat_loop(self) -> None:
-        hb = {"type": mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
-              "autopilot": mavlink2.MAV_AUTOPILOT_INVALID, "base_mode": 0, "custom_mode": 0,
-              "system_status": mavlink2.MAV_STATE_ACTIVE, "mavlink_version": 3}
+        hb = {
+            "type": mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+            "autopilot": mavlink2.MAV_AUTOPILOT_INVALID,
+            "base_mode": 0,
+            "custom_mode": 0,
+            "system_status": mavlink2.MAV_STATE_ACTIVE,
+            "mavlink_version": 3,
+        }
         while True:
             if self._healthy:
                 try:
@@ -270,7 +307,9 @@ class MavsdkLink(Link):
     async def _stop_offboard(self, why: str) -> None:
         """Stop MAVSDK's 20 Hz re-sending (Offboard.stop also puts the vehicle in Hold)."""
         self._offboard_started = False
-        log.warning("stopping MAVSDK offboard: %s", why)
+        routine = why == "link closing" or why.startswith("switching")
+        level = logging.INFO if routine else logging.WARNING
+        log.log(level, "stopping MAVSDK offboard: %s", why)
         try:
             await asyncio.wait_for(self._track(self._offboard.stop()), DEFAULT_COMMAND_TIMEOUT_S)
         except Exception as exc:  # noqa: BLE001 - the re-sending stops even if the ack fails
@@ -303,37 +342,62 @@ class MavsdkLink(Link):
         while self._rx_times and self._rx_times[0] < now - 1.0:
             self._rx_times.popleft()
         window = min(1.0, max(now - self._t0, 1e-3))
-        return LinkStats(rx_messages=self._rx, rx_bad=-1, rx_lost=-1, tx_messages=self._tx,
-                         rx_rate_hz=len(self._rx_times) / window,
-                         heartbeat_age_s=self._tel.heartbeat_age_s(),
-                         telemetry_age_s=self._tel.age_s(), telemetry_samples=self._tel.samples)
+        return LinkStats(
+            rx_messages=self._rx,
+            rx_bad=-1,
+            rx_lost=-1,
+            tx_messages=self._tx,
+            rx_rate_hz=len(self._rx_times) / window,
+            heartbeat_age_s=self._tel.heartbeat_age_s(),
+            telemetry_age_s=self._tel.age_s(),
+            telemetry_samples=self._tel.samples,
+        )
 
-    async def request_message_interval(self, message: str | int, rate_hz: float,
-                                       timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
+    async def request_message_interval(
+        self, message: str | int, rate_hz: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> None:
         rate = float(rate_hz)
         if not math.isfinite(rate):
             raise ValueError(f"rate_hz must be finite, got {rate_hz!r}")
-        await self.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, (message_id(message), -1.0 if rate <= 0 else 1e6 / rate),
-                                timeout_s)
+        await self.command_long(
+            MAV_CMD_SET_MESSAGE_INTERVAL,
+            (message_id(message), -1.0 if rate <= 0 else 1e6 / rate),
+            timeout_s,
+        )
 
     # --- commands -----------------------------------------------------------------------------
-    async def command_long(self, command: int, params: Sequence[float] = (),
-                           timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> CommandAck:
+    async def command_long(
+        self,
+        command: int,
+        params: Sequence[float] = (),
+        timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
+    ) -> CommandAck:
         values = list(check_finite(params, len(params), "command params")) if params else []
         if len(values) > 7:
             raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(values)}")
         values += [0.0] * (7 - len(values))
-        fields = {"target_system": self.target_system, "target_component": self.target_component,
-                  "command": int(command), "confirmation": 0,
-                  **{f"param{i + 1}": v for i, v in enumerate(values)}}
-        msg = MavlinkMessage("COMMAND_LONG", self._source_system, COMPANION_COMPONENT_ID,
-                             self.target_system, self.target_component, json.dumps(fields))
+        fields = {
+            "target_system": self.target_system,
+            "target_component": self.target_component,
+            "command": int(command),
+            "confirmation": 0,
+            **{f"param{i + 1}": v for i, v in enumerate(values)},
+        }
+        msg = MavlinkMessage(
+            "COMMAND_LONG",
+            self._source_system,
+            COMPANION_COMPONENT_ID,
+            self.target_system,
+            self.target_component,
+            json.dumps(fields),
+        )
         self._tx += 1
         try:
             ack = await asyncio.wait_for(self._track(self._direct.send_command(msg)), timeout_s)
         except TimeoutError:
-            raise LinkTimeout(f"no COMMAND_ACK for command {command} within {timeout_s:.2f} s")\
-                from None
+            raise LinkTimeout(
+                f"no COMMAND_ACK for command {command} within {timeout_s:.2f} s"
+            ) from None
         except Exception as exc:  # MavlinkDirectError: MAVSDK gave up retransmitting
             raise LinkTimeout(f"no COMMAND_ACK for command {command}: {exc}") from exc
         if not ack.fields_json:
@@ -345,49 +409,67 @@ class MavsdkLink(Link):
             raise exc
         return CommandAck(int(command), result, result_name(result))
 
-    async def set_mode(self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
-                       confirm: bool = True) -> None:
+    async def set_mode(
+        self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, confirm: bool = True
+    ) -> None:
         deadline = time.monotonic() + float(timeout_s)
         cmd = encode_mode(self.autopilot, mode)  # ValueError before any I/O
         if mode is offboard_mode(self.autopilot):
             if time.monotonic() - self._last_setpoint_s > self.stall_timeout_s:
-                raise CommandRejected(f"{mode.name} needs a live setpoint stream first "
-                                      "(send setpoints before asking for it)")
+                raise CommandRejected(
+                    f"{mode.name} needs a live setpoint stream first "
+                    "(send setpoints before asking for it)"
+                )
             try:
                 await asyncio.wait_for(self._track(self._offboard.start()), timeout_s)
             except TimeoutError:
-                raise LinkTimeout(f"Offboard.start gave no answer within {timeout_s:.1f} s")\
-                    from None
+                raise LinkTimeout(
+                    f"Offboard.start gave no answer within {timeout_s:.1f} s"
+                ) from None
             except Exception as exc:  # OffboardError
                 raise CommandRejected(f"Offboard.start failed: {exc}") from exc
             self._offboard_started = True
         else:
             if self._offboard_started:
                 await self._stop_offboard(f"switching to {mode.name}")
-            await self.command_long(MAV_CMD_DO_SET_MODE, (cmd.param1_base_mode, cmd.param2_custom_mode,
-                                          cmd.param3_custom_sub_mode), timeout_s)
+            await self.command_long(
+                MAV_CMD_DO_SET_MODE,
+                (cmd.param1_base_mode, cmd.param2_custom_mode, cmd.param3_custom_sub_mode),
+                timeout_s,
+            )
         if confirm and not await self._tel.wait_heartbeat_where(
-                lambda t: t.mode is mode, deadline - time.monotonic()):
-            raise LinkTimeout(f"{mode.name} was acknowledged but HEARTBEAT still reports "
-                              f"{self._tel.mode.name} after {timeout_s:.1f} s")
+            lambda t: t.mode is mode, deadline - time.monotonic()
+        ):
+            raise LinkTimeout(
+                f"{mode.name} was acknowledged but HEARTBEAT still reports "
+                f"{self._tel.mode.name} after {timeout_s:.1f} s"
+            )
 
     async def arm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
         await self._arm_disarm(True, 0.0, timeout_s)
 
-    async def disarm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False) -> None:
+    async def disarm(
+        self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False
+    ) -> None:
         await self._arm_disarm(False, 21196.0 if force else 0.0, timeout_s)
 
     async def _arm_disarm(self, arm: bool, param2: float, timeout_s: float) -> None:
         deadline = time.monotonic() + float(timeout_s)
-        await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, param2), timeout_s)
-        if not await self._tel.wait_heartbeat_where(lambda t: t.armed is arm,
-                                                    deadline - time.monotonic()):
-            raise LinkTimeout(f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
-                              f"show it after {timeout_s:.1f} s")
+        await self.command_long(
+            MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, param2), timeout_s
+        )
+        if not await self._tel.wait_heartbeat_where(
+            lambda t: t.armed is arm, deadline - time.monotonic()
+        ):
+            raise LinkTimeout(
+                f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
+                f"show it after {timeout_s:.1f} s"
+            )
 
     # --- parameters ---------------------------------------------------------------------------
-    async def _fetch_param(self, name: str, timeout_s: float,
-                           fields: dict[str, Any], message: str) -> tuple[bytes, int]:
+    async def _fetch_param(
+        self, name: str, timeout_s: float, fields: dict[str, Any], message: str
+    ) -> tuple[bytes, int]:
         """Send PARAM_REQUEST_READ / PARAM_SET (re-sent every PARAM_RESEND_S) and wait for the
         PARAM_VALUE naming ``name``. Our own protocol code rather than MAVSDK's Param plugin:
         its blocking C calls cannot be cancelled and outlive a timeout."""
@@ -405,8 +487,10 @@ class MavsdkLink(Link):
                     return await asyncio.wait_for(fut, max(0.0, until - time.monotonic()))
                 except TimeoutError:
                     if time.monotonic() >= deadline:
-                        raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
-                                          "(does the vehicle have this parameter?)") from None
+                        raise LinkTimeout(
+                            f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
+                            "(does the vehicle have this parameter?)"
+                        ) from None
         finally:
             self._param_waiters.pop(name, None)
 
@@ -417,25 +501,46 @@ class MavsdkLink(Link):
         if fut is not None and not fut.done():
             # JSON carries the float32 as a double; re-packing restores its bytes (except for
             # signalling-NaN patterns, which no PX4 parameter uses)
-            fut.set_result((struct.pack("<f", float(fields["param_value"])),
-                            int(fields["param_type"])))
+            fut.set_result(
+                (struct.pack("<f", float(fields["param_value"])), int(fields["param_type"]))
+            )
 
-    async def get_param(self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
-        raw, ptype = await self._fetch_param(name, timeout_s, {
-            "target_system": self.target_system, "target_component": self.target_component,
-            "param_id": name, "param_index": -1}, "PARAM_REQUEST_READ")
+    async def get_param(
+        self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> int | float:
+        raw, ptype = await self._fetch_param(
+            name,
+            timeout_s,
+            {
+                "target_system": self.target_system,
+                "target_component": self.target_component,
+                "param_id": name,
+                "param_index": -1,
+            },
+            "PARAM_REQUEST_READ",
+        )
         return decode_param_value(raw, ptype, self.autopilot)
 
-    async def set_param(self, name: str, value: float,
-                        timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
+    async def set_param(
+        self, name: str, value: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> int | float:
         deadline = time.monotonic() + float(timeout_s)
         if name not in self._param_types:
             await self.get_param(name, timeout_s)
         ptype = self._param_types[name]
         wire = encode_param_value(value, ptype, self.autopilot)
-        raw, ptype = await self._fetch_param(name, max(0.0, deadline - time.monotonic()), {
-            "target_system": self.target_system, "target_component": self.target_component,
-            "param_id": name, "param_value": wire, "param_type": ptype}, "PARAM_SET")
+        raw, ptype = await self._fetch_param(
+            name,
+            max(0.0, deadline - time.monotonic()),
+            {
+                "target_system": self.target_system,
+                "target_component": self.target_component,
+                "param_id": name,
+                "param_value": wire,
+                "param_type": ptype,
+            },
+            "PARAM_SET",
+        )
         echoed = decode_param_value(raw, ptype, self.autopilot)
         wanted = decode_param_value(struct.pack("<f", wire), ptype, self.autopilot)
         if echoed != wanted:
@@ -446,8 +551,9 @@ class MavsdkLink(Link):
     async def send_attitude_target(self, q_enu_flu: Sequence[float], thrust_norm: float) -> None:
         q = check_finite(q_enu_flu, 4, "q_enu_flu (w, x, y, z)")
         thrust = check_thrust_norm(thrust_norm)
-        euler_ned_deg = [math.degrees(float(a)) for a in
-                         frames.quat_to_euler(frames.quat_enu_flu_to_ned_frd(q))]
+        euler_ned_deg = [
+            math.degrees(float(a)) for a in frames.quat_to_euler(frames.quat_enu_flu_to_ned_frd(q))
+        ]
         await self._offboard.set_attitude(Attitude(*euler_ned_deg, thrust))
         self._last_setpoint_s = time.monotonic()
         self._tx += 1
@@ -456,14 +562,22 @@ class MavsdkLink(Link):
         p, q, r = check_finite(rates_flu_rad_s, 3, "rates_flu_rad_s")
         thrust = check_thrust_norm(thrust_norm)
         await self._offboard.set_attitude_rate(
-            AttitudeRate(math.degrees(p), -math.degrees(q), -math.degrees(r), thrust))
+            AttitudeRate(math.degrees(p), -math.degrees(q), -math.degrees(r), thrust)
+        )
         self._last_setpoint_s = time.monotonic()
         self._tx += 1
 
 
-async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | None,
-                    tlog_path: str | None, healthy: bool, source_system: int = 1,
-                    stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S) -> MavsdkLink:
+async def open_link(
+    url: str,
+    *,
+    timeout_s: float,
+    autopilot: AutopilotKind | None,
+    tlog_path: str | None,
+    healthy: bool,
+    source_system: int = 1,
+    stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S,
+) -> MavsdkLink:
     """Start MAVSDK's core, add the connection, wait for the first autopilot."""
     if not stall_timeout_s > 0:
         raise ValueError(f"stall_timeout_s must be positive, got {stall_timeout_s!r}")
@@ -475,12 +589,15 @@ async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | No
         if system is None:
             raise LinkTimeout(f"no autopilot HEARTBEAT on {url} within {timeout_s:.1f} s (MAVSDK)")
         kind = {Autopilot.PX4: AutopilotKind.PX4, Autopilot.ARDUPILOT: AutopilotKind.ARDUPILOT}.get(
-            await system.autopilot_type())
+            await system.autopilot_type()
+        )
         if kind is None:
             raise ValueError(f"the autopilot on {url} is neither PX4 nor ArduPilot")
         if autopilot is not None and kind is not autopilot:
-            raise ValueError(f"expected a {autopilot.value} autopilot on {url}, "
-                             f"but its HEARTBEAT says {kind.value}")
+            raise ValueError(
+                f"expected a {autopilot.value} autopilot on {url}, "
+                f"but its HEARTBEAT says {kind.value}"
+            )
         sysid = await system.get_system_id()
     except TimeoutError:
         mavsdk.destroy()
@@ -489,7 +606,16 @@ async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | No
         mavsdk.destroy()
         raise
     tlog = TlogWriter(tlog_path).open() if tlog_path else None
-    link = MavsdkLink("mavsdk+" + url, mavsdk, system, kind, sysid, int(source_system), tlog,
-                      healthy, stall_timeout_s)
+    link = MavsdkLink(
+        "mavsdk+" + url,
+        mavsdk,
+        system,
+        kind,
+        sysid,
+        int(source_system),
+        tlog,
+        healthy,
+        stall_timeout_s,
+    )
     link.start()
     return link

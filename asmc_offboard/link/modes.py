@@ -136,15 +136,23 @@ def encode_mode(autopilot: AutopilotKind, mode: FlightMode) -> ModeCommand:
     """FlightMode -> DO_SET_MODE params for this autopilot; ValueError if it has no such mode."""
     if autopilot is AutopilotKind.PX4:
         if mode not in PX4_MODES:
-            raise ValueError(f"PX4 has no flight mode {mode.name}; known: "
-                             + ", ".join(m.name for m in PX4_MODES))
+            raise ValueError(
+                f"PX4 has no flight mode {mode.name}; known: "
+                + ", ".join(m.name for m in PX4_MODES)
+            )
         main, sub = PX4_MODES[mode]
-        return ModeCommand(float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub),
-                           px4_custom_mode(main, sub))
+        return ModeCommand(
+            float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+            float(main),
+            float(sub),
+            px4_custom_mode(main, sub),
+        )
     if autopilot is AutopilotKind.ARDUPILOT:
         if mode not in ARDUPILOT_COPTER_MODES:
-            raise ValueError(f"ArduPilot Copter has no flight mode {mode.name}; known: "
-                             + ", ".join(m.name for m in ARDUPILOT_COPTER_MODES))
+            raise ValueError(
+                f"ArduPilot Copter has no flight mode {mode.name}; known: "
+                + ", ".join(m.name for m in ARDUPILOT_COPTER_MODES)
+            )
         number = ARDUPILOT_COPTER_MODES[mode]
         return ModeCommand(float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(number), 0.0, number)
     raise ValueError(f"unknown autopilot {autopilot!r}")

@@ -71,8 +71,15 @@ from asmc_offboard.link.wire import (
 class PymavlinkLink(Link):
     """`Link` over a pymavlink transport. Create with `open_link` / `Link.connect`."""
 
-    def __init__(self, url: str, conn: Any, loop: asyncio.AbstractEventLoop,
-                 tlog: TlogWriter | None, healthy: bool, source_system: int | None) -> None:
+    def __init__(
+        self,
+        url: str,
+        conn: Any,
+        loop: asyncio.AbstractEventLoop,
+        tlog: TlogWriter | None,
+        healthy: bool,
+        source_system: int | None,
+    ) -> None:
         self.url = url
         self._conn = conn
         self._loop = loop
@@ -104,8 +111,9 @@ class PymavlinkLink(Link):
         self._install_parser(source_system if source_system is not None else 1)
 
     def _install_parser(self, source_system: int) -> None:
-        mav = mavlink2.MAVLink(self._conn, srcSystem=source_system,
-                               srcComponent=COMPANION_COMPONENT_ID)
+        mav = mavlink2.MAVLink(
+            self._conn, srcSystem=source_system, srcComponent=COMPANION_COMPONENT_ID
+        )
         mav.robust_parsing = True
         self._conn.mav = mav
         self._conn.first_byte = False  # no auto-switch of pymavlink's global dialect
@@ -126,8 +134,9 @@ class PymavlinkLink(Link):
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self, expected: AutopilotKind | None) -> None:
         self._expected = expected
-        self._thread = threading.Thread(target=self._reader, name=f"mavlink-rx {self.url}",
-                                        daemon=True)
+        self._thread = threading.Thread(
+            target=self._reader, name=f"mavlink-rx {self.url}", daemon=True
+        )
         self._thread.start()
         self._hb_task = self._loop.create_task(self._heartbeat_loop())
 
@@ -218,13 +227,19 @@ class PymavlinkLink(Link):
     def _on_heartbeat(self, msg: Any, rx_s: float) -> None:
         if not self._detected.done():
             kind = AutopilotKind.from_heartbeat_autopilot(msg.autopilot)
-            if (kind is None or msg.type in NOT_A_VEHICLE_TYPES
-                    or msg.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1):
+            if (
+                kind is None
+                or msg.type in NOT_A_VEHICLE_TYPES
+                or msg.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1
+            ):
                 return  # a GCS, another companion, or a camera/gimbal of the vehicle
             if self._expected is not None and kind is not self._expected:
-                self._detected.set_exception(ValueError(
-                    f"expected a {self._expected.value} autopilot on {self.url}, "
-                    f"but its HEARTBEAT says {kind.value}"))
+                self._detected.set_exception(
+                    ValueError(
+                        f"expected a {self._expected.value} autopilot on {self.url}, "
+                        f"but its HEARTBEAT says {kind.value}"
+                    )
+                )
                 return
             self.autopilot = kind
             self._tel.autopilot = kind
@@ -233,21 +248,32 @@ class PymavlinkLink(Link):
             if self._fixed_source_system is None:
                 self._conn.mav.srcSystem = self.target_system
             self._detected.set_result(None)
-        if (msg.get_srcSystem(), msg.get_srcComponent()) == (self.target_system,
-                                                             self.target_component):
+        if (msg.get_srcSystem(), msg.get_srcComponent()) == (
+            self.target_system,
+            self.target_component,
+        ):
             self._tel.on_heartbeat(msg.base_mode, msg.custom_mode, rx_s)
 
     def _on_local_position(self, msg: Any, rx_s: float) -> None:
-        self._tel.on_local_position_ned(msg.time_boot_ms, (msg.x, msg.y, msg.z),
-                                        (msg.vx, msg.vy, msg.vz), rx_s)
+        self._tel.on_local_position_ned(
+            msg.time_boot_ms, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), rx_s
+        )
 
     def _on_attitude_quaternion(self, msg: Any, rx_s: float) -> None:
-        self._tel.on_attitude_quaternion(msg.time_boot_ms, (msg.q1, msg.q2, msg.q3, msg.q4),
-                                         (msg.rollspeed, msg.pitchspeed, msg.yawspeed), rx_s)
+        self._tel.on_attitude_quaternion(
+            msg.time_boot_ms,
+            (msg.q1, msg.q2, msg.q3, msg.q4),
+            (msg.rollspeed, msg.pitchspeed, msg.yawspeed),
+            rx_s,
+        )
 
     def _on_attitude(self, msg: Any, rx_s: float) -> None:
-        self._tel.on_attitude_euler(msg.time_boot_ms, (msg.roll, msg.pitch, msg.yaw),
-                                    (msg.rollspeed, msg.pitchspeed, msg.yawspeed), rx_s)
+        self._tel.on_attitude_euler(
+            msg.time_boot_ms,
+            (msg.roll, msg.pitch, msg.yaw),
+            (msg.rollspeed, msg.pitchspeed, msg.yawspeed),
+            rx_s,
+        )
 
     def _on_extended_sys_state(self, msg: Any, rx_s: float) -> None:
         self._tel.on_landed_state(msg.landed_state)
@@ -290,8 +316,12 @@ class PymavlinkLink(Link):
             while True:
                 if self._healthy:
                     self._conn.mav.heartbeat_send(
-                        mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
-                        0, 0, mavlink2.MAV_STATE_ACTIVE)
+                        mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+                        mavlink2.MAV_AUTOPILOT_INVALID,
+                        0,
+                        0,
+                        mavlink2.MAV_STATE_ACTIVE,
+                    )
                     self._tx += 1
                 if not wake.done():
                     await asyncio.wait({wake}, timeout=COMPANION_HEARTBEAT_PERIOD_S)
@@ -328,9 +358,13 @@ class PymavlinkLink(Link):
             self._rx_times.popleft()
         window = min(1.0, max(now - self._t0, 1e-3))
         return LinkStats(
-            rx_messages=self._rx, rx_bad=self._rx_bad, rx_lost=int(self._conn.mav_loss),
-            tx_messages=self._tx, rx_rate_hz=len(self._rx_times) / window,
-            heartbeat_age_s=self._tel.heartbeat_age_s(), telemetry_age_s=self._tel.age_s(),
+            rx_messages=self._rx,
+            rx_bad=self._rx_bad,
+            rx_lost=int(self._conn.mav_loss),
+            tx_messages=self._tx,
+            rx_rate_hz=len(self._rx_times) / window,
+            heartbeat_age_s=self._tel.heartbeat_age_s(),
+            telemetry_age_s=self._tel.age_s(),
             telemetry_samples=self._tel.samples,
         )
 
@@ -345,8 +379,12 @@ class PymavlinkLink(Link):
         await self.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us), timeout_s)
 
     # --- commands -----------------------------------------------------------------------------
-    async def command_long(self, command: int, params: Sequence[float] = (),
-                           timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> CommandAck:
+    async def command_long(
+        self,
+        command: int,
+        params: Sequence[float] = (),
+        timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
+    ) -> CommandAck:
         values = check_finite(params, len(params), "command params") if params else ()
         if len(values) > 7:
             raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(values)}")
@@ -360,8 +398,9 @@ class PymavlinkLink(Link):
             while True:
                 fut = self._loop.create_future()
                 self._ack_waiters[command] = fut
-                self._conn.mav.command_long_send(self.target_system, self.target_component,
-                                                 command, confirmation, *p)
+                self._conn.mav.command_long_send(
+                    self.target_system, self.target_component, command, confirmation, *p
+                )
                 self._tx += 1
                 resend_at = time.monotonic() + COMMAND_RESEND_S
                 ack = await self._await_ack(fut, min(resend_at, deadline))
@@ -372,8 +411,10 @@ class PymavlinkLink(Link):
                 if ack is not None:
                     break
                 if time.monotonic() >= deadline:
-                    raise LinkTimeout(f"no COMMAND_ACK for command {command} within "
-                                      f"{timeout_s:.2f} s ({confirmation + 1} sends)")
+                    raise LinkTimeout(
+                        f"no COMMAND_ACK for command {command} within "
+                        f"{timeout_s:.2f} s ({confirmation + 1} sends)"
+                    )
                 confirmation = min(confirmation + 1, 255)
         finally:
             self._ack_waiters.pop(command, None)
@@ -383,41 +424,55 @@ class PymavlinkLink(Link):
             raise exc
         return ack
 
-    async def _await_ack(self, fut: asyncio.Future[CommandAck], until_s: float) -> CommandAck | None:
+    async def _await_ack(
+        self, fut: asyncio.Future[CommandAck], until_s: float
+    ) -> CommandAck | None:
         try:
             return await asyncio.wait_for(fut, max(0.0, until_s - time.monotonic()))
         except TimeoutError:
             return None
 
-    async def set_mode(self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
-                       confirm: bool = True) -> None:
+    async def set_mode(
+        self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, confirm: bool = True
+    ) -> None:
         cmd = encode_mode(self.autopilot, mode)
         deadline = time.monotonic() + float(timeout_s)
-        await self.command_long(MAV_CMD_DO_SET_MODE, (cmd.param1_base_mode,
-                                cmd.param2_custom_mode, cmd.param3_custom_sub_mode), timeout_s)
+        await self.command_long(
+            MAV_CMD_DO_SET_MODE,
+            (cmd.param1_base_mode, cmd.param2_custom_mode, cmd.param3_custom_sub_mode),
+            timeout_s,
+        )
         if confirm and not await self._tel.wait_heartbeat_where(
-                lambda t: t.mode is mode, deadline - time.monotonic()):
-            raise LinkTimeout(f"{mode.name} was acknowledged but HEARTBEAT still reports "
-                              f"{self._tel.mode.name} after {timeout_s:.1f} s")
+            lambda t: t.mode is mode, deadline - time.monotonic()
+        ):
+            raise LinkTimeout(
+                f"{mode.name} was acknowledged but HEARTBEAT still reports "
+                f"{self._tel.mode.name} after {timeout_s:.1f} s"
+            )
 
     async def arm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
         await self._arm_disarm(True, 0.0, timeout_s)
 
-    async def disarm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False) -> None:
+    async def disarm(
+        self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False
+    ) -> None:
         await self._arm_disarm(False, 21196.0 if force else 0.0, timeout_s)
 
     async def _arm_disarm(self, arm: bool, param2: float, timeout_s: float) -> None:
         deadline = time.monotonic() + float(timeout_s)
-        await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, param2),
-                                timeout_s)
-        if not await self._tel.wait_heartbeat_where(lambda t: t.armed is arm,
-                                                    deadline - time.monotonic()):
-            raise LinkTimeout(f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
-                              f"show it after {timeout_s:.1f} s")
+        await self.command_long(
+            MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, param2), timeout_s
+        )
+        if not await self._tel.wait_heartbeat_where(
+            lambda t: t.armed is arm, deadline - time.monotonic()
+        ):
+            raise LinkTimeout(
+                f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
+                f"show it after {timeout_s:.1f} s"
+            )
 
     # --- parameters ---------------------------------------------------------------------------
-    async def _fetch_param(self, name: str, timeout_s: float,
-                           send: Any) -> tuple[bytes, int]:
+    async def _fetch_param(self, name: str, timeout_s: float, send: Any) -> tuple[bytes, int]:
         if not name or len(name) > 16:
             raise ValueError(f"parameter name must be 1-16 characters, got {name!r}")
         deadline = time.monotonic() + float(timeout_s)
@@ -432,30 +487,44 @@ class PymavlinkLink(Link):
                     return await asyncio.wait_for(fut, max(0.0, until - time.monotonic()))
                 except TimeoutError:
                     if time.monotonic() >= deadline:
-                        raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
-                                          "(does the vehicle have this parameter?)") from None
+                        raise LinkTimeout(
+                            f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
+                            "(does the vehicle have this parameter?)"
+                        ) from None
         finally:
             self._param_waiters.pop(name, None)
 
-    async def get_param(self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
-        raw, ptype = await self._fetch_param(name, timeout_s, lambda: (
-            self._conn.mav.param_request_read_send(self.target_system, self.target_component,
-                                                   name.encode("ascii"), -1)))
+    async def get_param(
+        self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> int | float:
+        raw, ptype = await self._fetch_param(
+            name,
+            timeout_s,
+            lambda: self._conn.mav.param_request_read_send(
+                self.target_system, self.target_component, name.encode("ascii"), -1
+            ),
+        )
         return decode_param_value(raw, ptype, self.autopilot)
 
-    async def set_param(self, name: str, value: float,
-                        timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> int | float:
+    async def set_param(
+        self, name: str, value: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
+    ) -> int | float:
         deadline = time.monotonic() + float(timeout_s)
         if name not in self._param_types:
             await self.get_param(name, timeout_s)
         ptype = self._param_types[name]
         wire = encode_param_value(value, ptype, self.autopilot)
-        raw, ptype = await self._fetch_param(name, max(0.0, deadline - time.monotonic()), lambda: (
-            self._conn.mav.param_set_send(self.target_system, self.target_component,
-                                          name.encode("ascii"), wire, ptype)))
+        raw, ptype = await self._fetch_param(
+            name,
+            max(0.0, deadline - time.monotonic()),
+            lambda: self._conn.mav.param_set_send(
+                self.target_system, self.target_component, name.encode("ascii"), wire, ptype
+            ),
+        )
         echoed = decode_param_value(raw, ptype, self.autopilot)
-        wanted = decode_param_value(encode_param_value(value, ptype, self.autopilot), ptype,
-                                    self.autopilot)
+        wanted = decode_param_value(
+            encode_param_value(value, ptype, self.autopilot), ptype, self.autopilot
+        )
         if echoed != wanted:
             raise CommandRejected(f"parameter {name}: asked for {value!r}, vehicle kept {echoed!r}")
         return echoed
@@ -469,28 +538,51 @@ class PymavlinkLink(Link):
         thrust = check_thrust_norm(thrust_norm)
         q_ned = frames.quat_enu_flu_to_ned_frd(q)
         self._conn.mav.set_attitude_target_send(
-            self._time_boot_ms(), self.target_system, self.target_component, ATTITUDE_TYPE_MASK,
-            [float(v) for v in q_ned], 0.0, 0.0, 0.0, thrust)
+            self._time_boot_ms(),
+            self.target_system,
+            self.target_component,
+            ATTITUDE_TYPE_MASK,
+            [float(v) for v in q_ned],
+            0.0,
+            0.0,
+            0.0,
+            thrust,
+        )
         self._tx += 1
 
     async def send_rates_target(self, rates_flu_rad_s: Sequence[float], thrust_norm: float) -> None:
         p, q, r = check_finite(rates_flu_rad_s, 3, "rates_flu_rad_s")
         thrust = check_thrust_norm(thrust_norm)
         self._conn.mav.set_attitude_target_send(
-            self._time_boot_ms(), self.target_system, self.target_component, RATES_TYPE_MASK,
-            [1.0, 0.0, 0.0, 0.0], p, -q, -r, thrust)  # FLU -> FRD: y and z flip
+            self._time_boot_ms(),
+            self.target_system,
+            self.target_component,
+            RATES_TYPE_MASK,
+            [1.0, 0.0, 0.0, 0.0],
+            p,
+            -q,
+            -r,
+            thrust,
+        )  # FLU -> FRD: y and z flip
         self._tx += 1
 
 
-async def open_link(url: str, *, timeout_s: float, autopilot: AutopilotKind | None,
-                    tlog_path: str | None, healthy: bool,
-                    source_system: int | None = None) -> PymavlinkLink:
+async def open_link(
+    url: str,
+    *,
+    timeout_s: float,
+    autopilot: AutopilotKind | None,
+    tlog_path: str | None,
+    healthy: bool,
+    source_system: int | None = None,
+) -> PymavlinkLink:
     """Open the transport, start the reader and the companion heartbeat, detect the vehicle."""
     loop = asyncio.get_running_loop()
     deadline = time.monotonic() + timeout_s
     try:
-        conn = await asyncio.wait_for(asyncio.to_thread(open_transport, url, timeout_s),
-                                      timeout_s + 1.0)
+        conn = await asyncio.wait_for(
+            asyncio.to_thread(open_transport, url, timeout_s), timeout_s + 1.0
+        )
     except TimeoutError:
         raise LinkTimeout(f"could not open {url} within {timeout_s:.1f} s") from None
     except OSError as exc:

@@ -23,7 +23,7 @@ def open_transport(url: str, connect_timeout_s: float) -> Any:
         return mavutil.mavtcpin(url[6:])
     for prefix, is_input in (("udpin:", True), ("udp:", True), ("udpout:", False)):
         if url.startswith(prefix):
-            return mavutil.mavudp(url[len(prefix):], input=is_input)
+            return mavutil.mavudp(url[len(prefix) :], input=is_input)
     if url.startswith("udpbcast:"):
         return mavutil.mavudp(url[9:], input=False, broadcast=True)
     device, _, baud = url.partition(",")
@@ -49,5 +49,5 @@ def param_value_bytes(msg: Any) -> bytes:
     """The 4 raw bytes of PARAM_VALUE.param_value as received (exact for any bit pattern)."""
     buf = msg.get_msgbuf()
     header = 10 if buf and buf[0] == 0xFD else 6
-    raw = bytes(buf[header:header + 4]).ljust(4, b"\x00")
+    raw = bytes(buf[header : header + 4]).ljust(4, b"\x00")
     return raw

@@ -34,8 +34,12 @@ class TelemetryAssembler:
 
     def __init__(self) -> None:
         self.autopilot: AutopilotKind | None = None
-        self._pos: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = None
-        self._att: tuple[float, tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
+        self._pos: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = (
+            None
+        )
+        self._att: tuple[float, tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = (
+            None
+        )
         self._pos_new = False
         self._att_new = False
         self._pos_rx_s = -math.inf
@@ -63,41 +67,66 @@ class TelemetryAssembler:
         self.landed_state = LandedState.from_wire(landed_state)
 
     def on_local_position_ned(
-        self, time_boot_ms: float, pos_ned_m: tuple[float, float, float],
-        vel_ned_m_s: tuple[float, float, float], rx_monotonic_s: float,
+        self,
+        time_boot_ms: float,
+        pos_ned_m: tuple[float, float, float],
+        vel_ned_m_s: tuple[float, float, float],
+        rx_monotonic_s: float,
     ) -> None:
         _check_finite(pos_ned_m, vel_ned_m_s, what="LOCAL_POSITION_NED")
         # ENU <- NED by swapping x/y and negating z; scalar code on the hot path.
         n, e, d = pos_ned_m
         vn, ve, vd = vel_ned_m_s
-        self._pos = (time_boot_ms / 1000.0, (float(e), float(n), -float(d)),
-                     (float(ve), float(vn), -float(vd)))
+        self._pos = (
+            time_boot_ms / 1000.0,
+            (float(e), float(n), -float(d)),
+            (float(ve), float(vn), -float(vd)),
+        )
         self._pos_rx_s = rx_monotonic_s
         self._pos_new = True
         self._maybe_publish()
 
     def on_attitude_quaternion(
-        self, time_boot_ms: float, q_ned_frd: tuple[float, float, float, float],
-        rates_frd_rad_s: tuple[float, float, float], rx_monotonic_s: float,
+        self,
+        time_boot_ms: float,
+        q_ned_frd: tuple[float, float, float, float],
+        rates_frd_rad_s: tuple[float, float, float],
+        rx_monotonic_s: float,
     ) -> None:
         _check_finite(q_ned_frd, rates_frd_rad_s, what="ATTITUDE_QUATERNION")
         q = frames.quat_ned_frd_to_enu_flu(np.asarray(q_ned_frd, dtype=np.float64))
-        self._set_attitude(time_boot_ms, q, frames.quat_to_euler(q), rates_frd_rad_s, rx_monotonic_s)
+        self._set_attitude(
+            time_boot_ms, q, frames.quat_to_euler(q), rates_frd_rad_s, rx_monotonic_s
+        )
 
     def on_attitude_euler(
-        self, time_boot_ms: float, euler_ned_rad: tuple[float, float, float],
-        rates_frd_rad_s: tuple[float, float, float], rx_monotonic_s: float,
+        self,
+        time_boot_ms: float,
+        euler_ned_rad: tuple[float, float, float],
+        rates_frd_rad_s: tuple[float, float, float],
+        rx_monotonic_s: float,
     ) -> None:
         _check_finite(euler_ned_rad, rates_frd_rad_s, what="ATTITUDE")
         euler = frames.euler_ned_frd_to_enu_flu_rad(np.asarray(euler_ned_rad, dtype=np.float64))
-        self._set_attitude(time_boot_ms, frames.euler_to_quat(euler), euler, rates_frd_rad_s,
-                           rx_monotonic_s)
+        self._set_attitude(
+            time_boot_ms, frames.euler_to_quat(euler), euler, rates_frd_rad_s, rx_monotonic_s
+        )
 
-    def _set_attitude(self, time_boot_ms: float, q: np.ndarray, euler: np.ndarray,
-                      rates_frd: tuple[float, float, float], rx_monotonic_s: float) -> None:
+    def _set_attitude(
+        self,
+        time_boot_ms: float,
+        q: np.ndarray,
+        euler: np.ndarray,
+        rates_frd: tuple[float, float, float],
+        rx_monotonic_s: float,
+    ) -> None:
         p, qr, r = rates_frd
-        self._att = (time_boot_ms / 1000.0, tuple(float(v) for v in q),
-                     tuple(float(v) for v in euler), (float(p), -float(qr), -float(r)))
+        self._att = (
+            time_boot_ms / 1000.0,
+            tuple(float(v) for v in q),
+            tuple(float(v) for v in euler),
+            (float(p), -float(qr), -float(r)),
+        )
         self._att_rx_s = rx_monotonic_s
         self._att_new = True
         self._maybe_publish()
@@ -110,11 +139,19 @@ class TelemetryAssembler:
         pos_t, pos, vel = self._pos
         att_t, q, euler, rates = self._att
         self._latest = Telemetry(
-            time_boot_s=max(pos_t, att_t), pos_time_boot_s=pos_t, att_time_boot_s=att_t,
+            time_boot_s=max(pos_t, att_t),
+            pos_time_boot_s=pos_t,
+            att_time_boot_s=att_t,
             received_monotonic_s=max(self._pos_rx_s, self._att_rx_s),
-            pos_enu_m=pos, vel_enu_m_s=vel, quat_enu_flu=q, euler_rad=euler,  # type: ignore[arg-type]
-            body_rates_flu_rad_s=rates, armed=self.armed, mode=self.mode,  # type: ignore[arg-type]
-            custom_mode=self.custom_mode, landed_state=self.landed_state,
+            pos_enu_m=pos,
+            vel_enu_m_s=vel,
+            quat_enu_flu=q,
+            euler_rad=euler,  # type: ignore[arg-type]
+            body_rates_flu_rad_s=rates,
+            armed=self.armed,
+            mode=self.mode,  # type: ignore[arg-type]
+            custom_mode=self.custom_mode,
+            landed_state=self.landed_state,
             sample_index=self._samples,
         )
         self._event.set()
@@ -148,8 +185,9 @@ class TelemetryAssembler:
                 age = self.age_s()
                 raise LinkTimeout(
                     f"no new position + attitude telemetry within {timeout_s:.3f} s "
-                    f"(last sample {age:.3f} s ago)" if math.isfinite(age) else
-                    f"no position + attitude telemetry within {timeout_s:.3f} s "
+                    f"(last sample {age:.3f} s ago)"
+                    if math.isfinite(age)
+                    else f"no position + attitude telemetry within {timeout_s:.3f} s "
                     "(is LOCAL_POSITION_NED streaming? request_telemetry() asks for it)"
                 )
             self._event.clear()

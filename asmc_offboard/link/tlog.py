@@ -16,7 +16,7 @@ _TIMESTAMP = struct.Struct(">Q")
 
 
 class TlogWriter:
-    """Append packets to a .tlog file; flushes on `flush`/`close` and every ``flush_every`` packets."""
+    """Append packets to a .tlog file; flushed on `flush`, `close` and every ``flush_every``."""
 
     def __init__(self, path: str | os.PathLike[str], flush_every: int = 200) -> None:
         if flush_every < 1:

@@ -11,10 +11,14 @@ RATES_TYPE_MASK = 128  # ignore attitude: body rates + thrust
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_COMPONENT_ARM_DISARM = 400
-NOT_A_VEHICLE_TYPES = frozenset({
-    mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_TYPE_GIMBAL,
-    mavlink2.MAV_TYPE_ADSB,
-})
+NOT_A_VEHICLE_TYPES = frozenset(
+    {
+        mavlink2.MAV_TYPE_GCS,
+        mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
+        mavlink2.MAV_TYPE_GIMBAL,
+        mavlink2.MAV_TYPE_ADSB,
+    }
+)
 RESULT_NAMES = {k: v.name for k, v in mavlink2.enums["MAV_RESULT"].items()}
 
 
