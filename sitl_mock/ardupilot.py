@@ -20,13 +20,12 @@ Mode: one number in ``DO_SET_MODE.param2`` (or SET_MODE.custom_mode) and in HEAR
 from __future__ import annotations
 
 import enum
-import math
 
 import numpy as np
 
 from asmc_offboard.link.modes import AutopilotKind
 from sitl_mock import setpoints as spd
-from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind
+from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind, command_param
 from sitl_mock.params import (
     MAV_PARAM_TYPE_INT8,
     MAV_PARAM_TYPE_INT16,
@@ -289,14 +288,15 @@ class CopterAutopilot(AutopilotCore):
 
     def handle_command(self, command: int, p: tuple[float, ...], home_alt_amsl_m: float) -> list[int]:
         if command == ml.MAV_CMD_DO_SET_MODE:
-            if not int(_num(p[0])) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            if not int(command_param(p[0])) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return [ml.MAV_RESULT_FAILED]
-            return [self.set_mode(_num(p[1]))]
+            return [self.set_mode(command_param(p[1]))]
         if command == ml.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = abs(_num(p[1]) - FORCE_MAGIC) < 0.5
-            return [self.arm_request(force) if _num(p[0]) >= 0.5 else self.disarm_request(force)]
+            force = abs(command_param(p[1]) - FORCE_MAGIC) < 0.5
+            arm = command_param(p[0]) >= 0.5
+            return [self.arm_request(force) if arm else self.disarm_request(force)]
         if command == ml.MAV_CMD_NAV_TAKEOFF:
-            return [self._takeoff(_num(p[6]))]
+            return [self._takeoff(command_param(p[6]))]
         if command == ml.MAV_CMD_NAV_LAND:
             return [self.set_mode(CopterMode.LAND)]
         if command == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -313,9 +313,6 @@ class CopterAutopilot(AutopilotCore):
     def system_status(self) -> int:
         return ml.MAV_STATE_ACTIVE if self.armed else ml.MAV_STATE_STANDBY
 
-
-def _num(v: float) -> float:
-    return 0.0 if math.isnan(v) else float(v)
 
 
 __all__ = [

@@ -35,6 +35,11 @@ RETURN_ARRIVE_TOL_M = 0.3
 REF_DECEL_M_S2 = 1.0  # references slow down before their target (a trapezoid, not a step)
 
 
+def command_param(v: float) -> float:
+    """A COMMAND_LONG/INT parameter as a number: NaN (MAVSDK's 'unset') and ±inf read as 0."""
+    return float(v) if math.isfinite(v) else 0.0
+
+
 class Nav(enum.Enum):
     """What the vehicle is doing by itself (independent of either autopilot's mode numbers)."""
 

@@ -12,10 +12,11 @@ protocol counters (``mock rx ok=... bytes=...``, ``mock drop bad=... unk=... tru
 
 from __future__ import annotations
 
-import math
+import struct
 import time
 from typing import TYPE_CHECKING
 
+from sitl_mock.autopilot import command_param
 from sitl_mock.protocol import mavlink as ml
 from sitl_mock.streams import DATA_STREAM_GROUPS
 
@@ -48,9 +49,15 @@ class MessageHandlers:
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
 
     def dispatch(self, link_index: int, msg: object) -> None:
+        """Handle one accepted message; a value no handler can use is counted, never raised."""
         handler = self._table.get(msg.get_type())
-        if handler is not None:
+        if handler is None:
+            return
+        try:
             handler(link_index, msg)
+        except (ValueError, ArithmeticError, TypeError, struct.error) as exc:
+            self.reject("handler_error")
+            self.v.ap.event(f"{msg.get_type()} not handled: {type(exc).__name__}: {exc}")
 
     # --- commands ------------------------------------------------------------------------------
 
@@ -86,15 +93,17 @@ class MessageHandlers:
                          ) -> tuple[int, object | None] | None:
         v, t = self.v, self.v.ap.t_s
         if command == ml.MAV_CMD_SET_MESSAGE_INTERVAL:
-            ok = v.streams[li].set_interval_us(int(_num(p[0])), _num(p[1]), t)
+            ok = v.streams[li].set_interval_us(int(command_param(p[0])), command_param(p[1]), t)
             return (ml.MAV_RESULT_ACCEPTED if ok else ml.MAV_RESULT_DENIED), None
         if command == ml.MAV_CMD_GET_MESSAGE_INTERVAL:
-            msg_id = int(_num(p[0]))
+            msg_id = int(command_param(p[0]))
+            if not 0 <= msg_id <= 0xFFFF:  # MESSAGE_INTERVAL.message_id is a uint16
+                return ml.MAV_RESULT_DENIED, None
             iv = v.streams[li].interval_s(msg_id)
             interval_us = -1 if iv is None else round(iv * 1e6)
             return ml.MAV_RESULT_ACCEPTED, ml.MAVLink_message_interval_message(msg_id, interval_us)
         if command == ml.MAV_CMD_REQUEST_MESSAGE:
-            msg = v.telemetry.build(int(_num(p[0])))
+            msg = v.telemetry.build(int(command_param(p[0])))
             return (ml.MAV_RESULT_ACCEPTED, msg) if msg is not None else (ml.MAV_RESULT_FAILED,
                                                                           None)
         if command == ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
@@ -201,6 +210,3 @@ class MessageHandlers:
             now_ns = int(self.v.ap.t_s * 1e9) or time.monotonic_ns()
             self.v.send_to(li, ml.MAVLink_timesync_message(now_ns, int(m.ts1)))
 
-
-def _num(v: float) -> float:
-    return 0.0 if math.isnan(v) else float(v)

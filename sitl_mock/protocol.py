@@ -24,6 +24,7 @@ from __future__ import annotations
 import errno
 import select
 import socket
+import struct
 from dataclasses import dataclass, fields
 
 from pymavlink import mavutil
@@ -51,6 +52,7 @@ class LinkCounters:
     wrong_target: int = 0
     flood_dropped: int = 0
     messages_sent: int = 0
+    send_errors: int = 0
     decode_errors: int = 0  # anything else pymavlink raised while decoding
 
     def dropped_total(self) -> int:
@@ -275,6 +277,8 @@ class VehicleLink:
             self.counters.messages_sent += 1
         except OSError:
             pass  # peer gone (UDP ECONNREFUSED, TCP EPIPE): telemetry is best effort
+        except (struct.error, ValueError, OverflowError):
+            self.counters.send_errors += 1  # a field out of its wire range: not sent
 
 
 def wait_readable(links: list[VehicleLink], timeout_s: float) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 
 from asmc_offboard.link.modes import AutopilotKind
 from sitl_mock import setpoints as spd
-from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind
+from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind, command_param
 from sitl_mock.params import (
     MAV_PARAM_TYPE_INT32,
     MAV_PARAM_TYPE_REAL32,
@@ -319,12 +319,13 @@ class Px4Autopilot(AutopilotCore):
     def handle_command(self, command: int, p: tuple[float, ...], home_alt_amsl_m: float) -> list[int]:
         """Flight commands; returns one MAV_RESULT per COMMAND_ACK to send (DO_SET_MODE: two)."""
         if command == ml.MAV_CMD_DO_SET_MODE:
-            if not int(_num(p[0])) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            if not int(command_param(p[0])) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return [ml.MAV_RESULT_DENIED] * MODE_ACK_COPIES
-            return [self.set_mode(_num(p[1]), _num(p[2]))] * MODE_ACK_COPIES
+            return [self.set_mode(command_param(p[1]), command_param(p[2]))] * MODE_ACK_COPIES
         if command == ml.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = abs(_num(p[1]) - FORCE_MAGIC) < 0.5
-            return [self.arm_request(force) if _num(p[0]) >= 0.5 else self.disarm_request(force)]
+            force = abs(command_param(p[1]) - FORCE_MAGIC) < 0.5
+            arm = command_param(p[0]) >= 0.5
+            return [self.arm_request(force) if arm else self.disarm_request(force)]
         if command == ml.MAV_CMD_NAV_TAKEOFF:
             return [self._takeoff_command(p[6], home_alt_amsl_m)]
         if command == ml.MAV_CMD_NAV_LAND:
@@ -332,7 +333,7 @@ class Px4Autopilot(AutopilotCore):
         if command == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return [self.set_mode(Px4Main.AUTO, Px4AutoSub.RTL)]
         if command == ml.MAV_CMD_DO_FLIGHTTERMINATION:
-            if _num(p[0]) >= 0.5:
+            if command_param(p[0]) >= 0.5:
                 self.say(ml.MAV_SEVERITY_EMERGENCY, "Flight termination active")
                 self.disarm("termination")
             return [ml.MAV_RESULT_ACCEPTED]
@@ -353,7 +354,3 @@ class Px4Autopilot(AutopilotCore):
     def system_status(self) -> int:
         return ml.MAV_STATE_ACTIVE if self.armed else ml.MAV_STATE_STANDBY
 
-
-def _num(v: float) -> float:
-    """A command parameter as a number: NaN (MAVSDK's 'unset') reads as 0."""
-    return 0.0 if math.isnan(v) else float(v)

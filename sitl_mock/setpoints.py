@@ -15,6 +15,7 @@ reads the fields and converts frames with `asmc_offboard.frames`.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,10 @@ POS_IGNORE_POSITION = 7
 POS_IGNORE_VELOCITY = 56
 POS_IGNORE_YAW = 1024
 MAV_FRAME_LOCAL_NED = 1
+MAX_BODY_RATE_RAD_S = 2.0 * math.pi  # commanded body rates are clipped to this (both autopilots
+# limit rates; PX4's MC_*RATE_MAX defaults are 200-220 deg/s)
+MAX_TARGET_POS_M = 1e5  # position targets farther than this from home are refused
+MAX_TARGET_VEL_M_S = 100.0
 
 
 @dataclass(frozen=True)
@@ -62,11 +67,28 @@ class AttitudeTargetFields:
         return math.sqrt(sum(c * c for c in self.q_ned_frd))
 
 
+def thrust_body_of(msg: object) -> tuple[float, float, float]:
+    """SET_ATTITUDE_TARGET.thrust_body (a MAVLink 2 extension).
+
+    pymavlink 2.4.50's dialects predate the field, so it is read from the frame: payload bytes
+    39..50 (three float32; MAVLink 2 drops trailing zero bytes, so missing bytes are zeros).
+    """
+    tb = getattr(msg, "thrust_body", None)
+    if tb is not None:
+        return tuple(float(c) for c in tb)
+    buf = bytes(msg.get_msgbuf())
+    if not buf or buf[0] != 0xFD:
+        return (0.0, 0.0, 0.0)
+    payload = buf[10:10 + buf[1]]
+    ext = payload[39:51].ljust(12, b"\x00")
+    return struct.unpack("<3f", ext)
+
+
 def read_attitude_target(msg: object) -> AttitudeTargetFields | None:
     """The fields of a SET_ATTITUDE_TARGET message; None if any used number is not finite."""
     q = tuple(float(c) for c in msg.q)
     rates = (float(msg.body_roll_rate), float(msg.body_pitch_rate), float(msg.body_yaw_rate))
-    tb = tuple(float(c) for c in (getattr(msg, "thrust_body", None) or (0.0, 0.0, 0.0)))
+    tb = thrust_body_of(msg) if int(msg.type_mask) & ATT_THRUST_BODY_SET else (0.0, 0.0, 0.0)
     f = AttitudeTargetFields(int(msg.type_mask), q, rates, float(msg.thrust), tb)
     used = list(rates) if f.rate_bits != ATT_RATES_IGNORE else []
     if not f.attitude_ignored:
@@ -82,7 +104,8 @@ def attitude_setpoint(f: AttitudeTargetFields, t_s: float, thrust_norm: float,
                       use_rates: bool) -> Setpoint:
     """An attitude (+ thrust) or body-rate (+ thrust) setpoint in ENU/FLU from checked fields."""
     if use_rates:
-        rates_flu = frames.rates_frd_to_flu_rad_s(f.rates_frd_rad_s)
+        rates_flu = np.clip(frames.rates_frd_to_flu_rad_s(f.rates_frd_rad_s),
+                            -MAX_BODY_RATE_RAD_S, MAX_BODY_RATE_RAD_S)
         return Setpoint(t_s=t_s, kind=SetpointKind.RATES,
                         rates_flu_rad_s=tuple(float(v) for v in rates_flu),
                         thrust_norm=thrust_norm, q_ned_frd=f.q_ned_frd)
@@ -102,12 +125,12 @@ def position_setpoint(msg: object, t_s: float, current_yaw_enu_rad: float) -> Se
     pos = vel = None
     if not mask & POS_IGNORE_POSITION:
         p = (float(msg.x), float(msg.y), float(msg.z))
-        if not all(math.isfinite(v) for v in p):
+        if not all(math.isfinite(v) and abs(v) <= MAX_TARGET_POS_M for v in p):
             return None
         pos = tuple(float(v) for v in frames.pos_ned_to_enu_m(p))
     if not mask & POS_IGNORE_VELOCITY:
         v = (float(msg.vx), float(msg.vy), float(msg.vz))
-        if not all(math.isfinite(c) for c in v):
+        if not all(math.isfinite(c) and abs(c) <= MAX_TARGET_VEL_M_S for c in v):
             return None
         vel = tuple(float(c) for c in frames.vel_ned_to_enu_m_s(v))
     if pos is None and vel is None:

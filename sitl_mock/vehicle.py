@@ -240,7 +240,11 @@ class MockVehicle:
                 # a mode/arming change shows in HEARTBEAT at once, not up to 1 s later
                 due.append(ml.MAVLINK_MSG_ID_HEARTBEAT)
             for msg_id in due:
-                msg = self.telemetry.build(msg_id)
+                try:
+                    msg = self.telemetry.build(msg_id)
+                except (ValueError, OverflowError):  # a non-finite state cannot be encoded
+                    link.counters.send_errors += 1
+                    continue
                 if msg is not None:
                     link.send(msg)
         self._last_mode = mode_now

@@ -4,6 +4,7 @@ what it dropped and why."""
 
 from __future__ import annotations
 
+import math
 import random
 import socket
 import time
@@ -145,3 +146,69 @@ def test_that_a_garbage_tcp_stream_is_survived_by_the_copter():
             c.close()
         summary = mp.stop()
     assert summary["bad_frames"] + summary["unknown_messages"] + summary["decode_errors"] > 100
+
+
+_EXTREMES = (float("nan"), float("inf"), float("-inf"), 3.4e38, -3.4e38, 1e-38, 0.0, 1.0, -1.0,
+             0.5, 21196.0, 6.0, 4.0)
+_COMMANDS = (ml.MAV_CMD_DO_SET_MODE, ml.MAV_CMD_COMPONENT_ARM_DISARM, ml.MAV_CMD_NAV_TAKEOFF,
+             ml.MAV_CMD_NAV_LAND, ml.MAV_CMD_NAV_RETURN_TO_LAUNCH, ml.MAV_CMD_SET_MESSAGE_INTERVAL,
+             ml.MAV_CMD_GET_MESSAGE_INTERVAL, ml.MAV_CMD_REQUEST_MESSAGE,
+             ml.MAV_CMD_DO_FLIGHTTERMINATION, ml.MAV_CMD_GET_HOME_POSITION, 31337)
+
+
+def _extreme_messages(rng: random.Random, names: tuple[str, ...], n: int) -> list:
+    """Well-formed messages of every handled type with edge-case values in every field."""
+    x = lambda: rng.choice(_EXTREMES)
+    i32 = lambda: rng.choice((0, 1, -1, 2**31 - 1, -(2**31)))
+    out = []
+    for _ in range(n):
+        k = rng.randrange(7)
+        if k == 0:
+            out.append(ml.MAVLink_command_long_message(1, 1, rng.choice(_COMMANDS), 0, *[
+                x() for _ in range(7)]))
+        elif k == 1:
+            out.append(ml.MAVLink_command_int_message(1, 1, rng.randrange(20), rng.choice(
+                _COMMANDS), 0, 0, x(), x(), x(), x(), i32(), i32(), x()))
+        elif k == 2:
+            out.append(ml.MAVLink_set_attitude_target_message(
+                0, 1, 1, rng.randrange(256), [x() for _ in range(4)], x(), x(), x(), x()))
+        elif k == 3:
+            out.append(ml.MAVLink_set_position_target_local_ned_message(
+                0, 1, 1, rng.choice((1, 1, 8)), rng.randrange(4096), *[x() for _ in range(11)]))
+        elif k == 4:
+            out.append(ml.MAVLink_param_set_message(1, 1, rng.choice(names).encode(), x(),
+                                                    rng.randrange(12)))
+        elif k == 5:
+            out.append(ml.MAVLink_set_mode_message(1, rng.randrange(256), rng.randrange(2**32)))
+        else:
+            out.append(ml.MAVLink_request_data_stream_message(1, 1, rng.randrange(256),
+                                                              rng.randrange(65536), 1))
+    return out
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_that_well_formed_messages_with_extreme_values_never_break_the_vehicle(autopilot):
+    from sitl_mock import MockOptions, MockVehicle
+
+    port = free_port()
+    opts = MockOptions(autopilot=autopilot, connect=(f"udpin:127.0.0.1:{port}",), speedup=5,
+                       ready_after_s=0.2, wait_for_client=False)
+    rng = random.Random(SEED + 2)
+    with MockVehicle(opts) as v:
+        c = Client(f"udpout:127.0.0.1:{port}")
+        try:
+            c.hello()
+            for msg in _extreme_messages(rng, v.ap.params.names(), 3000):
+                c.mav.send(msg)
+                if rng.random() < 0.05:
+                    time.sleep(0.002)
+            c.drain(0.5)
+            assert v._thread is not None and v._thread.is_alive()
+            assert c.ack(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
+            st = v.sim.state()
+            assert all(math.isfinite(val) for val in (*st.pos_enu_m, *st.vel_enu_m_s))
+            counters = v.counters()
+        finally:
+            c.close()
+    print(f"{autopilot}: {counters}")
+    assert counters["messages_accepted"] > 2500

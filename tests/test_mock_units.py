@@ -397,3 +397,22 @@ def test_that_scenario_c_payload_is_an_uncertainty_the_hover_thrust_does_not_kno
     low, high = results.values()
     assert low == pytest.approx(0.0, abs=1e-6)  # MPC_THR_HOVER thrust cannot lift the payload
     assert high > 0.02  # thrust scaled by the true mass does
+
+
+def test_that_thrust_body_is_read_from_the_mavlink2_extension_bytes():
+    from sitl_mock.setpoints import thrust_body_of
+
+    enc = ml.MAVLink(None, srcSystem=245, srcComponent=190)
+    msg = ml.MAVLink_set_attitude_target_message(0, 1, 1, 128 | 32, [1, 0, 0, 0], 0, 0, 0, 0.0)
+    frame = bytearray(msg.pack(enc))
+    # append the extension (0, 0, -0.6) the way a newer MAVLink library would, and re-CRC
+    ext = struct.pack("<3f", 0.0, 0.0, -0.6)
+    payload = bytes(frame[10:10 + frame[1]]).ljust(39, b"\0") + ext
+    hdr = bytearray(frame[:10])
+    hdr[1] = len(payload)
+    crc = mavutil.x25crc(bytes(hdr[1:]) + payload)
+    crc.accumulate(bytes([ml.MAVLink_set_attitude_target_message.crc_extra]))
+    wire = bytes(hdr) + payload + struct.pack("<H", crc.crc)
+    parsed = ml.MAVLink(None).parse_char(wire)
+    assert parsed.get_type() == "SET_ATTITUDE_TARGET"
+    assert thrust_body_of(parsed) == pytest.approx((0.0, 0.0, -0.6))
