@@ -16,9 +16,10 @@ import json
 import math
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Self
 
 import numpy as np
 
@@ -94,16 +95,17 @@ class FlightLog:
         self._fh: Any = None
         self._last_flush = 0.0
 
-    def open(self) -> FlightLog:
+    def open(self) -> Self:
         self.paths.directory.mkdir(parents=True, exist_ok=True)
-        self._fh = open(self.paths.csv, "w", encoding="ascii", buffering=1 << 16)
+        # kept open while flying (rows stream to disk); closed in close() on every exit path
+        self._fh = open(self.paths.csv, "w", encoding="ascii", buffering=1 << 16)  # noqa: SIM115
         self._fh.write(",".join(COLUMNS) + "\n")
         self._last_flush = time.monotonic()
         self.meta.setdefault("started_unix_s", time.time())
         self._write_meta()
         return self
 
-    def __enter__(self) -> FlightLog:
+    def __enter__(self) -> Self:
         return self.open()
 
     def __exit__(self, *exc: object) -> None:

@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import yaml
@@ -85,8 +86,8 @@ SEGMENT_KEYS: dict[SegmentKind, dict[str, tuple[bool, str]]] = {
         "speed_m_s": (False, "number in (0, 2], peak descent speed (default 0.4)"),
         "handover_altitude_m": (
             False,
-            "number in [0, 2], altitude above origin where the autopilot's LAND takes over "
-            "(default 0.2)",
+            ("number in [0, 2], altitude above origin where the autopilot's LAND takes over "
+             "(default 0.2)"),
         ),
     },
 }

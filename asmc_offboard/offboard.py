@@ -15,17 +15,23 @@ from __future__ import annotations
 import asyncio
 import math
 import signal
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from asmc_offboard.asmc import InnerAsmc, OuterAsmc
-from asmc_offboard.errors import ConfigError
 from asmc_offboard.config import (
-    CONFIG_DIR, ControllerConfig, Section, VehicleParams, load_controller, load_vehicle, read_yaml,
+    CONFIG_DIR,
+    ControllerConfig,
+    Section,
+    VehicleParams,
+    load_controller,
+    load_vehicle,
+    read_yaml,
 )
+from asmc_offboard.errors import ConfigError
 from asmc_offboard.flightlog import PHASE_CODES, FlightLog
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
@@ -33,7 +39,13 @@ from asmc_offboard.mission import Mission, SegmentKind
 from asmc_offboard.rates import RateModel, euler_rates_from_body, torque_to_body_rates
 from asmc_offboard.safety import check_limits
 from asmc_offboard.session import (
-    CommandLevel, OffboardSession, Phase, PilotOutput, SessionOptions, SessionResult, Setpoint,
+    CommandLevel,
+    OffboardSession,
+    Phase,
+    PilotOutput,
+    SessionOptions,
+    SessionResult,
+    Setpoint,
 )
 from asmc_offboard.thrust import Saturation, ThrustMap, map_thrust
 from asmc_offboard.trajectories import RefSample

@@ -34,8 +34,9 @@ import enum
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Protocol, Self
 
 from asmc_offboard.errors import AsmcError, CommandRejected, ConfigError, LinkTimeout
 from asmc_offboard.flightlog import FlightLog
@@ -183,7 +184,7 @@ class OffboardSession:
 
     # ------------------------------------------------------------------ context manager
 
-    async def __aenter__(self) -> OffboardSession:
+    async def __aenter__(self) -> Self:
         try:
             await self._preflight()
             await self._engage()
@@ -325,7 +326,7 @@ class OffboardSession:
             wall = opt.ready_timeout_s + 3.0 * opt.stream_before_s
             try:
                 await asyncio.wait_for(streamed.wait(), timeout=wall)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 raise LinkTimeout(f"no telemetry to stream setpoints against within {wall:.1f} s "
                                   "(is the vehicle sending LOCAL_POSITION_NED and attitude?)"
                                   ) from None

@@ -11,7 +11,12 @@ import pytest
 from asmc_offboard.cli import main
 from asmc_offboard.errors import AsmcError
 from asmc_offboard.flightlog import (
-    COLUMN_INDEX, COLUMNS, PHASE_CODES, FlightLog, position_rmse_m, read_flight_log,
+    COLUMN_INDEX,
+    COLUMNS,
+    PHASE_CODES,
+    FlightLog,
+    position_rmse_m,
+    read_flight_log,
     steady_state_mask,
 )
 from asmc_offboard.mission import SegmentKind

@@ -11,7 +11,11 @@ import yaml
 
 from asmc_offboard.errors import MissionError
 from asmc_offboard.mission import (
-    SegmentKind, _warp, compile_mission, load_mission, min_jerk,
+    SegmentKind,
+    _warp,
+    compile_mission,
+    load_mission,
+    min_jerk,
 )
 
 MISSIONS = Path(__file__).resolve().parent.parent / "configs" / "missions"

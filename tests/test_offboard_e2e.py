@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import asyncio
 import csv
-import math
 import os
 import signal
 import subprocess
@@ -70,7 +69,7 @@ class Mock:
         argv, self.url = mock_command(autopilot, SPEEDUP, scenario, [])
         self.csv = directory / "mock.csv"
         argv += ["--log", str(self.csv), "--log-every", "0.05"]
-        self.out = open(directory / "mock.out", "w")
+        self.out = open(directory / "mock.out", "w")  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(argv, stdout=self.out, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, cwd=ROOT)
 
@@ -293,7 +292,7 @@ async def test_that_a_geofence_breach_ends_offboard_into_hold(mock_factory, tmp_
     assert result.reason is ExitReason.SAFETY_BREACH and "geofence: x" in result.detail
     assert result.handback_mode is FlightMode.HOLD and result.handback_ok
     assert mode is FlightMode.HOLD and after.armed  # HEARTBEAT after the hand-back
-    time.sleep(3.0 / SPEEDUP)
+    await asyncio.sleep(3.0 / SPEEDUP)
     mock.stop()
     rows = mock.rows()
     last = rows[-1]

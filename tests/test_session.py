@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.link.base import CommandAck, Link, LinkStats, Telemetry
@@ -135,14 +135,19 @@ class FakeLink(Link):
 
 # ----------------------------------------------------------------------------- tests
 
-import math
 
 import pytest
 
 from asmc_offboard.errors import ConfigError
-from asmc_offboard.flightlog import FlightLog, read_flight_log, COLUMNS
+from asmc_offboard.flightlog import COLUMNS, FlightLog, read_flight_log
 from asmc_offboard.session import (
-    CommandLevel, ExitReason, OffboardSession, Phase, PilotOutput, SessionOptions, Setpoint,
+    CommandLevel,
+    ExitReason,
+    OffboardSession,
+    Phase,
+    PilotOutput,
+    SessionOptions,
+    Setpoint,
 )
 
 OPTS = SessionOptions(stream_before_s=1.0, stale_after_s=0.2, status_period_s=0.0,

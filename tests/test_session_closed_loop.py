@@ -8,17 +8,15 @@ flights against the mock vehicle in tests/test_offboard_e2e.py.
 from __future__ import annotations
 
 import asyncio
-import math
 import time
 
 import numpy as np
 import pytest
 
 from asmc_offboard.config import load_vehicle
-from asmc_offboard.errors import LinkTimeout
 from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.frames import quat_to_euler
-from asmc_offboard.link.base import Link, LinkStats, Telemetry, CommandAck
+from asmc_offboard.link.base import CommandAck, Link, LinkStats, Telemetry
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
 from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
@@ -140,7 +138,7 @@ def steady_rmse(data):
 async def test_that_the_rising_circle_is_tracked_in_closed_loop(tmp_path, level):
     link = SimLink(hover=0.5)
     mission = compile_mission(CIRCLE, "inline")
-    result, pilot = await fly_mission(link, mission, level, OFFBOARD, tmp_path / "log",
+    result, _ = await fly_mission(link, mission, level, OFFBOARD, tmp_path / "log",
                                       handle_signals=False)
     data, meta = read_flight_log(tmp_path / "log")
     rmse = steady_rmse(data)

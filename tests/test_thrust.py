@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from asmc_offboard.thrust import Saturation, ThrustMap, map_thrust, tilt_compensated_force_n
 
@@ -61,9 +62,10 @@ def test_that_the_wire_thrust_is_always_within_its_limits(uz, roll, pitch):
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(hover_thrust_norm=1.2, mass_nominal_kg=0.65), "hover_thrust_norm"),
-    (dict(hover_thrust_norm=0.5, mass_nominal_kg=0.0), "mass_nominal_kg"),
-    (dict(hover_thrust_norm=0.5, mass_nominal_kg=0.65, thrust_max_norm=0.4), "thrust_max_norm"),
+    ({"hover_thrust_norm": 1.2, "mass_nominal_kg": 0.65}, "hover_thrust_norm"),
+    ({"hover_thrust_norm": 0.5, "mass_nominal_kg": 0.0}, "mass_nominal_kg"),
+    ({"hover_thrust_norm": 0.5, "mass_nominal_kg": 0.65, "thrust_max_norm": 0.4},
+     "thrust_max_norm"),
 ])
 def test_that_bad_thrust_maps_are_rejected(kwargs, match):
     with pytest.raises(ValueError, match=match):

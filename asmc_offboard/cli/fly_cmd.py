@@ -117,11 +117,14 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child before e
 def start_mock(autopilot: AutopilotKind, speedup: float, scenario: str | None,
                extra: list[str], log_dir: Path | None = None) -> MockProcess:
     argv, url = mock_command(autopilot, speedup, scenario, extra)
-    out = open(log_dir / "mock.log", "w") if log_dir is not None else subprocess.DEVNULL
+    # the child owns this handle from here; the parent's copy closes with the process
+    out = (open(log_dir / "mock.log", "w")  # noqa: SIM115
+           if log_dir is not None else subprocess.DEVNULL)
     # own session: a Ctrl-C in the terminal reaches the controller, which lands the mock
     proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
                             start_new_session=True,
-                            preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+                            # no threads exist yet when the mock is started (before the link)
+                            preexec_fn=_die_with_parent if sys.platform == "linux" else None)  # noqa: PLW1509
     return MockProcess(proc, url)
 
 
@@ -173,9 +176,9 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
 
 
 def _summary(result, log_dir: Path) -> None:
-    data, meta = read_flight_log(log_dir)
+    data, _meta = read_flight_log(log_dir)
     rmse = position_rmse_m(data, steady_state_mask(data)) if len(data["t_boot_s"]) else float("nan")
-    print("", file=sys.stderr)
+    print(file=sys.stderr)
     print(f"exit: {result.reason.value}" + (f" ({result.detail})" if result.detail else ""))
     print(f"handed back in: {result.handback_mode.value if result.handback_mode else '-'} "
           f"({'confirmed' if result.handback_ok else 'not confirmed'})")

@@ -24,7 +24,10 @@ from asmc_offboard import plots
 from asmc_offboard.config import load_controller
 from asmc_offboard.errors import AsmcError
 from asmc_offboard.flightlog import (
-    PHASE_CODES, position_rmse_m, read_flight_log, steady_state_mask,
+    PHASE_CODES,
+    position_rmse_m,
+    read_flight_log,
+    steady_state_mask,
 )
 from asmc_offboard.mission import SegmentKind
 from asmc_offboard.rates import euler_rates_from_body
