@@ -1,0 +1,55 @@
+"""Compile (and cache on disk) every numba kernel with the argument types the package uses.
+
+numba caches compiled code next to the sources; the first process that needs a kernel pays its
+compilation (tens of seconds for the simulator). Run `python -m asmc_offboard.warmup` once after
+installing so that the CLI, the mock vehicle and the tests start fast; the test suite does it
+itself at session start.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+
+
+def warm_up() -> float:
+    """Exercise every compiled entry point once; returns the seconds it took."""
+    t0 = time.perf_counter()
+    from asmc_offboard.asmc import InnerAsmc, OuterAsmc
+    from asmc_offboard.config import load_controller, load_vehicle
+    from asmc_offboard.scenarios import load_scenario
+    from asmc_offboard.simulate import ControllerKind, run_scenario
+    from asmc_offboard.sweep import fly, load_sweep_config, sample_flights
+    from asmc_offboard.trajectories import rising_circle
+    from asmc_offboard.vehicle_sim import InnerLoopKind, VehicleSim
+
+    vehicle, ctrl = load_vehicle(), load_controller()
+    scen = dataclasses.replace(load_scenario("C"), duration_s=0.01)
+    for kind in ControllerKind:
+        run_scenario(scen, kind, vehicle, ctrl)
+    fly("asmc", sample_flights(load_sweep_config(), scen, vehicle, 2, 0), ctrl, vehicle, scen)
+    for inner in InnerLoopKind:
+        sim = VehicleSim(vehicle, inner=inner)
+        for command in (lambda: sim.command_position((0, 0, 1)),
+                        lambda: sim.command_attitude(0, 0, 0, 6.0),
+                        lambda: sim.command_body_rates((0, 0, 0), 6.0),
+                        lambda: sim.command_torques(6.0, (0, 0, 0)),
+                        sim.command_motors_off):
+            command()
+            sim.advance(0.002)
+            sim.state()
+    ref = rising_circle()(0.0)
+    for kw in ({}, {"benchmark": True}, {"pid": True}):
+        OuterAsmc(ctrl, vehicle, **kw).update((0, 0, 0), (0, 0, 0), ref, 0.0, 0.01)
+    InnerAsmc(ctrl, vehicle).update((0, 0, 0), (0, 0, 0), 0.0, 0.0, 0.0, 6.0, 0.001)
+    return time.perf_counter() - t0
+
+
+def main() -> int:
+    print(f"asmc-offboard kernels ready ({warm_up():.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
