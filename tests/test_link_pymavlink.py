@@ -316,3 +316,46 @@ async def test_that_a_serial_device_url_connects_through_pyserial():
         os.close(master)
         os.close(slave)
     assert int(out.split("COMPANION", 1)[1]) >= 1  # our heartbeat crossed the serial line
+
+
+@pytest.mark.parametrize("direction", ["udpout", "tcpin"])
+async def test_that_the_link_can_also_be_the_side_that_dials_or_listens(direction):
+    # udpout: we send first (the companion heartbeat at start tells the vehicle where we are);
+    # tcpin: the vehicle connects to us.
+    if direction == "udpout":
+        port = free_port(socket.SOCK_DGRAM)
+        ours, theirs = f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
+    else:
+        port = free_port(socket.SOCK_STREAM)
+        ours, theirs = f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
+    connect = asyncio.ensure_future(Link.connect(ours, timeout_s=8.0))
+    await asyncio.sleep(0.2)  # our socket is bound / listening before the vehicle starts
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "asmc_offboard.link.echo_vehicle",
+            "--autopilot",
+            "ardupilot",
+            "--connect",
+            theirs,
+            "--duration",
+            "20",
+            "--heartbeat-hz",
+            "10",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        link = await connect
+        try:
+            assert link.autopilot is AutopilotKind.ARDUPILOT
+            assert await link.get_param("GUID_TIMEOUT") == pytest.approx(3.0)
+        finally:
+            await link.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate(timeout=5)
