@@ -141,7 +141,9 @@ def test_that_a_garbage_tcp_stream_is_survived_by_the_copter():
             c.drain(0.3)
             c.hello()
             assert c.param_read("GUID_OPTIONS").param_value == 0.0
-            assert c.ack(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
+            # (a command the stream above never sent, so its ACK cannot be a late one)
+            assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
+            assert c.wait("AUTOPILOT_VERSION").capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         finally:
             c.close()
         summary = mp.stop()
@@ -204,11 +206,16 @@ def test_that_well_formed_messages_with_extreme_values_never_break_the_vehicle(a
                     time.sleep(0.002)
             c.drain(0.5)
             assert v._thread is not None and v._thread.is_alive()
-            assert c.ack(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
+            # (a command the stream above never sent, so its ACK cannot be a late one)
+            assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
+            assert c.wait("AUTOPILOT_VERSION").capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
             st = v.sim.state()
             assert all(math.isfinite(val) for val in (*st.pos_enu_m, *st.vel_enu_m_s))
             counters = v.counters()
         finally:
             c.close()
     print(f"{autopilot}: {counters}")
-    assert counters["messages_accepted"] > 2500
+    # every datagram accounted for: acted on, or dropped as a flood when a tick had > 200
+    assert counters["messages_accepted"] + counters["flood_dropped"] == counters[
+        "datagrams_received"]
+    assert counters["messages_accepted"] > 1500
