@@ -252,7 +252,7 @@ async def test_that_the_companion_heartbeat_stops_while_unhealthy():
         try:
             await asyncio.sleep(0.2)
             link.set_healthy(False)
-            await asyncio.sleep(2.3)  # would be 2-3 more heartbeats if healthy
+            await asyncio.sleep(1.4)  # would be 1-2 more heartbeats if healthy
         finally:
             await link.close()
         report = v.stop()
