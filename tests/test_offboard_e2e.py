@@ -296,6 +296,6 @@ async def test_that_a_geofence_breach_ends_offboard_into_hold(mock_factory, tmp_
     mock.stop()
     rows = mock.rows()
     last = rows[-1]
-    # the autopilot holds near where offboard ended: just past the fence, in the air
-    assert 1.4 < float(last["x_enu_m"]) < 2.2 and float(last["z_enu_m"]) > 0.6
+    # the autopilot holds near the fence (x = 1.5 m), well short of the goto's 3 m, in the air
+    assert 1.2 < float(last["x_enu_m"]) < 2.0 and float(last["z_enu_m"]) > 0.6
     assert last["armed"] == "1"
