@@ -89,6 +89,7 @@ class MockVehicle:
         self._next_log_s = options.log_every_s
         self._events_logged = 0
         self.clock_started = False
+        self._last_mode: tuple[int, bool] | None = None  # (custom_mode, armed) at the last send
 
     # --- lifecycle -----------------------------------------------------------------------------
 
@@ -231,7 +232,7 @@ class MockVehicle:
 
     def _send_due(self) -> None:
         t = self.ap.t_s
-        mode_before = getattr(self, "_last_mode", None)
+        mode_before = self._last_mode
         mode_now = (self.ap.custom_mode(), self.ap.armed)
         for link, sched in zip(self.links, self.streams):
             due = sched.due(t)
