@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from conftest_mock import Client, free_port
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
@@ -37,3 +39,15 @@ def test_that_an_in_process_vehicle_serves_two_links_and_stops_cleanly():
     finally:
         c1.close()
         c2.close()
+
+
+def test_that_sim_time_runs_speedup_times_wall_time():
+    opts = MockOptions(autopilot="px4", connect=(f"udpout:127.0.0.1:{free_port()}",),
+                       speedup=2.0)
+    with MockVehicle(opts) as v:
+        time.sleep(0.2)
+        t0_wall, t0_sim = time.monotonic(), v.sim_time_s
+        time.sleep(1.0)
+        ratio = (v.sim_time_s - t0_sim) / (time.monotonic() - t0_wall)
+    assert ratio == pytest.approx(2.0, rel=0.1)
+    assert v.overruns == 0
