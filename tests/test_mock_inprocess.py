@@ -6,7 +6,6 @@ from __future__ import annotations
 import time
 
 import pytest
-
 from conftest_mock import Client, free_port
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
