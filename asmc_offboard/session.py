@@ -148,6 +148,7 @@ class SessionResult:
     cycles: int = 0
     detect_latency_s: float = math.nan  # link loss: wall time from last sample to detection
     phases: list[Phase] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # non-fatal problems (stream stop, hand-back)
 
 
 class OffboardSession:
@@ -218,7 +219,8 @@ class OffboardSession:
                                               if self.result.handback_mode else None),
                                handback_ok=self.result.handback_ok, cycles=self.result.cycles,
                                hover_thrust_norm=self.hover_thrust_norm,
-                               phases=[p.value for p in self.result.phases])
+                               phases=[p.value for p in self.result.phases],
+                               notes=self.result.notes)
         return False
 
     # ------------------------------------------------------------------ phases
@@ -231,7 +233,7 @@ class OffboardSession:
             try:
                 await link.request_message_interval(name, 0.0, timeout_s=opt.command_timeout_s)
             except (CommandRejected, LinkTimeout, ValueError) as exc:
-                self.result.detail += f"; could not stop {name}: {exc}"
+                self.result.notes.append(f"could not stop {name}: {exc}")
         self.hover_thrust_norm = float(await link.get_param(HOVER_PARAM[link.autopilot],
                                                             opt.command_timeout_s))
         if not 0.0 < self.hover_thrust_norm < 1.0:
@@ -433,7 +435,7 @@ class OffboardSession:
                                 confirm=not lost)
             self.result.handback_ok = True
         except (AsmcError, ValueError) as exc:
-            self.result.detail += f"; hand-back to {mode.value} failed: {exc}"
+            self.result.notes.append(f"hand-back to {mode.value} failed: {exc}")
         finally:
             if stream is not None:
                 await self._stop_stream(stream, stop)
@@ -450,7 +452,7 @@ class OffboardSession:
                 tel = self.link.latest_telemetry()
             if tel is not None and not tel.armed:
                 return
-        self.result.detail += f"; still armed {timeout_s:g} s after LAND"
+        self.result.notes.append(f"still armed {timeout_s:g} s after LAND")
 
 
 def _status_to_stderr(line: str) -> None:

@@ -278,7 +278,7 @@ def test_that_ctrl_c_lands_and_leaves_a_complete_log(tmp_path, autopilot):
     data, meta = read_flight_log(log_dir)
     assert meta["exit_reason"] == "interrupted"
     assert meta["handback_mode"] == "land" and meta["handback_ok"] is True
-    assert "still armed" not in meta["exit_detail"]  # it waited for the landing to finish
+    assert meta["notes"] == []  # e.g. no "still armed 30 s after LAND": it saw the landing
     assert meta["rows"] == len(data["t_boot_s"]) == meta["cycles"]
     assert data["t_mission_s"][-1] >= 6.0
     assert (log_dir / TLOG_NAME).stat().st_size > 10_000

@@ -183,6 +183,8 @@ def _summary(result, log_dir: Path) -> None:
     print(f"handed back in: {result.handback_mode.value if result.handback_mode else '-'} "
           f"({'confirmed' if result.handback_ok else 'not confirmed'})")
     print(f"control cycles: {result.cycles}; trajectory steady-state position RMSE: {rmse:.4f} m")
+    for note in result.notes:
+        print(f"note: {note}")
     print(f"log: {log_dir} (flight.csv, flight.tlog, meta.json)")
 
 
