@@ -30,7 +30,8 @@ from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
 from asmc_offboard.session import CommandLevel, ExitReason
 
-pytestmark = [pytest.mark.e2e, pytest.mark.timeout(90)]
+# generous bounds: on a fresh clone the mock's first start may still compile numba kernels
+pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 
 SPEEDUP = 3.0
 AUTOPILOTS = [AutopilotKind.PX4, AutopilotKind.ARDUPILOT]
@@ -116,7 +117,7 @@ OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
 async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=None):
     """Connect to the mock and fly doc; `during(link)` runs alongside (e.g. to cut the link)."""
     mission = compile_mission(doc, doc["name"], check_fence=not doc.get("allow_geofence_breach"))
-    link = await connect_with_retry(mock.url, 20.0, None, str(log_dir / TLOG_NAME))
+    link = await connect_with_retry(mock.url, 60.0, None, str(log_dir / TLOG_NAME))
     side = asyncio.create_task(during(link)) if during else None
     try:
         result, _ = await fly_mission(link, mission, level, OFFBOARD, log_dir,
@@ -210,7 +211,7 @@ def _mission_file(tmp_path: Path, doc: dict) -> Path:
 
 
 def _wait_flying(log_dir: Path, proc: subprocess.Popen, t_mission_s: float,
-                 timeout_s: float = 40.0) -> None:
+                 timeout_s: float = 90.0) -> None:
     """Wait until the fly process's log shows mission time t_mission_s."""
     deadline = time.monotonic() + timeout_s
     csv_path = log_dir / "flight.csv"

@@ -54,7 +54,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="embedded mock only: extra sitl-mock argument (repeatable)")
     p.add_argument("--set-guid-options", action="store_true",
                    help="ArduPilot: set GUID_OPTIONS bit 3 (thrust is thrust) if it is clear")
-    p.add_argument("--connect-timeout", type=float, default=15.0, help="seconds (default 15)")
+    p.add_argument("--connect-timeout", type=float, default=None,
+                   help="seconds to wait for the vehicle's HEARTBEAT (default 15; 90 for the "
+                        "embedded mock, whose first start may compile its numba kernels)")
     p.add_argument("--offboard-config", type=Path, default=None,
                    help="session settings (default configs/offboard.yaml)")
     p.add_argument("--config", type=Path, default=None, help="controller config")
@@ -159,7 +161,8 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
         print(f"started the bundled mock vehicle (pid {mock.proc.pid}) at {url}, "
               f"speed-up {args.speedup:g}", file=sys.stderr)
     try:
-        link = await connect_with_retry(url, args.connect_timeout, expected,
+        timeout = args.connect_timeout or (90.0 if mock is not None else 15.0)
+        link = await connect_with_retry(url, timeout, expected,
                                         str(log_dir / TLOG_NAME))
         try:
             print(f"connected: {link.autopilot.value} at {url}; flying '{mission.name}' "
