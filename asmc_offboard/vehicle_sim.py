@@ -135,7 +135,8 @@ class VehicleSim:
         self._steps += n
 
     # ---- observation -------------------------------------------------------------------------
-    def state(self) -> VehicleState:
+    def state(self, noisy: bool = True) -> VehicleState:
+        """The vehicle's state; with noise_std configured, `noisy=False` gives the true state."""
         x = self._x.copy()
         dx = np.zeros(12)
         mu = np.zeros(6)
@@ -143,7 +144,8 @@ class VehicleSim:
         K.acceleration(x, self._out[0:4].copy(), float(self._out[8]), self._vp, self._pr, t, dx, mu)
         on_ground = bool(self._out[9] > 0.5)
         acc = np.zeros(3) if on_ground else dx[3:6].copy()
-        x = self._noisy(x)
+        if noisy:
+            x = self._noisy(x)
         body = np.array(K.euler_to_body_rates(x[6:9], x[9], x[10], x[11]))
         return VehicleState(
             t_s=t, pos_enu_m=x[0:3], vel_enu_m_s=x[3:6], acc_enu_m_s2=acc, euler_rad=x[6:9],

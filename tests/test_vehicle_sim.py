@@ -64,6 +64,7 @@ def test_that_noise_is_seeded_and_bad_inputs_are_rejected():
     b = VehicleSim(V, seed=3, noise_std={"pos_m": 0.01}).state().pos_enu_m
     np.testing.assert_array_equal(a, b)
     assert np.any(a != 0.0)
+    assert np.all(VehicleSim(V, seed=3, noise_std={"pos_m": 0.01}).state(noisy=False).pos_enu_m == 0.0)
     with pytest.raises(ValueError, match="allowed: pos_m"):
         VehicleSim(V, noise_std={"gps": 1.0})
     with pytest.raises(ValueError, match="non-finite"):
