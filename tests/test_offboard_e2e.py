@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -23,6 +24,7 @@ import numpy as np
 import pytest
 import yaml
 
+from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry, mock_command
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.modes import AutopilotKind, FlightMode
@@ -139,7 +141,7 @@ def steady_rmse(log_dir: Path) -> float:
 @pytest.mark.parametrize("level", [CommandLevel.ATTITUDE, CommandLevel.RATES], ids=lambda l: l.value)
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
 async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_path, autopilot,
-                                                              level):
+                                                              level, capsys):
     mock = mock_factory(autopilot)
     result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
@@ -151,6 +153,11 @@ async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_p
     _, meta = read_flight_log(tmp_path / "log")
     assert meta["exit_reason"] == "finished" and meta["hover_thrust_norm"] > 0
     assert (tmp_path / "log" / TLOG_NAME).stat().st_size > 10_000
+    # `report` reads the same log into the simulate metrics
+    assert main(["report", str(tmp_path / "log"), "--json", "--no-plots"]) == 0
+    doc = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert doc["trajectory_steady_state_rmse_m"] == pytest.approx(rmse)
+    assert doc["meta"]["level"] == level.value
 
 
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
