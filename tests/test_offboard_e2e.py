@@ -307,3 +307,41 @@ async def test_that_a_geofence_breach_ends_offboard_into_hold(mock_factory, tmp_
     # the autopilot holds near the fence (x = 1.5 m), well short of the goto's 3 m, in the air
     assert 1.2 < float(last["x_enu_m"]) < 2.0 and float(last["z_enu_m"]) > 0.6
     assert last["armed"] == "1"
+
+
+SHORT = {
+    "name": "e2e-short",
+    "safety": {"geofence_enu_m": {"x": [-2, 3], "y": [-2, 2], "z": [-0.5, 3]}},
+    "segments": [
+        {"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 1.0},
+        {"kind": "goto", "position_enu_m": [1.0, 0.0, 1.0], "speed_m_s": 1.0},
+        {"kind": "hold", "duration_s": 1.0},
+        {"kind": "land", "speed_m_s": 1.0},
+    ],
+}
+
+
+async def test_that_the_flight_is_the_same_at_speedup_1_and_3(tmp_path, monkeypatch):
+    """dt comes from the vehicle clock: wall-clock pacing must not change the flight."""
+    logs = {}
+    for speedup in (1.0, 3.0):
+        monkeypatch.setattr(sys.modules[__name__], "SPEEDUP", speedup)
+        directory = tmp_path / f"x{speedup:g}"
+        directory.mkdir()
+        mock = Mock(AutopilotKind.PX4, directory)
+        try:
+            result, _ = await fly(mock, SHORT, CommandLevel.ATTITUDE, directory / "log")
+        finally:
+            mock.stop()
+        assert result.reason is ExitReason.FINISHED, result.detail
+        logs[speedup], _ = read_flight_log(directory / "log")
+    slow, fast = logs[1.0], logs[3.0]
+    t = np.linspace(0.5, slow["t_mission_s"][-1] - 0.1, 200)
+    diff = max(float(np.max(np.abs(np.interp(t, fast["t_mission_s"], fast[f"pos_{a}_m"])
+                                   - np.interp(t, slow["t_mission_s"], slow[f"pos_{a}_m"]))))
+               for a in "xyz")
+    print(f"\nmax position difference speedup 1 vs 3: {diff * 1000:.2f} mm; cycles "
+          f"{len(slow['t_boot_s'])} vs {len(fast['t_boot_s'])}")
+    assert diff < 0.005
+    assert np.median(slow["dt_s"]) == pytest.approx(0.02) == np.median(fast["dt_s"])
+    assert abs(len(slow["t_boot_s"]) - len(fast["t_boot_s"])) <= 0.05 * len(slow["t_boot_s"])
