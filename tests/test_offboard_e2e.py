@@ -145,7 +145,6 @@ async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_p
     mock = mock_factory(autopilot)
     result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
-    print(f"\n{autopilot.value} {level.value}: steady-state position RMSE {rmse:.4f} m")
     assert result.reason is ExitReason.FINISHED, result.detail
     assert rmse <= 0.05
     assert result.handback_mode is FlightMode.LAND and result.handback_ok
@@ -158,6 +157,7 @@ async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_p
     doc = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert doc["trajectory_steady_state_rmse_m"] == pytest.approx(rmse)
     assert doc["meta"]["level"] == level.value
+    print(f"\n{autopilot.value} {level.value}: steady-state position RMSE {rmse:.4f} m")
 
 
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
