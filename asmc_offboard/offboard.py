@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.asmc import InnerAsmc, OuterAsmc
+from asmc_offboard.asmc import InnerAsmc, OuterAsmc, OuterCommand
 from asmc_offboard.config import (
     CONFIG_DIR,
     ControllerConfig,
@@ -47,7 +47,7 @@ from asmc_offboard.session import (
     SessionResult,
     Setpoint,
 )
-from asmc_offboard.thrust import Saturation, ThrustMap, map_thrust
+from asmc_offboard.thrust import Saturation, ThrustCommand, ThrustMap, map_thrust
 from asmc_offboard.trajectories import RefSample
 
 DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
@@ -191,21 +191,13 @@ class AsmcPilot:
         if thrust.saturation is not Saturation.NONE:
             self.outer.hold_integrators()  # anti-windup: hold ∫e and Γ̂ while thrust saturates
 
-        rates_sp, torque, inner_s, inner_g, inner_c = NAN3, NAN3, NAN3, NAN3, NAN3
         if self.level is CommandLevel.RATES:
-            assert self.inner is not None
-            eul_rates = euler_rates_from_body(tel.euler_rad, tel.body_rates_flu_rad_s)
-            ic = self.inner.update(np.array(tel.euler_rad), eul_rates, cmd.roll_rad,
-                                   cmd.pitch_rad, cmd.yaw_rad, thrust.thrust_n, dt)
-            rates = torque_to_body_rates(self.rate_model, ic.torque_nm, tel.euler_rad, eul_rates)
-            rates_sp = tuple(float(r) for r in rates)
-            torque, inner_s = tuple(ic.torque_nm), tuple(ic.s)
-            inner_g, inner_c = tuple(ic.gamma_hat), tuple(ic.c_hat)
-            sp = Setpoint(CommandLevel.RATES, thrust.thrust_norm, rates_flu_rad_s=rates_sp)
+            sp, inner = self._rates_setpoint(tel, cmd, thrust, dt)
         else:
             q = euler_to_quat((cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad))
             sp = Setpoint(CommandLevel.ATTITUDE, thrust.thrust_norm,
                           q_enu_flu=tuple(float(v) for v in q))
+            inner = NAN3 * 5  # rate command, torque, s, Γ̂, Ĉ of the inner loop: not run
 
         finished = t_m >= self.mission.duration_s
         out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
@@ -219,10 +211,21 @@ class AsmcPilot:
                 *pos, *vel, roll, pitch, yaw, *tel.body_rates_flu_rad_s,
                 *err, *cmd.s, *cmd.gamma_hat, *cmd.c_hat, *cmd.acc_cmd_enu_m_s2,
                 thrust.thrust_n, thrust.thrust_norm, thrust.saturation.value,
-                cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, *rates_sp, *torque,
-                *inner_s, *inner_g, *inner_c,
-                link_age_s))
+                cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, *inner, link_age_s))
         return out
+
+    def _rates_setpoint(self, tel: Telemetry, cmd: OuterCommand, thrust: ThrustCommand,
+                        dt: float) -> tuple[Setpoint, tuple[float, ...]]:
+        """The `rates` level: inner ASMC torque -> body-rate setpoint (rates.py), plus the 15
+        inner-loop log values (rate command, torque, s, Γ̂, Ĉ; roll, pitch, yaw each)."""
+        assert self.inner is not None
+        eul_rates = euler_rates_from_body(tel.euler_rad, tel.body_rates_flu_rad_s)
+        ic = self.inner.update(np.array(tel.euler_rad), eul_rates, cmd.roll_rad, cmd.pitch_rad,
+                               cmd.yaw_rad, thrust.thrust_n, dt)
+        rates = torque_to_body_rates(self.rate_model, ic.torque_nm, tel.euler_rad, eul_rates)
+        rates_sp = tuple(float(r) for r in rates)
+        logged = (*rates_sp, *ic.torque_nm, *ic.s, *ic.gamma_hat, *ic.c_hat)
+        return Setpoint(CommandLevel.RATES, thrust.thrust_norm, rates_flu_rad_s=rates_sp), logged
 
 
 async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboard: OffboardConfig,
