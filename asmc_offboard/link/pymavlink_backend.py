@@ -45,6 +45,7 @@ from asmc_offboard.link.base import (
     check_finite,
     check_thrust_norm,
 )
+from asmc_offboard.link.confirmed import HeartbeatConfirmed
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
 from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
 from asmc_offboard.link.pymavlink_transport import (
@@ -57,7 +58,6 @@ from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
     ATTITUDE_TYPE_MASK,
     COMMAND_RESEND_S,
-    MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_CMD_DO_SET_MODE,
     MAV_CMD_SET_MESSAGE_INTERVAL,
     NOT_A_VEHICLE_TYPES,
@@ -68,7 +68,7 @@ from asmc_offboard.link.wire import (
 )
 
 
-class PymavlinkLink(Link):
+class PymavlinkLink(HeartbeatConfirmed, Link):
     """`Link` over a pymavlink transport. Create with `open_link` / `Link.connect`."""
 
     def __init__(
@@ -442,34 +442,8 @@ class PymavlinkLink(Link):
             (cmd.param1_base_mode, cmd.param2_custom_mode, cmd.param3_custom_sub_mode),
             timeout_s,
         )
-        if confirm and not await self._tel.wait_heartbeat_where(
-            lambda t: t.mode is mode, deadline - time.monotonic()
-        ):
-            raise LinkTimeout(
-                f"{mode.name} was acknowledged but HEARTBEAT still reports "
-                f"{self._tel.mode.name} after {timeout_s:.1f} s"
-            )
-
-    async def arm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
-        await self._arm_disarm(True, 0.0, timeout_s)
-
-    async def disarm(
-        self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, force: bool = False
-    ) -> None:
-        await self._arm_disarm(False, 21196.0 if force else 0.0, timeout_s)
-
-    async def _arm_disarm(self, arm: bool, param2: float, timeout_s: float) -> None:
-        deadline = time.monotonic() + float(timeout_s)
-        await self.command_long(
-            MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, param2), timeout_s
-        )
-        if not await self._tel.wait_heartbeat_where(
-            lambda t: t.armed is arm, deadline - time.monotonic()
-        ):
-            raise LinkTimeout(
-                f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
-                f"show it after {timeout_s:.1f} s"
-            )
+        if confirm:
+            await self._confirm_mode(mode, deadline, timeout_s)
 
     # --- parameters ---------------------------------------------------------------------------
     async def _fetch_param(self, name: str, timeout_s: float, send: Any) -> tuple[bytes, int]:
