@@ -63,8 +63,12 @@ def run(args: argparse.Namespace) -> int:
         x, j, used = T.optimise(base, tune, train, vehicle, scen, args.budget, args.seed,
                                 args.duration, progress=progress)
     tuned = T.apply(base, tune, x)
+    try:
+        shown = Path(base_path).resolve().relative_to(Path.cwd())
+    except ValueError:
+        shown = Path(base_path)
     header = (f"# Tuned by `asmc-offboard tune` on {datetime.now(timezone.utc):%Y-%m-%d} from "
-              f"{base_path}: scenario {scen.name}, n = {args.n}, seed {args.seed}, {used} evaluations.\n"
+              f"{shown}: scenario {scen.name}, n = {args.n}, seed {args.seed}, {used} evaluations.\n"
               f"# Objective: p{tune.rmse_percentile:g} RMSE + {tune.chattering_weight:g} x median "
               f"thrust TV rate + {tune.failure_penalty:g} x failure rate. PROPOSED gains.\n")
     T.write_config(tuned, args.out, header)
