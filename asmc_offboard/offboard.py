@@ -185,7 +185,11 @@ class AsmcPilot:
 
         rs = RefSample(ref_pos, ref.vel_enu_m_s, ref.acc_enu_m_s2, ref.yaw_rad,
                        ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2)
-        cmd = self.outer.update(pos, vel, rs, yaw, dt)
+        # At the attitude level the autopilot turns to the reference yaw, so roll and pitch must
+        # be the tilt *at that yaw* (else the force is rotated by the yaw error); at the rates
+        # level the companion's inner loop tilts from the measured heading.
+        conv_yaw = ref.yaw_rad if self.level is CommandLevel.ATTITUDE else yaw
+        cmd = self.outer.update(pos, vel, rs, conv_yaw, dt)
         acc_z = float(cmd.acc_cmd_enu_m_s2[2]) if self.cfg.tilt_compensation else None
         thrust = map_thrust(self.tmap, cmd.thrust_n, acc_z, roll, pitch)
         if thrust.saturation is not Saturation.NONE:

@@ -181,3 +181,39 @@ async def test_that_a_geofence_breach_ends_in_hold(tmp_path):
     assert result.reason is ExitReason.SAFETY_BREACH and "geofence: x" in result.detail
     assert link.modes[-1] is FlightMode.HOLD and meta["handback_mode"] == "hold"
     assert 0.95 < data["pos_x_m"][-1] < 1.2  # stopped right at the fence
+
+
+@pytest.mark.parametrize("level", [CommandLevel.ATTITUDE, CommandLevel.RATES])
+async def test_that_a_vehicle_facing_north_tracks_a_mission_flown_facing_east(tmp_path, level):
+    # The mission's yaw is absolute (0 = east); PX4 SITL boots facing north (ENU yaw π/2), so the
+    # vehicle turns during takeoff. The attitude sent must tilt for the yaw it asks for.
+    link = SimLink(hover=0.5)
+    link.sim.reset(yaw_rad=np.pi / 2)
+    result, _ = await fly_mission(link, compile_mission(CIRCLE, "inline"), level, OFFBOARD,
+                                  tmp_path / "log", handle_signals=False)
+    data, _ = read_flight_log(tmp_path / "log")
+    rmse = steady_rmse(data)
+    print(f"{level.value}, initial yaw 90°: steady-state RMSE {rmse:.4f} m")
+    assert result.reason is ExitReason.FINISHED
+    assert rmse < 0.05
+    assert abs(data["yaw_rad"][-1]) < 0.05        # turned to the mission's yaw
+
+
+def test_that_the_attitude_setpoint_tilts_towards_the_position_error_at_any_heading():
+    # Vehicle 1 m west of a hovering reference whose yaw is 0 (east), while it still faces
+    # north: the thrust axis of the quaternion sent must lean east (+x), whatever the heading.
+    from asmc_offboard.frames import quat_to_dcm
+    from asmc_offboard.offboard import AsmcPilot
+    hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
+                          {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
+    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD)
+    q_north = (np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4))
+
+    def tel(t, pos):
+        return Telemetry(t, t, t, time.monotonic(), pos, (0.0, 0.0, 0.0), q_north,
+                         (0.0, 0.0, np.pi / 2), (0.0, 0.0, 0.0), True, FlightMode.OFFBOARD, 0,
+                         LandedState.IN_AIR, 1)
+    pilot.begin(tel(0.0, (0.0, 0.0, 0.0)), 0.5)
+    out = pilot.step(tel(10.0, (-1.0, 0.0, 1.0)), 0.0)     # during the hold at (0, 0, 1)
+    thrust_axis_enu = quat_to_dcm(out.setpoint.q_enu_flu) @ np.array([0.0, 0.0, 1.0])
+    assert thrust_axis_enu[0] > 0.05 and abs(thrust_axis_enu[1]) < 1e-6
