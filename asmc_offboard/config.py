@@ -30,6 +30,8 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(str(path), "<file>", f"cannot be read ({exc.strerror})") from exc
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), "<file>", "is not UTF-8 text (a config is YAML)") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

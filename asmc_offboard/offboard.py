@@ -43,6 +43,7 @@ from asmc_offboard.session import (
     OffboardSession,
     Phase,
     PilotOutput,
+    SessionInterrupted,
     SessionOptions,
     SessionResult,
     Setpoint,
@@ -267,6 +268,8 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
     try:
         async with session:
             await session.fly(pilot)
+    except SessionInterrupted:
+        pass   # Ctrl-C before the flight began: handed back, result.reason says so
     finally:
         for sig in installed:
             loop.remove_signal_handler(sig)

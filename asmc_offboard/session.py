@@ -59,6 +59,11 @@ class Phase(enum.Enum):
     DONE = "done"
 
 
+class SessionInterrupted(AsmcError):
+    """Ctrl-C / SIGTERM arrived before the flight began: nothing more is asked of the vehicle
+    (no mode change, no arming); the session hands back and closes its log."""
+
+
 class ExitReason(enum.Enum):
     FINISHED = "finished"
     INTERRUPTED = "interrupted"  # Ctrl-C / SIGTERM
@@ -183,6 +188,15 @@ class OffboardSession:
         if self._stop_reason is None:
             self._stop_reason = reason
 
+    def _check_engage(self, stream: asyncio.Task | None = None) -> None:
+        """Between the steps of engaging: stop on an interrupt, surface a failed stream."""
+        if self._stop_reason is not None:
+            self.result.reason = self._stop_reason
+            self.result.detail = self.result.detail or f"stopped during {self.phase.value}"
+            raise SessionInterrupted(self.result.detail)
+        if stream is not None and stream.done():
+            stream.result()   # re-raises the keep-alive's failure (e.g. stale telemetry)
+
     # ------------------------------------------------------------------ context manager
 
     async def __aenter__(self) -> Self:
@@ -285,7 +299,12 @@ class OffboardSession:
             try:
                 tel = await self.link.next_telemetry(timeout_s=self.options.stale_after_s)
             except LinkTimeout:
-                tel = self._last_sample  # keep streaming the last known setpoint (bounded)
+                tel = self._last_sample  # keep streaming the last known setpoint, bounded:
+                engaging = self.phase in (Phase.STREAMING, Phase.ENGAGING, Phase.ARMING)
+                if engaging and tel is not None and \
+                        self.link.telemetry_age_s() > 2.0 * self.options.stale_after_s:
+                    raise LinkTimeout(f"telemetry went stale ({self.link.telemetry_age_s():.2f} s)"
+                                      f" during {self.phase.value}: not engaging")
                 await asyncio.sleep(0.02)
                 if tel is None:
                     continue
@@ -326,26 +345,32 @@ class OffboardSession:
         try:
             # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (SPEC §6)
             wall = opt.ready_timeout_s + 3.0 * opt.stream_before_s
+            give_up = time.monotonic() + wall
+            waiter = asyncio.ensure_future(streamed.wait())
             try:
-                await asyncio.wait_for(streamed.wait(), timeout=wall)
-            except TimeoutError:
-                raise LinkTimeout(f"no telemetry to stream setpoints against within {wall:.1f} s "
-                                  "(is the vehicle sending LOCAL_POSITION_NED and attitude?)"
-                                  ) from None
-            if stream.done():  # the stream task failed (e.g. a send raised): surface it
-                stream.result()
+                while not streamed.is_set():   # in slices, so Ctrl-C or a failed stream ends it
+                    self._check_engage(stream)
+                    if time.monotonic() > give_up:
+                        raise LinkTimeout(f"no telemetry to stream setpoints against within "
+                                          f"{wall:.1f} s (is the vehicle sending "
+                                          "LOCAL_POSITION_NED and attitude?)")
+                    await asyncio.wait({waiter}, timeout=0.1)
+            finally:
+                waiter.cancel()
+            self._check_engage(stream)
             self._enter(Phase.ENGAGING)
             await link.set_mode(offboard_mode(link.autopilot), timeout_s=opt.command_timeout_s)
             self._enter(Phase.ARMING)
-            await self._arm_with_retry()
+            await self._arm_with_retry(stream)
         finally:
             failure = await self._stop_stream(stream, stop)
         if failure is not None:
             raise failure
 
-    async def _arm_with_retry(self) -> None:
+    async def _arm_with_retry(self, stream: asyncio.Task | None = None) -> None:
         deadline = time.monotonic() + self.options.arm_timeout_s
         while True:
+            self._check_engage(stream)
             try:
                 await self.link.arm(timeout_s=self.options.command_timeout_s)
                 self._armed_by_us = True
@@ -434,7 +459,7 @@ class OffboardSession:
             await link.set_mode(mode, timeout_s=0.5 if lost else opt.command_timeout_s,
                                 confirm=not lost)
             self.result.handback_ok = True
-        except (AsmcError, ValueError) as exc:
+        except (AsmcError, ValueError, OSError) as exc:  # a dead socket must not mask the cause
             self.result.notes.append(f"hand-back to {mode.value} failed: {exc}")
         finally:
             if stream is not None:

@@ -146,6 +146,7 @@ from asmc_offboard.session import (
     OffboardSession,
     Phase,
     PilotOutput,
+    SessionInterrupted,
     SessionOptions,
     Setpoint,
 )
@@ -291,3 +292,35 @@ async def test_that_a_rejected_mode_request_never_arms():
         await fly(link, ScriptedPilot())
     assert "arm" not in link.names()
     assert link.mode is not FlightMode.LAND  # never armed: nothing to hand back
+
+
+async def test_that_ctrl_c_while_streaming_never_changes_mode_or_arms():
+    link = FakeLink(AutopilotKind.PX4)
+    session = OffboardSession(link, OPTS, None)
+    asyncio.get_running_loop().call_later(0.05, session.interrupt)
+    with pytest.raises(SessionInterrupted, match="streaming"):
+        async with session:
+            await session.fly(ScriptedPilot())
+    assert session.result.reason is ExitReason.INTERRUPTED
+    assert "set_mode" not in link.names() and "arm" not in link.names() and not link.armed
+
+
+async def test_that_ctrl_c_during_arm_retries_stops_retrying():
+    link = FakeLink(AutopilotKind.PX4, arm_rejections=50)
+    session = OffboardSession(link, OPTS, None)
+    asyncio.get_running_loop().call_later(0.6, session.interrupt)
+    with pytest.raises(SessionInterrupted, match="arming"):
+        async with session:
+            await session.fly(ScriptedPilot())
+    attempts = link.names().count("arm")
+    assert 1 <= attempts < 10 and not link.armed
+    assert session.result.reason is ExitReason.INTERRUPTED
+
+
+async def test_that_telemetry_going_stale_while_streaming_never_arms():
+    link = FakeLink(AutopilotKind.PX4, silent_after=30)     # 30 of the 100 samples needed
+    session = OffboardSession(link, OPTS, None)
+    with pytest.raises(LinkTimeout, match="stale"):
+        async with session:
+            await session.fly(ScriptedPilot())
+    assert "arm" not in link.names() and not link.armed

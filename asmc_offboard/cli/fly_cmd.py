@@ -19,7 +19,7 @@ from datetime import datetime
 from pathlib import Path
 
 from asmc_offboard.config import load_controller, load_vehicle
-from asmc_offboard.errors import LinkTimeout
+from asmc_offboard.errors import ConfigError, LinkTimeout
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.base import Link
 from asmc_offboard.link.modes import AutopilotKind
@@ -139,6 +139,10 @@ async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKin
         try:
             return await Link.connect(url, timeout_s=max(left, 0.5), autopilot=autopilot,
                                       tlog_path=tlog_path)
+        except (ValueError, OverflowError) as exc:   # unknown scheme, bad host or port
+            raise ConfigError("--connect", url, f"is not a usable connection URL ({exc}); e.g. "
+                              "udpin:127.0.0.1:14540, tcp:127.0.0.1:5760, /dev/ttyACM0,921600"
+                              ) from None
         except (ConnectionError, OSError, LinkTimeout):
             if time.monotonic() + 0.2 >= deadline:
                 raise

@@ -335,9 +335,11 @@ def load_mission(path: str | Path) -> Mission:
     """Read and compile a mission YAML file; errors name the file, segment and key."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise MissionError(f"{p}: cannot read mission file: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise MissionError(f"{p}: is not a UTF-8 text file (a mission is YAML)") from None
     try:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as exc:

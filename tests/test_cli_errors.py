@@ -1,0 +1,28 @@
+"""Bad input on the command line is a clear one-line error with exit code 2, never a traceback."""
+
+from __future__ import annotations
+
+import pytest
+
+from asmc_offboard.cli import main
+
+MISSION = "configs/missions/hover.yaml"
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["fly", MISSION, "--connect", "foo:bar", "--quiet"], "is not a usable connection URL"),
+    (["fly", MISSION, "--connect", "udpin:127.0.0.1:99999", "--quiet"], "port must be 0-65535"),
+])
+def test_that_a_bad_connection_url_is_named(argv, fragment, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--connect" in err and fragment in err and "Traceback" not in err
+
+
+def test_that_binary_mission_and_config_files_are_refused_by_name(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(b"\xff\xfe\x00bad")
+    assert main(["fly", str(bad)]) == 2
+    assert f"{bad}: is not a UTF-8 text file" in capsys.readouterr().err
+    assert main(["simulate", "--scenario", "A", "--vehicle", str(bad), "--out", str(tmp_path)]) == 2
+    assert "is not UTF-8 text" in capsys.readouterr().err
