@@ -31,7 +31,7 @@ from asmc_offboard.config import (
     load_vehicle,
     read_yaml,
 )
-from asmc_offboard.errors import ConfigError
+from asmc_offboard.errors import ConfigError, LinkTimeout
 from asmc_offboard.flightlog import PHASE_CODES, FlightLog
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
@@ -53,6 +53,7 @@ from asmc_offboard.trajectories import RefSample
 
 DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
 NAN3 = (math.nan, math.nan, math.nan)
+MAX_CLOCK_REPEATS = 50   # samples with a vehicle clock that did not advance (≈ 1 s at 50 Hz)
 
 
 @dataclass(frozen=True)
@@ -138,6 +139,7 @@ class AsmcPilot:
         self._t0_s = 0.0
         self._last_t_s = 0.0
         self._last: PilotOutput | None = None
+        self._clock_repeats = 0
         self.errors_m: list[float] = []  # |position error| per cycle (for tests / summaries)
         self._warm_up()
 
@@ -166,7 +168,14 @@ class AsmcPilot:
         assert self.tmap is not None, "begin() first"
         dt = tel.time_boot_s - self._last_t_s
         if dt <= 0.0 and self._last is not None:
-            return self._last  # same vehicle instant (e.g. a re-sent message): repeat
+            # the same vehicle instant (a re-sent message): repeat, but not forever: a vehicle
+            # clock that stops or runs backwards (a reboot) must not keep a stale setpoint alive
+            self._clock_repeats += 1
+            if self._clock_repeats > MAX_CLOCK_REPEATS:
+                raise LinkTimeout(f"the vehicle clock has not advanced for {self._clock_repeats} "
+                                  f"samples (time_boot {tel.time_boot_s:.3f} s): stopping")
+            return self._last
+        self._clock_repeats = 0
         dt = min(max(dt, 1e-4), self.cfg.max_dt_s)
         self._last_t_s = tel.time_boot_s
         t_m = tel.time_boot_s - self._t0_s

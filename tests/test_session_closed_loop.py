@@ -217,3 +217,22 @@ def test_that_the_attitude_setpoint_tilts_towards_the_position_error_at_any_head
     out = pilot.step(tel(10.0, (-1.0, 0.0, 1.0)), 0.0)     # during the hold at (0, 0, 1)
     thrust_axis_enu = quat_to_dcm(out.setpoint.q_enu_flu) @ np.array([0.0, 0.0, 1.0])
     assert thrust_axis_enu[0] > 0.05 and abs(thrust_axis_enu[1]) < 1e-6
+
+
+def test_that_a_stopped_vehicle_clock_ends_the_flight_instead_of_repeating_forever():
+    from asmc_offboard.errors import LinkTimeout
+    from asmc_offboard.offboard import MAX_CLOCK_REPEATS, AsmcPilot
+    hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
+                          {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
+    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD)
+
+    def tel(t):
+        return Telemetry(t, t, t, time.monotonic(), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                         (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), True,
+                         FlightMode.OFFBOARD, 0, LandedState.IN_AIR, 1)
+    pilot.begin(tel(5.0), 0.5)
+    first = pilot.step(tel(5.02), 0.0)
+    for _ in range(MAX_CLOCK_REPEATS):
+        assert pilot.step(tel(5.02), 0.0) is first          # re-sent sample: same setpoint
+    with pytest.raises(LinkTimeout, match="vehicle clock has not advanced"):
+        pilot.step(tel(1.0), 0.0)                            # a reboot: the clock went back
