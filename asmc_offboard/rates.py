@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from asmc_offboard.core.vehicle_kernel import body_to_euler_rates, euler_to_body_rates
+
 
 @dataclass(frozen=True)
 class RateModel:
@@ -55,26 +57,17 @@ class RateModel:
 
 
 def euler_rates_from_body(euler_rad, body_rates_flu_rad_s) -> np.ndarray:
-    """Z-Y-X Euler-angle rates (φ̇, θ̇, ψ̇) from FLU body rates (p, q, r)."""
-    phi, theta = float(euler_rad[0]), float(euler_rad[1])
+    """Z-Y-X Euler-angle rates (φ̇, θ̇, ψ̇) from FLU body rates (p, q, r): the core's map."""
+    eul = np.asarray(euler_rad, dtype=float)
     p, q, r = (float(v) for v in body_rates_flu_rad_s)
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth = math.cos(theta)
-    if abs(cth) < 1e-6:
-        cth = math.copysign(1e-6, cth)
-    tth = math.sin(theta) / cth
-    return np.array([p + (q * sphi + r * cphi) * tth, q * cphi - r * sphi,
-                     (q * sphi + r * cphi) / cth])
+    return np.array(body_to_euler_rates(eul, p, q, r))
 
 
 def body_rates_from_euler(euler_rad, euler_rates_rad_s) -> np.ndarray:
-    """FLU body rates (p, q, r) from Z-Y-X Euler-angle rates: ω = W(η) η̇."""
-    phi, theta = float(euler_rad[0]), float(euler_rad[1])
+    """FLU body rates (p, q, r) from Z-Y-X Euler-angle rates, ω = W(η) η̇: the core's map."""
+    eul = np.asarray(euler_rad, dtype=float)
     dphi, dtheta, dpsi = (float(v) for v in euler_rates_rad_s)
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    return np.array([dphi - dpsi * sth, dtheta * cphi + dpsi * cth * sphi,
-                     -dtheta * sphi + dpsi * cth * cphi])
+    return np.array(euler_to_body_rates(eul, dphi, dtheta, dpsi))
 
 
 def euler_acceleration_from_torque(model: RateModel, torque_nm, euler_rates_rad_s) -> np.ndarray:

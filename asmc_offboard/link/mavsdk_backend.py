@@ -535,9 +535,9 @@ class MavsdkLink(HeartbeatConfirmed, Link):
     async def send_rates_target(self, rates_flu_rad_s: Sequence[float], thrust_norm: float) -> None:
         p, q, r = check_finite(rates_flu_rad_s, 3, "rates_flu_rad_s")
         thrust = check_thrust_norm(thrust_norm)
-        await self._offboard.set_attitude_rate(
-            AttitudeRate(math.degrees(p), -math.degrees(q), -math.degrees(r), thrust)
-        )
+        p_frd, q_frd, r_frd = (math.degrees(float(v))
+                               for v in frames.rates_flu_to_frd_rad_s((p, q, r)))
+        await self._offboard.set_attitude_rate(AttitudeRate(p_frd, q_frd, r_frd, thrust))
         self._last_setpoint_s = time.monotonic()
         self._tx += 1
 

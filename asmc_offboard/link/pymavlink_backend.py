@@ -533,11 +533,9 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
             self.target_component,
             RATES_TYPE_MASK,
             [1.0, 0.0, 0.0, 0.0],
-            p,
-            -q,
-            -r,
+            *(float(v) for v in frames.rates_flu_to_frd_rad_s((p, q, r))),
             thrust,
-        )  # FLU -> FRD: y and z flip
+        )
         self._tx += 1
 
 

@@ -120,12 +120,11 @@ class TelemetryAssembler:
         rates_frd: tuple[float, float, float],
         rx_monotonic_s: float,
     ) -> None:
-        p, qr, r = rates_frd
         self._att = (
             time_boot_ms / 1000.0,
             tuple(float(v) for v in q),
             tuple(float(v) for v in euler),
-            (float(p), -float(qr), -float(r)),
+            tuple(float(v) for v in frames.rates_frd_to_flu_rad_s(rates_frd)),
         )
         self._att_rx_s = rx_monotonic_s
         self._att_new = True
