@@ -1,4 +1,5 @@
-"""Commands whose success both backends confirm the same way: the ack, then the HEARTBEAT.
+"""What both backends do the same way on top of their `TelemetryAssembler` (`self._tel`):
+telemetry access, and commands confirmed by the ack and then the HEARTBEAT.
 
 A COMMAND_ACK says the autopilot accepted a request, not that it happened; arming and mode
 changes are only done when the vehicle's HEARTBEAT shows them. Backends provide `command_long`
@@ -11,6 +12,7 @@ import time
 
 from asmc_offboard.errors import LinkTimeout
 from asmc_offboard.link.base import DEFAULT_COMMAND_TIMEOUT_S
+from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode
 from asmc_offboard.link.wire import MAV_CMD_COMPONENT_ARM_DISARM
 
@@ -18,7 +20,26 @@ FORCE_DISARM_MAGIC = 21196.0   # param2 of COMPONENT_ARM_DISARM that overrides t
 
 
 class HeartbeatConfirmed:
-    """Mixin: arm / disarm and the mode-change confirmation shared by the link backends."""
+    """Mixin: telemetry access, arm / disarm and the mode-change confirmation shared by the
+    link backends."""
+
+    def latest_telemetry(self) -> Telemetry | None:
+        return self._tel.latest()
+
+    async def next_telemetry(self, timeout_s: float) -> Telemetry:
+        return await self._tel.next(timeout_s)
+
+    def is_armed(self) -> bool:
+        return self._tel.armed
+
+    def current_mode(self) -> FlightMode:
+        return self._tel.mode
+
+    def telemetry_age_s(self) -> float:
+        return self._tel.age_s()
+
+    def heartbeat_age_s(self) -> float:
+        return self._tel.heartbeat_age_s()
 
     async def arm(self, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S) -> None:
         await self._arm_disarm(True, 0.0, timeout_s)

@@ -41,7 +41,6 @@ from asmc_offboard.link.base import (
     CommandAck,
     Link,
     LinkStats,
-    Telemetry,
     check_finite,
     check_thrust_norm,
 )
@@ -334,24 +333,6 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self._healthy = bool(healthy)
 
     # --- telemetry ----------------------------------------------------------------------------
-    def latest_telemetry(self) -> Telemetry | None:
-        return self._tel.latest()
-
-    async def next_telemetry(self, timeout_s: float) -> Telemetry:
-        return await self._tel.next(timeout_s)
-
-    def is_armed(self) -> bool:
-        return self._tel.armed
-
-    def current_mode(self) -> FlightMode:
-        return self._tel.mode
-
-    def telemetry_age_s(self) -> float:
-        return self._tel.age_s()
-
-    def heartbeat_age_s(self) -> float:
-        return self._tel.heartbeat_age_s()
-
     def stats(self) -> LinkStats:
         now = time.monotonic()
         while self._rx_times and self._rx_times[0] < now - 1.0:
