@@ -29,7 +29,18 @@ class LinkTimeout(AsmcError, TimeoutError):
 
 
 class CommandRejected(AsmcError):
-    """The autopilot answered a command with a result other than ACCEPTED."""
+    """The autopilot answered a command with a result other than ACCEPTED.
+
+    ``command`` is the MAV_CMD id and ``result`` the MAV_RESULT (with its name) when the refusal
+    came as a COMMAND_ACK; all three are None for refusals of another kind (a parameter echo).
+    """
+
+    def __init__(self, message: str, command: int | None = None, result: int | None = None,
+                 result_name: str | None = None) -> None:
+        super().__init__(message)
+        self.command = command
+        self.result = result
+        self.result_name = result_name
 
 
 class SafetyViolation(AsmcError):

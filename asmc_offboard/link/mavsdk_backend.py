@@ -385,9 +385,8 @@ class MavsdkLink(HeartbeatConfirmed, Link):
             raise LinkTimeout(f"no COMMAND_ACK for command {command} (MAVSDK gave up)")
         result = int(json.loads(ack.fields_json)["result"])
         if result != mavlink2.MAV_RESULT_ACCEPTED:
-            exc = CommandRejected(f"command {command} rejected: {result_name(result)} ({result})")
-            exc.command, exc.result, exc.result_name = command, result, result_name(result)  # type: ignore[attr-defined]
-            raise exc
+            raise CommandRejected(f"command {command} rejected: {result_name(result)} ({result})",
+                                  command, result, result_name(result))
         return CommandAck(int(command), result, result_name(result))
 
     async def set_mode(

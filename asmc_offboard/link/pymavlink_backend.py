@@ -52,6 +52,7 @@ from asmc_offboard.link.pymavlink_transport import (
     param_value_bytes,
     reset_tcpin,
 )
+from asmc_offboard.link.sequence import SequenceTracker
 from asmc_offboard.link.telemetry import TelemetryAssembler
 from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
@@ -100,6 +101,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self.transport_eof = False
         self._rx = 0
         self._rx_bad = 0
+        self._seq = SequenceTracker()
         self._tx = 0
         self._rx_times: deque[float] = deque(maxlen=4096)
         self._t0 = time.monotonic()
@@ -208,6 +210,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
                 continue
             self._rx += 1
             self._rx_times.append(rx_s)
+            self._seq.observe(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
             if self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf())
             if mtype == "HEARTBEAT":
@@ -341,7 +344,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         return LinkStats(
             rx_messages=self._rx,
             rx_bad=self._rx_bad,
-            rx_lost=int(self._conn.mav_loss),
+            rx_lost=self._seq.lost,
             tx_messages=self._tx,
             rx_rate_hz=len(self._rx_times) / window,
             heartbeat_age_s=self._tel.heartbeat_age_s(),
@@ -400,9 +403,8 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         finally:
             self._ack_waiters.pop(command, None)
         if ack.result != mavlink2.MAV_RESULT_ACCEPTED:
-            exc = CommandRejected(f"command {command} rejected: {ack.result_name} ({ack.result})")
-            exc.command, exc.result, exc.result_name = command, ack.result, ack.result_name  # type: ignore[attr-defined]
-            raise exc
+            raise CommandRejected(f"command {command} rejected: {ack.result_name} ({ack.result})",
+                                  command, ack.result, ack.result_name)
         return ack
 
     async def _await_ack(
