@@ -45,6 +45,8 @@ from asmc_offboard.link.base import Link, Telemetry
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, offboard_mode
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
+# MAV_RESULT DENIED, UNSUPPORTED, FAILED for "stop this stream": the autopilot does not send it
+HARMLESS_STREAM_REFUSALS = frozenset({2, 3, 4})
 HOVER_PARAM = {AutopilotKind.PX4: "MPC_THR_HOVER", AutopilotKind.ARDUPILOT: "MOT_THST_HOVER"}
 
 
@@ -139,6 +141,9 @@ class SessionOptions:
     land_timeout_s: float = 30.0  # wall time to wait for disarm after handing back into LAND
     idle_thrust_norm: float = 0.0
     set_guid_options: bool = False  # ArduPilot: allowed to set GUID_OPTIONS bit 3 ourselves
+    # autopilot parameters the pilot models the autopilot's loops with (read in preflight,
+    # best-effort: one that cannot be read is a note and the pilot falls back to its default)
+    pilot_params: tuple[str, ...] = ()
     status_period_s: float = 0.5  # wall time between status lines; <= 0 disables them
 
 
@@ -154,6 +159,7 @@ class SessionResult:
     detect_latency_s: float = math.nan  # link loss: wall time from last sample to detection
     phases: list[Phase] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)  # non-fatal problems (stream stop, hand-back)
+    streams_kept: list[str] = field(default_factory=list)  # streams_off the autopilot declined
 
 
 class OffboardSession:
@@ -168,6 +174,7 @@ class OffboardSession:
         self.result = SessionResult()
         self.phase = Phase.IDLE
         self.hover_thrust_norm = math.nan
+        self.autopilot_params: dict[str, float] = {}
         self._stop_reason: ExitReason | None = None
         self._last_sample: Telemetry | None = None
         self._last_output: PilotOutput | None = None
@@ -233,8 +240,9 @@ class OffboardSession:
                                               if self.result.handback_mode else None),
                                handback_ok=self.result.handback_ok, cycles=self.result.cycles,
                                hover_thrust_norm=self.hover_thrust_norm,
+                               autopilot_params=self.autopilot_params,
                                phases=[p.value for p in self.result.phases],
-                               notes=self.result.notes)
+                               notes=self.result.notes, streams_kept=self.result.streams_kept)
         return False
 
     # ------------------------------------------------------------------ phases
@@ -246,7 +254,14 @@ class OffboardSession:
         for name in opt.streams_off:
             try:
                 await link.request_message_interval(name, 0.0, timeout_s=opt.command_timeout_s)
-            except (CommandRejected, LinkTimeout, ValueError) as exc:
+            except CommandRejected as exc:
+                if exc.result in HARMLESS_STREAM_REFUSALS:
+                    # e.g. ArduPilot DENIES stopping ODOMETRY, a stream it does not send here:
+                    # nothing to stop, nothing for the user to act on
+                    self.result.streams_kept.append(name)
+                else:
+                    self.result.notes.append(f"could not stop {name}: {exc}")
+            except (LinkTimeout, ValueError) as exc:
                 self.result.notes.append(f"could not stop {name}: {exc}")
         self.hover_thrust_norm = float(await link.get_param(HOVER_PARAM[link.autopilot],
                                                             opt.command_timeout_s))
@@ -255,6 +270,12 @@ class OffboardSession:
                               f"= {self.hover_thrust_norm:g}; the hover thrust must be in (0, 1)")
         if link.autopilot is AutopilotKind.ARDUPILOT:
             await self._check_guid_options()
+        for name in opt.pilot_params:
+            try:
+                self.autopilot_params[name] = float(await link.get_param(name,
+                                                                         opt.command_timeout_s))
+            except (CommandRejected, LinkTimeout, ValueError) as exc:
+                self.result.notes.append(f"could not read {name} ({exc}); using the default")
 
     async def _check_guid_options(self) -> None:
         opt = self.options
@@ -391,6 +412,9 @@ class OffboardSession:
         tel = self._last_sample or link.latest_telemetry()
         if tel is None:
             tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
+        configure = getattr(pilot, "configure", None)
+        if configure is not None:
+            configure(self.autopilot_params, link.autopilot)
         pilot.begin(tel, self.hover_thrust_norm)
         while self._stop_reason is None:
             try:
@@ -435,7 +459,7 @@ class OffboardSession:
             f"t={tel.time_boot_s:7.2f}s mode={tel.mode.value:<9} armed={'yes' if tel.armed else 'no '}"
             f" err={out.pos_err_m:6.3f}m thrust={out.setpoint.thrust_norm:5.3f}"
             f" link: {st.rx_rate_hz:5.0f} msg/s age={st.telemetry_age_s * 1000:4.0f}ms"
-            f" lost={st.rx_lost}")
+            f" lost={st.rx_lost if st.rx_lost >= 0 else 'n/a'}")
 
     # ------------------------------------------------------------------ hand back
 

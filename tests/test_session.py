@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import time
 from collections.abc import Sequence
 
@@ -84,6 +85,8 @@ class FakeLink(Link):
 
     async def get_param(self, name, timeout_s=3.0):
         self.calls.append(("get_param", name, self.time_boot_s))
+        if name not in self.params:   # a real autopilot does not answer for a missing name
+            raise LinkTimeout(f"no PARAM_VALUE for {name}")
         return self.params[name]
 
     async def set_param(self, name, value, timeout_s=3.0):
@@ -324,3 +327,45 @@ async def test_that_telemetry_going_stale_while_streaming_never_arms():
         async with session:
             await session.fly(ScriptedPilot())
     assert "arm" not in link.names() and not link.armed
+
+
+class DenyingLink(FakeLink):
+    """ArduPilot's answers to stopping streams it does not send here (DENIED) or a real failure."""
+
+    def __init__(self, *a, result: int = 2, **kw) -> None:
+        super().__init__(*a, **kw)
+        self.result = result
+
+    async def request_message_interval(self, message, rate_hz, timeout_s=3.0) -> None:
+        await super().request_message_interval(message, rate_hz, timeout_s)
+        if message == "ODOMETRY" and rate_hz <= 0:
+            raise CommandRejected(f"command 511 rejected: result {self.result}", 511,
+                                  self.result, "MAV_RESULT_X")
+
+
+async def test_that_a_denied_stream_stop_is_recorded_but_not_a_note():
+    link = DenyingLink(AutopilotKind.ARDUPILOT, result=2)        # MAV_RESULT_DENIED
+    opts = dataclasses.replace(OPTS, streams_off=("ODOMETRY", "ATTITUDE"))
+    s = await fly(link, ScriptedPilot(steps=5), opts)
+    assert s.result.reason is ExitReason.FINISHED
+    assert s.result.streams_kept == ["ODOMETRY"]
+    assert not any("ODOMETRY" in n for n in s.result.notes)
+
+
+async def test_that_a_stream_stop_that_is_temporarily_rejected_is_a_note():
+    link = DenyingLink(AutopilotKind.ARDUPILOT, result=1)        # TEMPORARILY_REJECTED
+    opts = dataclasses.replace(OPTS, streams_off=("ODOMETRY",))
+    s = await fly(link, ScriptedPilot(steps=5), opts)
+    assert s.result.streams_kept == []
+    assert any("could not stop ODOMETRY" in n for n in s.result.notes)
+
+
+async def test_that_requested_pilot_parameters_are_read_and_handed_to_the_pilot():
+    link = FakeLink(AutopilotKind.PX4, params={"MPC_THR_HOVER": 0.5, "MC_ROLL_P": 6.5})
+    pilot = ScriptedPilot(steps=5)
+    got = {}
+    pilot.configure = lambda params, autopilot: got.update(params=params, ap=autopilot)
+    opts = dataclasses.replace(OPTS, pilot_params=("MC_ROLL_P", "MC_PITCH_P"))
+    s = await fly(link, pilot, opts)
+    assert got == {"params": {"MC_ROLL_P": 6.5}, "ap": AutopilotKind.PX4}
+    assert any("MC_PITCH_P" in n for n in s.result.notes)      # absent: a note, not a failure
