@@ -201,6 +201,13 @@ class ChannelGains:
     gamma_max: float   # projection bound of |Γ̂|
     boundary: float    # Φ: tanh(s / Φ) boundary-layer width
     c1: float          # the benchmark's constant switching gain (sign(s))
+    # noise-robust Ĉ adaptation (docs/control-law.md); all 0 = the paper's law
+    adapt_filter_s: float = 0.0   # τ_f: Ĉ adapts on s low-passed with this time constant [s]
+    adapt_noise_k: float = 0.0    # κ: dead zone ε' = max(ε, κ · rms(s − s_f))
+    adapt_leak_1_s: float = 0.0   # λ: leakage dĈ/dt −= λ (Ĉ − Ĉ(0)) [1/s]
+    # adaptive linear drag (outer channels only; docs/control-law.md); drag_gamma 0 = off
+    drag_gamma: float = 0.0       # γ_θ of dθ̂/dt = s v_d / γ_θ
+    drag_max_1_s: float = 0.0     # |θ̂| bound [1/s]
 
 
 @dataclass(frozen=True)
@@ -271,6 +278,11 @@ def _channel(sec: Section) -> ChannelGains:
         gamma_max=sec.number("gamma_max", 0.0, 1e5),
         boundary=sec.number("boundary", hi=1e3, **pos),
         c1=sec.number("c1", 0.0, 1e4),
+        adapt_filter_s=sec.number("adapt_filter_s", 0.0, 100.0, default=0.0),
+        adapt_noise_k=sec.number("adapt_noise_k", 0.0, 100.0, default=0.0),
+        adapt_leak_1_s=sec.number("adapt_leak_1_s", 0.0, 100.0, default=0.0),
+        drag_gamma=sec.number("drag_gamma", 0.0, 1e4, default=0.0),
+        drag_max_1_s=sec.number("drag_max_1_s", 0.0, 20.0, default=0.0),
     )
     if g.c_hat0 > g.c_hat_max:
         raise ConfigError(sec.path, sec.key("c_hat0"),

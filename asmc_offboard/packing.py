@@ -24,7 +24,8 @@ def pack_channels(cfg: ControllerConfig) -> np.ndarray:
     for j, name in enumerate(CHANNELS):
         g = cfg.asmc.channel(name)
         chp[j] = (g.k1, g.k2, g.c2, g.gamma, g.c_hat0, g.alpha, g.eps, g.phi_up, g.phi_down,
-                  g.c_hat_max, g.gamma_max, g.boundary, g.c1)
+                  g.c_hat_max, g.gamma_max, g.boundary, g.c1, g.adapt_filter_s, g.adapt_noise_k,
+                  g.adapt_leak_1_s, g.drag_gamma, g.drag_max_1_s)
     return chp
 
 

@@ -6,10 +6,19 @@
 asmc:
   q_sign: 1                  # +1: Baek et al. reading of Eq. 26-28 (default); -1: the seed's printed sign
   surface_init: zero_surface # zero_surface: ∫e(0) chosen so s(0)=0 (integral SMC, no reaching phase); zero_integral: ∫e(0)=0
+  # x, y, z adapt Ĉ with the noise-robust law (docs/control-law.md): Ĉ adapts on s low-passed
+  # with adapt_filter_s, its dead zone widens to adapt_noise_k x the RMS of the rest of s, and it
+  # leaks back to c_hat0 at adapt_leak_1_s. PROJECT CHOICE, not the paper: without it Ĉ only ever
+  # rose on real PX4 (estimate noise + attitude-loop lag keep |s| > eps). The paper's law is
+  # configs/controller_paper.yaml. The inner channels keep the paper's law (they run at 1 kHz in
+  # the simulator; the rates level flies its own inner gains, configs/offboard.yaml).
   channels:
-    x:     {k1: 2.0,  k2: 1.0,  c2: 2.0,  gamma: 0.5,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 3.0,  boundary: 1.0, c1: 1.0}
-    y:     {k1: 2.0,  k2: 1.0,  c2: 2.0,  gamma: 0.5,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 3.0,  boundary: 1.0, c1: 1.0}
-    z:     {k1: 4.0,  k2: 4.0,  c2: 3.0,  gamma: 0.2,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 4.0,  boundary: 1.0, c1: 1.0}
+    x:     {k1: 2.0,  k2: 1.0,  c2: 2.0,  gamma: 0.5,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 3.0,  boundary: 1.0, c1: 1.0,
+           adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.02}
+    y:     {k1: 2.0,  k2: 1.0,  c2: 2.0,  gamma: 0.5,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 3.0,  boundary: 1.0, c1: 1.0,
+           adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.02}
+    z:     {k1: 4.0,  k2: 4.0,  c2: 3.0,  gamma: 0.2,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 4.0,  boundary: 1.0, c1: 1.0,
+           adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.02}
     roll:  {k1: 16.0, k2: 64.0, c2: 15.0, gamma: 0.05, c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 10.0, phi_down: 5.0, c_hat_max: 20.0, gamma_max: 50.0, boundary: 1.0, c1: 2.0}
     pitch: {k1: 16.0, k2: 64.0, c2: 15.0, gamma: 0.05, c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 10.0, phi_down: 5.0, c_hat_max: 20.0, gamma_max: 50.0, boundary: 1.0, c1: 2.0}
     yaw:   {k1: 16.0, k2: 64.0, c2: 15.0, gamma: 0.05, c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 10.0, phi_down: 5.0, c_hat_max: 20.0, gamma_max: 50.0, boundary: 1.0, c1: 0.5}

@@ -21,7 +21,7 @@ GX = CHP[L.CH_X]          # k1 = 2, k2 = 1, C2 = 2, γ = 0.5, Γmax = 3, Ĉmax =
 
 def fly_double_integrator(e0, mu, seconds, zero_surface=True, benchmark=False, dt=1e-3):
     """ẍ = u + μ with the channel's law u = −k1 ė − k2 e + U (reference at rest at 0)."""
-    st_ = np.zeros(3)
+    st_ = np.zeros(L.NCS)
     x, v = e0, 0.0
     init_channel(st_, 0, x, v, GX, zero_surface)
     out = []
@@ -57,7 +57,7 @@ def test_that_disturbance_estimate_converges_to_a_constant_disturbance():
 
 
 def test_that_benchmark_switches_with_sign_and_constant_gain():
-    st_ = np.zeros(3)
+    st_ = np.zeros(L.NCS)
     st_[1] = 0.2                       # Γ̂
     s, u = channel_step(st_, 0, 0.1, 0.3, GX, 1.0, True, False, 1e-3)
     assert s == pytest.approx(0.3 + 2 * 0.1)
@@ -88,7 +88,7 @@ def test_that_gain_rises_outside_eps_and_falls_inside():
        st.sampled_from([1.0, -1.0]), st.integers(0, 5))
 def test_that_adaptive_states_stay_inside_their_projections(inputs, q, channel):
     g = CHP[channel]
-    st_ = np.zeros(3)
+    st_ = np.zeros(L.NCS)
     init_channel(st_, 0, inputs[0][0], inputs[0][1], g, False)
     for e, ed in inputs:
         channel_step(st_, 0, e, ed, g, q, False, False, 0.01)

@@ -13,9 +13,12 @@ VP_M, VP_G, VP_L, VP_IX, VP_IY, VP_IZ, VP_JR, VP_B, VP_D, VP_WMAX, VP_LIMITS = r
 NVP = 11
 
 # One sliding channel's gains (rows of a (6, NCHP) array: x, y, z, roll, pitch, yaw).
+# CH_SFTAU, CH_NOISEK, CH_LEAK: the noise-robust Ĉ adaptation (docs/control-law.md); all 0 = the
+# paper's Eq. 26-28 law.
 (CH_K1, CH_K2, CH_C2, CH_GAMMA, CH_C0, CH_ALPHA, CH_EPS, CH_PHIUP, CH_PHIDN, CH_CMAX, CH_GMAX,
- CH_BND, CH_C1) = range(13)
-NCHP = 13
+ CH_BND, CH_C1, CH_SFTAU, CH_NOISEK, CH_LEAK, CH_DRAGG, CH_DRAGMAX) = range(18)
+NCHP = 18
+# CH_DRAGG, CH_DRAGMAX: outer channels' adaptive linear-drag estimate (time constant, bound); 0 = off
 CH_X, CH_Y, CH_Z, CH_ROLL, CH_PITCH, CH_YAW = range(6)
 
 # Controller parameters (nominal model, converter limits, filter, PID cascade gains).
@@ -42,7 +45,9 @@ CS_U = 50                 # last command (u1 [N], u2, u3, u4 [N m])
 CS_SAT = 54               # 1 while the outer command is saturated (anti-windup active)
 CS_VEL_DF = 55            # PID low-passed velocity-error derivative (3)
 CS_RATE_DF = 58           # PID low-passed rate-error derivative (3)
-NCS = 61
+CS_ADAPT = 61             # 6 channels x 2 slots: 2*j + (0: low-passed s, 1: mean square of s - s_f)
+CS_DRAG = 73              # outer channels' drag estimate θ̂ (x, y, z) [1/s]: d̂ = Γ̂ + θ̂ v_d
+NCS = 76
 
 # Reference r(t): position, velocity, acceleration (ENU), yaw, yaw rate, yaw acceleration.
 R_POS, R_VEL, R_ACC, R_YAW, R_YAW_RATE, R_YAW_ACC = 0, 3, 6, 9, 10, 11

@@ -18,6 +18,8 @@ from asmc_offboard.core.command_filter import filter_reset, filter_step
 from asmc_offboard.core.converter import clip_acceleration, convert
 from asmc_offboard.core.dynamics import mix_to_rotor_sq, omega_d_of
 from asmc_offboard.core.layout import (
+    CH_DRAGG,
+    CH_DRAGMAX,
     CH_K1,
     CH_K2,
     CP_AP,
@@ -55,6 +57,7 @@ from asmc_offboard.core.layout import (
     CP_ZEROSURF,
     CP_ZETA,
     CS_ATT_D,
+    CS_DRAG,
     CS_FILT,
     CS_INIT,
     CS_OMEGA_D,
@@ -83,6 +86,23 @@ def wrap_pi(a):
 
 
 @njit(cache=True)
+def drag_step(cs, j, s, v_ref, g, freeze, dt):
+    """Adaptive linear-drag term of outer channel j (docs/control-law.md): returns −θ̂ v_d.
+
+    The lumped disturbance is modelled as Γ̂ + θ̂ v_d, θ̂ [1/s] the drag per unit mass along j
+    (negative for a drag), adapted as dθ̂/dt = s v_d / γ_θ (the Lyapunov-matched gradient law) and
+    projected to |θ̂| ≤ θmax; held while the command saturates. Off when γ_θ = 0."""
+    gamma_d = g[CH_DRAGG]
+    if gamma_d <= 0.0:
+        return 0.0
+    th = cs[CS_DRAG + j]
+    if not freeze:
+        lim = g[CH_DRAGMAX]
+        cs[CS_DRAG + j] = min(max(th + dt * s * v_ref / gamma_d, -lim), lim)
+    return -th * v_ref
+
+
+@njit(cache=True)
 def asmc_outer(cs, cp, chp, xm, ref, benchmark, dt):
     """Position loop: returns the clipped acceleration command (ux, uy, uz) and sets CS_SAT."""
     first = cs[CS_INIT] < 0.5
@@ -95,8 +115,10 @@ def asmc_outer(cs, cp, chp, xm, ref, benchmark, dt):
         e_dot = xm[3 + j] - ref[3 + j]
         if first:
             init_channel(cs, j, e, e_dot, g, zero_surface)
+            cs[CS_DRAG + j] = 0.0
         s, sw = channel_step(cs, j, e, e_dot, g, cp[CP_Q], benchmark, freeze, dt)
         cs[CS_S + j] = s
+        sw += drag_step(cs, j, s, ref[3 + j], g, freeze, dt)
         u[j] = ref[6 + j] - g[CH_K1] * e_dot - g[CH_K2] * e + sw
     ux, uy, uz, sat = clip_acceleration(u[0], u[1], u[2], cp[CP_UXY], cp[CP_UZMIN], cp[CP_UZMAX])
     cs[CS_SAT] = 1.0 if sat else 0.0

@@ -4,9 +4,22 @@
     U = −Γ̂ − Ĉ tanh(s / Φ) − C2 s              (ASMC)
     U = −Γ̂ − C1 sgn(s) − C2 s                  (the paper's benchmark)
     dΓ̂/dt = s / γ, projected to |Γ̂| ≤ Γmax
-    Ĉ: the adaptive switching gain of Eq. 26-28 as SPEC §3 reads it.
+    Ĉ: the adaptive switching gain of Eq. 26-28 (docs/control-law.md), optionally noise-robust.
 
-The channel state is three slots of the controller state array: (∫e, Γ̂, Ĉ).
+The channel state is three slots of the controller state array, (∫e, Γ̂, Ĉ), plus two slots of the
+adaptation's memory at CS_ADAPT, (s_f, v).
+
+Noise-robust adaptation (the project's departure from the paper; docs/control-law.md). The paper's
+law raises Ĉ whenever |s| > ε. On a real autopilot |s| never falls below a floor set by estimate
+noise and attitude-loop lag, so Ĉ only ever rises, and the extra gain Ĉ/Φ destabilises the loop.
+Three per-channel terms, each off at 0, feed the same Eq. 26-28 law:
+
+    s_f  = s low-passed with time constant τ_f            (adapt on the persistent part of s)
+    v    = mean square of (s − s_f), averaged over NOISE_AVG_S (the noise and oscillation of s)
+    ε'   = max(ε, κ √v)                                      (the dead zone grows with the noise)
+    dĈ/dt = law(s_f, ε') − λ (Ĉ − Ĉ(0))                      (leakage: bounded under any |s|)
+
+With no noise s_f ≈ s, v ≈ 0 and λ small, so the law is the paper's for slow disturbances.
 """
 
 from __future__ import annotations
@@ -27,12 +40,17 @@ from asmc_offboard.core.layout import (
     CH_GMAX,
     CH_K1,
     CH_K2,
+    CH_LEAK,
+    CH_NOISEK,
     CH_PHIDN,
     CH_PHIUP,
+    CH_SFTAU,
+    CS_ADAPT,
 )
 
 C_HAT_RATE_LIMIT = 50.0   # SPEC §3: |dĈ/dt| is clipped to 50 per second
 SIGMA_FLOOR = 1e-3        # SPEC §3: σ = max(|s|, 1e-3)
+NOISE_AVG_S = 2.0         # averaging time of the mean square of s − s_f (noise-robust law)
 
 
 @njit(cache=True)
@@ -49,10 +67,36 @@ def c_hat_rate(s, c_hat, alpha, eps, phi_up, phi_down, q):
 
 @njit(cache=True)
 def adapt_c_hat(s, c_hat, g, q, dt):
-    """Ĉ[k+1] = clip(Ĉ[k] + Ts · clip(dĈ/dt, ±50), 0, Ĉmax)."""
+    """Ĉ[k+1] = clip(Ĉ[k] + Ts · clip(dĈ/dt, ±50), 0, Ĉmax): the paper's law."""
     rate = c_hat_rate(s, c_hat, g[CH_ALPHA], g[CH_EPS], g[CH_PHIUP], g[CH_PHIDN], q)
     rate = min(max(rate, -C_HAT_RATE_LIMIT), C_HAT_RATE_LIMIT)
     return min(max(c_hat + dt * rate, 0.0), g[CH_CMAX])
+
+
+@njit(cache=True)
+def adapt_c_hat_robust(st, j, s, c_hat, g, q, dt):
+    """The noise-robust law (module docstring): updates (s_f, v) of channel j, returns Ĉ[k+1]."""
+    a = CS_ADAPT + 2 * j
+    tau = g[CH_SFTAU]
+    if tau > 0.0:
+        st[a] += dt / (tau + dt) * (s - st[a])
+        s_f = st[a]
+        hf = s - s_f
+        st[a + 1] += dt / (NOISE_AVG_S + dt) * (hf * hf - st[a + 1])
+    else:
+        s_f = s
+        st[a] = s
+    eps = max(g[CH_EPS], g[CH_NOISEK] * math.sqrt(max(st[a + 1], 0.0)))
+    rate = c_hat_rate(s_f, c_hat, g[CH_ALPHA], eps, g[CH_PHIUP], g[CH_PHIDN], q)
+    rate -= g[CH_LEAK] * (c_hat - g[CH_C0])
+    rate = min(max(rate, -C_HAT_RATE_LIMIT), C_HAT_RATE_LIMIT)
+    return min(max(c_hat + dt * rate, 0.0), g[CH_CMAX])
+
+
+@njit(cache=True)
+def is_robust(g):
+    """True when any noise-robust term is configured (else the paper's law runs unchanged)."""
+    return g[CH_SFTAU] > 0.0 or g[CH_NOISEK] > 0.0 or g[CH_LEAK] > 0.0
 
 
 @njit(cache=True)
@@ -71,6 +115,8 @@ def init_channel(st, j, e, e_dot, g, zero_surface):
         st[base] = 0.0
     st[base + 1] = 0.0
     st[base + 2] = g[CH_C0]
+    st[CS_ADAPT + 2 * j] = 0.0
+    st[CS_ADAPT + 2 * j + 1] = 0.0
 
 
 @njit(cache=True)
@@ -93,5 +139,8 @@ def channel_step(st, j, e, e_dot, g, q, benchmark, freeze, dt):
         gm = g[CH_GMAX]
         st[base + 1] = min(max(gamma_hat + dt * s / g[CH_GAMMA], -gm), gm)
     if not benchmark:
-        st[base + 2] = adapt_c_hat(s, st[base + 2], g, q, dt)
+        if is_robust(g):
+            st[base + 2] = adapt_c_hat_robust(st, j, s, st[base + 2], g, q, dt)
+        else:
+            st[base + 2] = adapt_c_hat(s, st[base + 2], g, q, dt)
     return s, u
