@@ -9,6 +9,7 @@ ENU world, FLU body, SI units.
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,19 @@ from asmc_offboard.core import layout as L
 from asmc_offboard.core.converter import convert
 from asmc_offboard.core.loops import asmc_outer, attitude_loop, finish_command, pid_outer
 from asmc_offboard.trajectories import RefSample
+
+
+class ControllerKind(enum.Enum):
+    """The three controllers of the project: the paper's ASMC, its constant-gain sign(s)
+    benchmark and the PX4-style PID cascade (docs/control-law.md)."""
+
+    ASMC = "asmc"
+    BENCHMARK = "benchmark"
+    PID = "pid"
+
+    @property
+    def code(self) -> int:
+        return {"asmc": L.KIND_ASMC, "benchmark": L.KIND_BENCHMARK, "pid": L.KIND_PID}[self.value]
 
 
 @dataclass(frozen=True)
@@ -34,6 +48,7 @@ class OuterCommand:
     gamma_hat: np.ndarray            # Γ̂ (x, y, z) [m/s²]
     c_hat: np.ndarray                # Ĉ (x, y, z)
     saturated: bool                  # a limit was active (integral and Γ̂ held next update)
+    drag_1_s: np.ndarray | None = None  # adaptive drag estimate θ̂ (x, y, z) [1/s], 0 when off
 
 
 @dataclass(frozen=True)
@@ -65,26 +80,24 @@ def _outer_update(cs, cp, chp, xm, ref, kind, dt, out):
 
 
 @njit(cache=True)
-def _inner_update(cs, cp, chp, xm, phi_d, theta_d, psi_d, thrust_n, dt, att, w, u):
+def _inner_update(cs, cp, chp, xm, phi_d, theta_d, psi_d, thrust_n, kind, dt, att, w, u):
     first = cs[L.CS_INIT] < 0.5
-    u2, u3, u4 = attitude_loop(cs, cp, chp, False, False, xm, phi_d, theta_d, psi_d, first, dt,
-                               att)
+    u2, u3, u4 = attitude_loop(cs, cp, chp, kind == L.KIND_PID, kind == L.KIND_BENCHMARK, xm,
+                               phi_d, theta_d, psi_d, first, dt, att)
     finish_command(cs, cp, thrust_n, u2, u3, u4, w, u)
 
 
-def _kind(benchmark: bool, pid: bool) -> int:
-    return L.KIND_PID if pid else (L.KIND_BENCHMARK if benchmark else L.KIND_ASMC)
-
-
 class OuterAsmc:
-    """The position loop (ASMC by default; `benchmark=True` for the paper's sign(s) law)."""
+    """The position loop + converter: the ASMC by default, or the paper's sign(s) benchmark or the
+    PID cascade's position/velocity loops (`kind`)."""
 
     def __init__(self, controller: ControllerConfig, nominal: VehicleParams,
-                 benchmark: bool = False, pid: bool = False) -> None:
+                 kind: ControllerKind = ControllerKind.ASMC) -> None:
         from asmc_offboard.packing import pack_channels, pack_controller
         self._cp = pack_controller(controller, nominal)
         self._chp = pack_channels(controller)
-        self._kind = _kind(benchmark, pid)
+        self.kind = ControllerKind(kind)
+        self._kind = self.kind.code
         self._xm = np.zeros(L.NX)
         self._out = np.zeros(6)
         self.reset()
@@ -113,16 +126,21 @@ class OuterAsmc:
             pitch_rad=float(self._out[2]), yaw_rad=float(r[L.R_YAW]),
             acc_cmd_enu_m_s2=self._out[3:6].copy(), s=self._cs[L.CS_S:L.CS_S + 3].copy(),
             gamma_hat=ch[:, 1].copy(), c_hat=ch[:, 2].copy(),
-            saturated=bool(self._cs[L.CS_SAT] > 0.5))
+            saturated=bool(self._cs[L.CS_SAT] > 0.5),
+            drag_1_s=self._cs[L.CS_DRAG:L.CS_DRAG + 3].copy())
 
 
 class InnerAsmc:
-    """The attitude loop: command filter + three sliding channels → torques (SPEC §3, inner)."""
+    """The attitude loop: command filter + three sliding channels → torques (SPEC §3, inner), or
+    the benchmark's sign(s) channels, or the PID cascade's attitude P → rate PID (`kind`)."""
 
-    def __init__(self, controller: ControllerConfig, nominal: VehicleParams) -> None:
+    def __init__(self, controller: ControllerConfig, nominal: VehicleParams,
+                 kind: ControllerKind = ControllerKind.ASMC) -> None:
         from asmc_offboard.packing import pack_channels, pack_controller
         self._cp = pack_controller(controller, nominal)
         self._chp = pack_channels(controller)
+        self.kind = ControllerKind(kind)
+        self._kind = self.kind.code
         self.inertia_kg_m2 = np.array([nominal.ixx_kg_m2, nominal.iyy_kg_m2, nominal.izz_kg_m2])
         self._xm = np.zeros(L.NX)
         self._att = np.zeros(9)
@@ -140,7 +158,7 @@ class InnerAsmc:
         self._xm[6:9] = euler_rad
         self._xm[9:12] = euler_rates_rad_s
         _inner_update(self._cs, self._cp, self._chp, self._xm, float(roll_d_rad),
-                      float(pitch_d_rad), float(yaw_d_rad), float(thrust_n), float(dt_s),
+                      float(pitch_d_rad), float(yaw_d_rad), float(thrust_n), self._kind, float(dt_s),
                       self._att, self._w, self._u)
         ch = self._cs[L.CS_CH + 9:L.CS_CH + 18].reshape(3, 3)
         return InnerCommand(

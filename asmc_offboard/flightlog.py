@@ -56,6 +56,7 @@ COLUMNS: tuple[str, ...] = (
     + tuple(f"gamma_hat_{a}" for a in _RPY)
     + tuple(f"c_hat_{a}" for a in _RPY)
     + ("link_age_s",)
+    + ("roll_sp_rad", "pitch_sp_rad")   # attitude level: what was sent (after the lead)
 )
 COLUMN_INDEX = {name: i for i, name in enumerate(COLUMNS)}
 # the "phase" column: the kind of mission segment being flown

@@ -13,6 +13,7 @@ to a body-rate setpoint (`rates.py`). Every cycle goes to the flight log.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 import signal
 from collections.abc import Callable
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.asmc import InnerAsmc, OuterAsmc, OuterCommand
+from asmc_offboard.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
 from asmc_offboard.config import (
     CONFIG_DIR,
     ControllerConfig,
@@ -34,7 +35,9 @@ from asmc_offboard.config import (
 from asmc_offboard.errors import ConfigError, LinkTimeout
 from asmc_offboard.flightlog import PHASE_CODES, FlightLog
 from asmc_offboard.frames import euler_to_quat
+from asmc_offboard.attitude_lead import AttitudeLead
 from asmc_offboard.link.base import Link, Telemetry
+from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.mission import Mission, SegmentKind
 from asmc_offboard.rates import RateModel, euler_rates_from_body, torque_to_body_rates
 from asmc_offboard.safety import check_limits
@@ -53,6 +56,7 @@ from asmc_offboard.trajectories import RefSample
 
 DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
 NAN3 = (math.nan, math.nan, math.nan)
+GROUND_HOLD_M = 0.15     # rates level: inner loop held at rest below this height in the takeoff
 MAX_CLOCK_REPEATS = 50   # samples with a vehicle clock that did not advance (≈ 1 s at 50 Hz)
 
 
@@ -68,6 +72,12 @@ class OffboardConfig:
     tilt_comp_max_rad: float
     rate_time_constant_s: tuple[float, float, float]
     rate_max_rad_s: tuple[float, float, float]
+    lead_enabled: bool = False
+    lead_filter_omega_rad_s: float = 20.0
+    lead_time_constant_s: tuple[float, float] | None = None  # None: from the autopilot's params
+    # rates level: inner-loop gains for flying through an autopilot's rate loop (per axis
+    # overrides of the controller's roll/pitch/yaw channels; empty = the controller's own)
+    rates_inner_gains: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
     source: str = ""
 
 
@@ -77,11 +87,15 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
     sec = Section(read_yaml(path), path, "").section("offboard")
     sec.reject_unknown({"telemetry_rate_hz", "stream_before_s", "stale_after_s",
                         "command_timeout_s", "arm_timeout_s", "land_timeout_s", "ready_timeout_s",
-                        "idle_thrust_norm", "max_dt_s", "thrust", "rates", "streams_off"})
+                        "idle_thrust_norm", "max_dt_s", "thrust", "rates", "streams_off",
+                        "attitude_lead"})
     thr = sec.section("thrust")
     thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
     rat = sec.section("rates")
-    rat.reject_unknown({"time_constant_s", "rate_max_rad_s"})
+    rat.reject_unknown({"time_constant_s", "rate_max_rad_s", "inner_gains"})
+    lead = sec.section("attitude_lead") if "attitude_lead" in sec.data else None
+    if lead is not None:
+        lead.reject_unknown({"enabled", "filter_omega_rad_s", "time_constant_s"})
     session = SessionOptions(
         telemetry_rate_hz=sec.number("telemetry_rate_hz", 5.0, 1000.0),
         stream_before_s=sec.number("stream_before_s", 1.0, 10.0),
@@ -105,8 +119,79 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
         tilt_comp_max_rad=thr.number("tilt_comp_max_rad", 0.0, 1.4),
         rate_time_constant_s=tuple(rat.vector("time_constant_s", 3, 1e-3, 1.0)),
         rate_max_rad_s=tuple(rat.vector("rate_max_rad_s", 3, 0.1, 20.0)),
+        lead_enabled=lead.boolean("enabled", False) if lead is not None else False,
+        lead_filter_omega_rad_s=(lead.number("filter_omega_rad_s", 1.0, 200.0, default=20.0)
+                                 if lead is not None else 20.0),
+        lead_time_constant_s=_lead_tau(lead),
+        rates_inner_gains=_inner_gains(rat),
         source=str(path),
     )
+
+
+INNER_GAIN_KEYS = ("k1", "k2", "c2", "gamma", "c_hat0", "c_hat_max", "gamma_max", "eps",
+                   "adapt_filter_s", "adapt_noise_k", "adapt_leak_1_s")
+
+
+def _inner_gains(rat: Section) -> dict[str, dict[str, float]]:
+    """rates.inner_gains: {roll|pitch|yaw: {k1: .., k2: .., ...}} overriding the controller's."""
+    if "inner_gains" not in rat.data:
+        return {}
+    sec = rat.section("inner_gains")
+    sec.reject_unknown({"roll", "pitch", "yaw"})
+    out: dict[str, dict[str, float]] = {}
+    for axis in ("roll", "pitch", "yaw"):
+        if axis not in sec.data:
+            continue
+        ax = sec.section(axis)
+        ax.reject_unknown(set(INNER_GAIN_KEYS))
+        out[axis] = {k: ax.number(k, 0.0, 1e5) for k in INNER_GAIN_KEYS if k in ax.data}
+    return out
+
+
+def rates_level_controller(controller: ControllerConfig,
+                           gains: dict[str, dict[str, float]]) -> ControllerConfig:
+    """The controller with the rates level's inner-loop gains in place of its own."""
+    if not gains:
+        return controller
+    channels = dict(controller.asmc.channels)
+    for axis, over in gains.items():
+        g = dataclasses.replace(channels[axis], **over)
+        if g.c_hat0 > g.c_hat_max:
+            raise ConfigError("offboard rates.inner_gains", f"{axis}.c_hat0",
+                              f"= {g.c_hat0:g} exceeds c_hat_max = {g.c_hat_max:g}")
+        channels[axis] = g
+    asmc = dataclasses.replace(controller.asmc, channels=channels)
+    return dataclasses.replace(controller, asmc=asmc)
+
+
+def _lead_tau(lead: Section | None) -> tuple[float, float] | None:
+    """attitude_lead.time_constant_s: 'auto' (from the autopilot's parameters) or [roll, pitch]."""
+    if lead is None or lead.data.get("time_constant_s", "auto") == "auto":
+        return None
+    return tuple(lead.vector("time_constant_s", 2, 0.0, 1.0))  # type: ignore[return-value]
+
+
+# the autopilot parameters that give the attitude loop's time constant (attitude_lead.py)
+LEAD_PARAMS = {AutopilotKind.PX4: ("MC_ROLL_P", "MC_PITCH_P"),
+               AutopilotKind.ARDUPILOT: ("ATC_INPUT_TC",)}
+
+
+def lead_time_constants(autopilot: AutopilotKind, params: dict[str, float],
+                        ) -> tuple[float, float] | None:
+    """τ (roll, pitch) of the autopilot's attitude loop from its parameters, None if unknown.
+
+    PX4's attitude loop is proportional, ω_sp = P (q_sp ⊖ q): τ = 1 / MC_ROLL_P, 1 / MC_PITCH_P.
+    ArduPilot shapes an attitude target with time constant ATC_INPUT_TC and tracks the shaped
+    target with rate feed-forward: τ = ATC_INPUT_TC on both axes."""
+    if autopilot is AutopilotKind.PX4:
+        p = [params.get(n, math.nan) for n in LEAD_PARAMS[autopilot]]
+        if all(math.isfinite(v) and v > 1.0 for v in p):
+            return (1.0 / p[0], 1.0 / p[1])
+        return None
+    tc = params.get("ATC_INPUT_TC", math.nan)
+    if math.isfinite(tc) and 0.0 <= tc <= 1.0:
+        return (tc, tc)
+    return None
 
 
 def _names(sec: Section, key: str) -> tuple[str, ...]:
@@ -125,16 +210,22 @@ class AsmcPilot:
 
     def __init__(self, mission: Mission, level: CommandLevel, offboard: OffboardConfig,
                  controller: ControllerConfig | None = None,
-                 vehicle: VehicleParams | None = None, log: FlightLog | None = None) -> None:
+                 vehicle: VehicleParams | None = None, log: FlightLog | None = None,
+                 kind: ControllerKind = ControllerKind.ASMC) -> None:
         self.mission, self.level, self.cfg, self.log = mission, level, offboard, log
         self.vehicle = vehicle or load_vehicle()
         controller = controller or load_controller()
-        self.outer = OuterAsmc(controller, self.vehicle)
-        self.inner = InnerAsmc(controller, self.vehicle) if level is CommandLevel.RATES else None
+        self.kind = ControllerKind(kind)
+        self.outer = OuterAsmc(controller, self.vehicle, self.kind)
+        self.inner = (InnerAsmc(rates_level_controller(controller, offboard.rates_inner_gains),
+                                self.vehicle, self.kind)
+                      if level is CommandLevel.RATES else None)
         v = self.vehicle
         self.rate_model = RateModel((v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2),
                                     offboard.rate_time_constant_s, offboard.rate_max_rad_s)
         self.tmap: ThrustMap | None = None
+        self.lead: AttitudeLead | None = None
+        self.tilt_max_rad = controller.asmc.limits.tilt_max_rad
         self.origin_enu_m = np.zeros(3)
         self._t0_s = 0.0
         self._last_t_s = 0.0
@@ -154,6 +245,25 @@ class AsmcPilot:
 
     # ---- session.Pilot -----------------------------------------------------------------------
 
+    def wanted_params(self, autopilot: AutopilotKind) -> tuple[str, ...]:
+        """Autopilot parameters this pilot models the autopilot's loops with (read in preflight)."""
+        if (self.level is CommandLevel.ATTITUDE and self.cfg.lead_enabled
+                and self.cfg.lead_time_constant_s is None):
+            return LEAD_PARAMS[autopilot]
+        return ()
+
+    def configure(self, params: dict[str, float], autopilot: AutopilotKind | None = None) -> None:
+        """Set up the attitude lead from the autopilot's parameters (or the configured τ)."""
+        self.autopilot_params = dict(params)
+        if self.level is not CommandLevel.ATTITUDE or not self.cfg.lead_enabled:
+            self.lead = None
+            return
+        tau = self.cfg.lead_time_constant_s
+        if tau is None and autopilot is not None:
+            tau = lead_time_constants(autopilot, params)
+        self.lead = (AttitudeLead(tau, self.cfg.lead_filter_omega_rad_s, self.tilt_max_rad)
+                     if tau is not None else None)
+
     def begin(self, tel: Telemetry, hover_thrust_norm: float) -> None:
         self.origin_enu_m = np.array(tel.pos_enu_m, dtype=float)
         self._t0_s = self._last_t_s = tel.time_boot_s
@@ -163,6 +273,8 @@ class AsmcPilot:
         self.outer.reset()
         if self.inner is not None:
             self.inner.reset()
+        if self.lead is not None:
+            self.lead.reset()
 
     def step(self, tel: Telemetry, link_age_s: float) -> PilotOutput:
         assert self.tmap is not None, "begin() first"
@@ -206,12 +318,22 @@ class AsmcPilot:
             self.outer.hold_integrators()  # anti-windup: hold ∫e and Γ̂ while thrust saturates
 
         if self.level is CommandLevel.RATES:
+            if seg.kind is SegmentKind.TAKEOFF and pos[2] - self.origin_enu_m[2] < GROUND_HOLD_M:
+                # still on (or just above) the ground: the ground, not the rate loop, holds the
+                # attitude, so the inner loop's integrators and adaptive gains would only wind up
+                # against it (on real PX4 that whipped the yaw at lift-off); keep them at rest
+                self.inner.reset()
             sp, inner = self._rates_setpoint(tel, cmd, thrust, dt)
+            sent = (math.nan, math.nan)
         else:
-            q = euler_to_quat((cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad))
+            roll_sp, pitch_sp = cmd.roll_rad, cmd.pitch_rad
+            if self.lead is not None:
+                roll_sp, pitch_sp = self.lead.update(roll_sp, pitch_sp, dt)
+            q = euler_to_quat((roll_sp, pitch_sp, cmd.yaw_rad))
             sp = Setpoint(CommandLevel.ATTITUDE, thrust.thrust_norm,
                           q_enu_flu=tuple(float(v) for v in q))
             inner = NAN3 * 5  # rate command, torque, s, Γ̂, Ĉ of the inner loop: not run
+            sent = (roll_sp, pitch_sp)
 
         finished = t_m >= self.mission.duration_s
         out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
@@ -225,7 +347,7 @@ class AsmcPilot:
                 *pos, *vel, roll, pitch, yaw, *tel.body_rates_flu_rad_s,
                 *err, *cmd.s, *cmd.gamma_hat, *cmd.c_hat, *cmd.acc_cmd_enu_m_s2,
                 thrust.thrust_n, thrust.thrust_norm, thrust.saturation.value,
-                cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, *inner, link_age_s))
+                cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, *inner, link_age_s, *sent))
         return out
 
     def _rates_setpoint(self, tel: Telemetry, cmd: OuterCommand, thrust: ThrustCommand,
@@ -247,7 +369,9 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                       status: Callable[[str], None] | None = None,
                       controller: ControllerConfig | None = None,
                       vehicle: VehicleParams | None = None,
-                      handle_signals: bool = True) -> tuple[SessionResult, AsmcPilot]:
+                      handle_signals: bool = True,
+                      kind: ControllerKind = ControllerKind.ASMC,
+                      ) -> tuple[SessionResult, AsmcPilot]:
     """Fly ``mission`` over an open ``link``; Ctrl-C / SIGTERM end it into LAND.
 
     Returns the session result and the pilot (its ``errors_m`` for summaries). The flight log
@@ -255,15 +379,16 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
     """
     meta = {"mission": mission.name, "mission_file": mission.source, "level": level.value,
             "autopilot": link.autopilot.value, "url": link.url,
-            "offboard_config": offboard.source}
+            "offboard_config": offboard.source, "controller": ControllerKind(kind).value}
     log = FlightLog(log_dir, meta).open() if log_dir is not None else None
-    options = SessionOptions(**{**offboard.session.__dict__, "level": level})
     try:
-        pilot = AsmcPilot(mission, level, offboard, controller, vehicle, log)
+        pilot = AsmcPilot(mission, level, offboard, controller, vehicle, log, kind)
     except BaseException:
         if log is not None:
             log.close(exit_reason="error")
         raise
+    options = dataclasses.replace(offboard.session, level=level,
+                                  pilot_params=pilot.wanted_params(link.autopilot))
     session = OffboardSession(link, options, log, status)
     loop = asyncio.get_running_loop()
     installed: list[int] = []

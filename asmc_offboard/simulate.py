@@ -5,26 +5,16 @@ The single-vehicle path is the batch simulator with N = 1 and a full-rate log.
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 
 import numpy as np
 
+from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.config import ControllerConfig, VehicleParams
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.closed_loop import empty_outputs, simulate_batch
 from asmc_offboard.packing import pack_channels, pack_controller, pack_vehicle
 from asmc_offboard.scenarios import Scenario
-
-
-class ControllerKind(enum.Enum):
-    ASMC = "asmc"
-    BENCHMARK = "benchmark"
-    PID = "pid"
-
-    @property
-    def code(self) -> int:
-        return {"asmc": L.KIND_ASMC, "benchmark": L.KIND_BENCHMARK, "pid": L.KIND_PID}[self.value]
 
 
 @dataclass(frozen=True)

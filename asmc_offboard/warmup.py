@@ -40,9 +40,9 @@ def warm_up() -> float:
             sim.advance(0.002)
             sim.state()
     ref = rising_circle()(0.0)
-    for kw in ({}, {"benchmark": True}, {"pid": True}):
-        OuterAsmc(ctrl, vehicle, **kw).update((0, 0, 0), (0, 0, 0), ref, 0.0, 0.01)
-    InnerAsmc(ctrl, vehicle).update((0, 0, 0), (0, 0, 0), 0.0, 0.0, 0.0, 6.0, 0.001)
+    for kind in ControllerKind:
+        OuterAsmc(ctrl, vehicle, kind).update((0, 0, 0), (0, 0, 0), ref, 0.0, 0.01)
+        InnerAsmc(ctrl, vehicle, kind).update((0, 0, 0), (0, 0, 0), 0.0, 0.0, 0.0, 6.0, 0.001)
     return time.perf_counter() - t0
 
 

@@ -17,5 +17,13 @@ offboard:
     tilt_compensation: true       # force = m0 (uz + g) / (cos(roll) cos(pitch)) of the measured attitude
     tilt_comp_max_rad: 0.8        # the compensation's divisor is floored at cos(this)
   rates:                          # torque -> body-rate setpoint (asmc_offboard/rates.py)
-    time_constant_s: [0.03, 0.03, 0.06]  # PROPOSED: rate loop modelled as first order. 1 / rate-loop P gain would be 0.05, 0.05, 0.1 s on the mock (P = 20, 20, 10 1/s); 0.6x that leaves margin for the 50 Hz sampling + link delay (the conversion feeds the measured rate back with gain 1 - tau (k1 + C2 + C_hat/Phi)); the ASMC absorbs the gain mismatch
-    rate_max_rad_s: [3.8, 3.8, 3.5]      # clip of the setpoint (PX4 MC_*RATE_MAX 220/220/200 deg/s)
+    time_constant_s: [0.05, 0.05, 0.3]  # rate loop modelled as first order (docs/control-law.md). Chosen with inner_gains so that tau (k1 + C2 + c_hat_max) <= 0.9: the measured rate re-enters the setpoint with gain 1 - tau (k1 + C2 + C_hat/Phi), which must stay in (-1, 1) at 50 Hz. Yaw: the real yaw rate loops are slow (PX4 SIH: 130 ms delay + 140 ms lag, identified from a rates-level flight)
+    rate_max_rad_s: [3.8, 3.8, 1.0]      # clip of the setpoint (PX4 MC_ROLLRATE_MAX 220 deg/s; yaw 1 rad/s: a yaw rate the vehicle cannot follow winds the yaw channel up)
+    inner_gains:                  # the rates level's inner loop, flown through the autopilot's rate loop at the telemetry rate (the controller's roll/pitch/yaw gains are for torque control at 1 kHz and diverged on real PX4 in 0.84 s). PROJECT CHOICE, measured on real PX4 and ArduPilot SITL (README)
+      roll:  {k1: 6.0, k2: 9.0, c2: 8.0, gamma: 0.2, c_hat_max: 4.0, adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.05}
+      pitch: {k1: 6.0, k2: 9.0, c2: 8.0, gamma: 0.2, c_hat_max: 4.0, adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.05}
+      yaw:   {k1: 1.2, k2: 0.36, c2: 1.0, gamma: 2.0, c_hat_max: 0.5, gamma_max: 5.0, adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.05}
+  attitude_lead:                  # attitude level: lead for the autopilot's attitude loop (asmc_offboard/attitude_lead.py)
+    enabled: false                # off: on real PX4 SIH it shortened the lag by ~40 ms but did not change the RMSE beyond run-to-run spread (README)
+    time_constant_s: auto         # auto: PX4 1/MC_ROLL_P, 1/MC_PITCH_P; ArduPilot ATC_INPUT_TC; or [roll, pitch] in s
+    filter_omega_rad_s: 20.0      # derivative filter; noise above 1/tau is amplified at most tau * this

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
+from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.errors import ConfigError, LinkTimeout
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
@@ -44,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--level", choices=[c.value for c in CommandLevel], default="attitude",
                    help="attitude: outer ASMC -> quaternion + thrust; rates: outer + inner ASMC "
                         "-> body rates + thrust (default attitude)")
+    p.add_argument("--controller", choices=[k.value for k in ControllerKind], default="asmc",
+                   help="asmc: the paper's adaptive SMC; benchmark: its constant-gain sign(s) "
+                        "law; pid: the PX4-style cascade (default asmc)")
     p.add_argument("--log", type=Path, default=None, metavar="DIR",
                    help="log directory (default logs/<mission>-<time>)")
     p.add_argument("--speedup", type=float, default=1.0,
@@ -152,7 +156,10 @@ async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKin
 async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
     mission = load_mission(args.mission)
     level = CommandLevel(args.level)
-    offboard = load_offboard(args.offboard_config, set_guid_options=args.set_guid_options,
+    # the bundled mock starts with GUID_OPTIONS = 0 as ArduPilot does; when fly starts it, the
+    # first run should just fly, so fly may set the bit on its own mock
+    offboard = load_offboard(args.offboard_config,
+                             set_guid_options=args.set_guid_options or args.connect is None,
                              **({"status_period_s": 0.0} if args.quiet else {}))
     controller, vehicle = load_controller(args.config), load_vehicle(args.vehicle)
     expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None
@@ -170,9 +177,11 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
                                         str(log_dir / TLOG_NAME))
         try:
             print(f"connected: {link.autopilot.value} at {url}; flying '{mission.name}' "
-                  f"({mission.duration_s:.1f} s) at the {level.value} level", file=sys.stderr)
+                  f"({mission.duration_s:.1f} s) at the {level.value} level with the {args.controller} "
+                  "controller", file=sys.stderr)
             result, _ = await fly_mission(link, mission, level, offboard, log_dir,
-                                          controller=controller, vehicle=vehicle)
+                                          controller=controller, vehicle=vehicle,
+                                          kind=ControllerKind(args.controller))
         finally:
             await link.close()
     finally:
