@@ -11,8 +11,10 @@ Mode: one number in ``DO_SET_MODE.param2`` (or SET_MODE.custom_mode) and in HEAR
   GUID_OPTIONS has bit 3 (value 8): then it is raw collective thrust hovering at MOT_THST_HOVER.
 * GUID_TIMEOUT after the last target the copter levels and holds height; horizontal velocity is
   no longer controlled (it drifts).
-* No LOCAL_POSITION_NED and no GUIDED / LOITER / RTL / BRAKE (and no arming in them) before the
-  EKF has a GPS origin (``ready_after_s``). GUIDED_NOGPS, STABILIZE and ALT_HOLD work without it.
+* No LOCAL_POSITION_NED and no arming in GUIDED / LOITER / RTL / BRAKE before the EKF has a GPS
+  origin (``ready_after_s``); while disarmed those modes are accepted all the same (checks happen
+  at arming, as real Copter SITL did), while armed they are refused. GUIDED_NOGPS, STABILIZE and
+  ALT_HOLD work without it.
 * Auto-disarm about 2 s after touchdown in LAND / RTL; DISARM_DELAY when armed and never taking off.
 * Integer parameters travel cast to float. No GCS heartbeat is required (FS_GCS_ENABLE = 0).
 """
@@ -143,7 +145,9 @@ class CopterAutopilot(AutopilotCore):
             mode = CopterMode(int(number))
         except ValueError:
             return ml.MAV_RESULT_FAILED
-        if mode in _NEEDS_POSITION and not self.ready():
+        if mode in _NEEDS_POSITION and not self.ready() and self.armed:
+            # real Copter 4.7 SITL accepts any mode while disarmed (GUIDED before the EKF has an
+            # origin included) and checks at arming; only a flying vehicle is refused
             self.say(ml.MAV_SEVERITY_WARNING, f"Mode change to {mode.name} failed: requires position")
             return ml.MAV_RESULT_FAILED
         if mode == CopterMode.AUTO:

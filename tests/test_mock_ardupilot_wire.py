@@ -68,7 +68,10 @@ def test_that_copter_streams_only_on_request_and_has_no_local_position_before_gp
     sys_status = [m for m in early if m.get_type() == "SYS_STATUS"][-1]
     assert not sys_status.onboard_control_sensors_health & ml.MAV_SYS_STATUS_SENSOR_GPS
     assert [m for m in early if m.get_type() == "GPS_RAW_INT"][-1].fix_type < 3
-    assert c.ack(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED) == ml.MAV_RESULT_FAILED
+    # as real Copter 4.7 SITL: GUIDED is accepted while disarmed before the EKF has an origin,
+    # and the check happens at arming
+    assert c.ack(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED) == ml.MAV_RESULT_ACCEPTED
+    assert c.ack(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1) == ml.MAV_RESULT_FAILED
     assert c.ack(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED_NOGPS) == ml.MAV_RESULT_ACCEPTED
 
     c.wait_sim(10.1)

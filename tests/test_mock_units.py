@@ -249,11 +249,15 @@ def test_that_copter_ignores_bad_targets_and_reads_thrust_by_guid_options():
     assert ap.thrust_norm_to_n(0.39) == pytest.approx(0.65 * 9.81)
 
 
-def test_that_copter_needs_a_gps_origin_for_guided_but_not_for_guided_nogps():
+def test_that_copter_needs_a_gps_origin_to_arm_in_guided_but_not_in_guided_nogps():
+    # real Copter 4.7 SITL: GUIDED is accepted while disarmed before the EKF origin, the arming
+    # check refuses; GUIDED_NOGPS arms; once armed, GUIDED needs the position
     ap, _ = _autopilot(CopterAutopilot, ready_after_s=40.0)
-    assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_FAILED
+    assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
+    assert ap.arm_request(False) == ml.MAV_RESULT_FAILED
     assert ap.set_mode(CopterMode.GUIDED_NOGPS) == ml.MAV_RESULT_ACCEPTED
     assert ap.arm_request(False) == ml.MAV_RESULT_ACCEPTED
+    assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_FAILED
     assert ap.set_mode(CopterMode.AUTO) == ml.MAV_RESULT_FAILED
 
 
