@@ -1,0 +1,147 @@
+"""End-to-end flights against REAL PX4 and ArduPilot SITL, at real time (marked `sitl`).
+
+Each test starts its own autopilot (tests/sitl_autopilots.py), flies a bundled mission with the
+real CLI in its own process (`asmc-offboard fly ... --connect URL`), and always stops the autopilot
+and removes what it wrote. Without the binaries (CI) every test skips and says which path is absent.
+
+Run them, one autopilot at a time, on an otherwise idle machine (docs/sitl.md):
+
+    .venv/bin/python -m pytest -m sitl -v
+
+Bounds: the README's real-SITL table (measured 3 runs each); each bound below is the issue's
+acceptance value for that flight, and the measured values are quoted beside it.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from asmc_offboard.flightlog import (
+    PHASE_CODES,
+    position_rmse_m,
+    read_flight_log,
+    steady_state_mask,
+)
+from asmc_offboard.mission import SegmentKind
+from sitl_autopilots import ArduPilotSitl, Autopilot, Px4Sitl
+
+pytestmark = [pytest.mark.sitl, pytest.mark.e2e]
+
+ROOT = Path(__file__).resolve().parent.parent
+MISSIONS = ROOT / "configs" / "missions"
+
+
+def _need(cls: type[Autopilot]) -> None:
+    why = cls.missing()
+    if why:
+        pytest.skip(why)
+
+
+def fly(ap_cls: type[Autopilot], mission: str, log_dir: Path, level: str = "attitude",
+        backend: str = "pymavlink", controller: str = "asmc", extra: list[str] | None = None,
+        timeout_s: float = 600.0) -> tuple[int, dict, dict, str]:
+    """Start the autopilot, fly `mission` with the CLI, stop the autopilot.
+
+    Returns (exit code, flight-log columns, meta.json, the CLI's stdout + stderr)."""
+    _need(ap_cls)
+    url = ap_cls.url
+    if backend == "mavsdk":
+        url = "mavsdk+" + {"px4": "udpin://0.0.0.0:14540",
+                           "ardupilot": "tcpout://127.0.0.1:5760"}[ap_cls.name]
+    argv = [sys.executable, "-m", "asmc_offboard.cli", "fly", str(MISSIONS / f"{mission}.yaml"),
+            "--connect", url, "--autopilot", ap_cls.name, "--level", level,
+            "--controller", controller, "--log", str(log_dir), "--quiet",
+            "--connect-timeout", "60", *(extra or [])]
+    if ap_cls is ArduPilotSitl:
+        argv.append("--set-guid-options")
+    with ap_cls(log_path=log_dir.parent / f"{ap_cls.name}-{log_dir.name}.log"):
+        proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s,
+                              stdin=subprocess.DEVNULL)
+    out = proc.stdout + proc.stderr
+    data, meta = read_flight_log(log_dir)
+    return proc.returncode, data, meta, out
+
+
+def steady_rmse(data: dict) -> float:
+    return position_rmse_m(data, steady_state_mask(data))
+
+
+def summary(name: str, rc: int, data: dict, meta: dict) -> str:
+    c_end = [float(data[f"c_hat_{a}"][-1]) for a in "xyz"]
+    return (f"\n{name}: exit {rc} ({meta.get('exit_reason')}), handback {meta.get('handback_mode')}"
+            f" {'confirmed' if meta.get('handback_ok') else 'NOT confirmed'}, steady-state RMSE "
+            f"{steady_rmse(data):.4f} m, C_hat end x/y/z {c_end[0]:.2f}/{c_end[1]:.2f}/"
+            f"{c_end[2]:.2f}, rows {len(data['t_boot_s'])}")
+
+
+# bounds: the issue's acceptance values (README "Real autopilots" for the measured ones)
+ATTITUDE_BOUND_M = {"px4": 0.10, "ardupilot": 0.02}
+
+CASES = [
+    pytest.param(Px4Sitl, "attitude", "pymavlink", id="px4-attitude-pymavlink"),
+    pytest.param(Px4Sitl, "attitude", "mavsdk", id="px4-attitude-mavsdk"),
+    pytest.param(Px4Sitl, "rates", "pymavlink", id="px4-rates-pymavlink"),
+    pytest.param(ArduPilotSitl, "attitude", "pymavlink", id="ardupilot-attitude-pymavlink"),
+    pytest.param(ArduPilotSitl, "attitude", "mavsdk", id="ardupilot-attitude-mavsdk"),
+    pytest.param(ArduPilotSitl, "rates", "pymavlink", id="ardupilot-rates-pymavlink"),
+]
+
+
+@pytest.mark.parametrize(("ap_cls", "level", "backend"), CASES)
+def test_that_the_rising_circle_finishes_on_a_real_autopilot(tmp_path, ap_cls, level, backend):
+    rc, data, meta, out = fly(ap_cls, "rising_circle", tmp_path / "log", level, backend)
+    print(summary(f"{ap_cls.name} {level} {backend}", rc, data, meta))
+    assert rc == 0, out[-3000:]
+    assert meta["handback_mode"] == "land" and meta["handback_ok"], meta
+    bound = ATTITUDE_BOUND_M[ap_cls.name] * (1.5 if level == "rates" else 1.0)
+    assert steady_rmse(data) <= bound
+
+
+@pytest.mark.parametrize(("ap_cls", "level"), [
+    pytest.param(Px4Sitl, "attitude", id="px4-attitude"),
+    pytest.param(Px4Sitl, "rates", id="px4-rates"),
+    pytest.param(ArduPilotSitl, "attitude", id="ardupilot-attitude"),
+    pytest.param(ArduPilotSitl, "rates", id="ardupilot-rates"),
+])
+def test_that_the_tour_finishes_on_a_real_autopilot(tmp_path, ap_cls, level):
+    rc, data, meta, out = fly(ap_cls, "tour", tmp_path / "log", level)
+    print(summary(f"{ap_cls.name} tour {level}", rc, data, meta))
+    assert rc == 0, out[-3000:]
+    assert meta["handback_mode"] == "land" and meta["handback_ok"], meta
+
+
+def test_that_a_five_minute_hover_on_px4_keeps_the_switching_gain_low(tmp_path):
+    """Estimate noise and attitude-loop lag alone must not ratchet Ĉ (the paper's law did)."""
+    mission = tmp_path / "hover300.yaml"
+    mission.write_text(json.dumps({
+        "name": "hover-300s",
+        "safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 3], "z": [-0.5, 4]},
+                   "max_tilt_deg": 30, "max_speed_m_s": 2.0, "min_altitude_m": 0.3},
+        "segments": [{"kind": "takeoff", "altitude_m": 2.0, "speed_m_s": 0.5},
+                     {"kind": "hold", "duration_s": 300.0},
+                     {"kind": "land", "speed_m_s": 0.4}]}))
+    _need(Px4Sitl)
+    log = tmp_path / "log"
+    argv = [sys.executable, "-m", "asmc_offboard.cli", "fly", str(mission), "--connect",
+            Px4Sitl.url, "--autopilot", "px4", "--log", str(log), "--quiet"]
+    with Px4Sitl(log_path=tmp_path / "px4.log"):
+        proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=900,
+                              stdin=subprocess.DEVNULL)
+    data, meta = read_flight_log(log)
+    hold = data["phase"] == PHASE_CODES[SegmentKind.HOLD]
+    err = np.linalg.norm(np.stack([data[f"err_{a}_m"] for a in "xyz"], axis=1), axis=1)
+    c_end = {a: float(data[f"c_hat_{a}"][-1]) for a in "xyz"}
+    print(f"\npx4 hover 300 s: exit {proc.returncode}, max |e| in hold {err[hold].max():.3f} m, "
+          f"C_hat end {c_end}")
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    from asmc_offboard.config import load_controller
+    caps = {a: load_controller().asmc.channel(a).c_hat_max for a in "xyz"}
+    for a in "xyz":
+        assert c_end[a] < 0.5 * caps[a], (a, c_end[a], caps[a])
+    assert err[hold].max() <= 0.3
