@@ -151,6 +151,11 @@ class InnerAsmc:
     def reset(self) -> None:
         self._cs = np.zeros(L.NCS)
 
+    def hold_integrators(self) -> None:
+        """Anti-windup from outside: the command saturated downstream (the rates level's rate
+        setpoint clipped), so the next update holds the inner channels' ∫e and Γ̂."""
+        self._cs[L.CS_INNER_SAT] = 1.0
+
     def update(self, euler_rad, euler_rates_rad_s, roll_d_rad: float, pitch_d_rad: float,
                yaw_d_rad: float, thrust_n: float, dt_s: float) -> InnerCommand:
         if not dt_s > 0.0:

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
+from asmc_offboard.attitude_lead import AttitudeLead
 from asmc_offboard.config import (
     CONFIG_DIR,
     ControllerConfig,
@@ -35,7 +36,6 @@ from asmc_offboard.config import (
 from asmc_offboard.errors import ConfigError, LinkTimeout
 from asmc_offboard.flightlog import PHASE_CODES, FlightLog
 from asmc_offboard.frames import euler_to_quat
-from asmc_offboard.attitude_lead import AttitudeLead
 from asmc_offboard.link.base import Link, Telemetry
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.mission import Mission, SegmentKind
@@ -78,6 +78,7 @@ class OffboardConfig:
     # rates level: inner-loop gains for flying through an autopilot's rate loop (per axis
     # overrides of the controller's roll/pitch/yaw channels; empty = the controller's own)
     rates_inner_gains: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
+    rates_filter_omega_rad_s: float | None = None  # rates level: the inner command filter's ω
     source: str = ""
 
 
@@ -92,7 +93,8 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
     thr = sec.section("thrust")
     thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
     rat = sec.section("rates")
-    rat.reject_unknown({"time_constant_s", "rate_max_rad_s", "inner_gains"})
+    rat.reject_unknown({"time_constant_s", "rate_max_rad_s", "inner_gains",
+                        "command_filter_omega_rad_s"})
     lead = sec.section("attitude_lead") if "attitude_lead" in sec.data else None
     if lead is not None:
         lead.reject_unknown({"enabled", "filter_omega_rad_s", "time_constant_s"})
@@ -124,6 +126,8 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
                                  if lead is not None else 20.0),
         lead_time_constant_s=_lead_tau(lead),
         rates_inner_gains=_inner_gains(rat),
+        rates_filter_omega_rad_s=(rat.number("command_filter_omega_rad_s", 1.0, 200.0)
+                                  if "command_filter_omega_rad_s" in rat.data else None),
         source=str(path),
     )
 
@@ -148,9 +152,13 @@ def _inner_gains(rat: Section) -> dict[str, dict[str, float]]:
     return out
 
 
-def rates_level_controller(controller: ControllerConfig,
-                           gains: dict[str, dict[str, float]]) -> ControllerConfig:
-    """The controller with the rates level's inner-loop gains in place of its own."""
+def rates_level_controller(controller: ControllerConfig, gains: dict[str, dict[str, float]],
+                           filter_omega_rad_s: float | None = None) -> ControllerConfig:
+    """The controller with the rates level's inner-loop gains (and command filter) in place of
+    its own."""
+    if filter_omega_rad_s is not None:
+        controller = dataclasses.replace(controller, asmc=dataclasses.replace(
+            controller.asmc, filter_omega_rad_s=filter_omega_rad_s))
     if not gains:
         return controller
     channels = dict(controller.asmc.channels)
@@ -217,7 +225,8 @@ class AsmcPilot:
         controller = controller or load_controller()
         self.kind = ControllerKind(kind)
         self.outer = OuterAsmc(controller, self.vehicle, self.kind)
-        self.inner = (InnerAsmc(rates_level_controller(controller, offboard.rates_inner_gains),
+        self.inner = (InnerAsmc(rates_level_controller(controller, offboard.rates_inner_gains,
+                                                       offboard.rates_filter_omega_rad_s),
                                 self.vehicle, self.kind)
                       if level is CommandLevel.RATES else None)
         v = self.vehicle
@@ -359,6 +368,8 @@ class AsmcPilot:
         ic = self.inner.update(np.array(tel.euler_rad), eul_rates, cmd.roll_rad, cmd.pitch_rad,
                                cmd.yaw_rad, thrust.thrust_n, dt)
         rates = torque_to_body_rates(self.rate_model, ic.torque_nm, tel.euler_rad, eul_rates)
+        if np.any(np.abs(rates) >= np.asarray(self.rate_model.rate_max_rad_s) - 1e-9):
+            self.inner.hold_integrators()  # anti-windup: the rate setpoint is clipped
         rates_sp = tuple(float(r) for r in rates)
         logged = (*rates_sp, *ic.torque_nm, *ic.s, *ic.gamma_hat, *ic.c_hat)
         return Setpoint(CommandLevel.RATES, thrust.thrust_norm, rates_flu_rad_s=rates_sp), logged

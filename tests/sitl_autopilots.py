@@ -23,6 +23,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Self
 
 SITL_DIR = Path(os.environ.get("SITL_DIR", "/opt/sitl"))
 PX4_DIR = Path(os.environ.get("ASMC_PX4_DIR", SITL_DIR / "PX4-Autopilot"))
@@ -69,7 +70,7 @@ class Autopilot:
     def _binary_name(self) -> str:
         raise NotImplementedError
 
-    def start(self) -> Autopilot:
+    def start(self) -> Self:
         busy = self.already_running()
         if busy:
             raise RuntimeError(f"another {self.name} SITL is already running ({busy}); stop it "
@@ -100,7 +101,7 @@ class Autopilot:
     def _cleanup(self) -> None:
         pass
 
-    def __enter__(self) -> Autopilot:
+    def __enter__(self) -> Self:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:

@@ -78,3 +78,27 @@ def test_that_inner_asmc_tracks_a_roll_step_through_its_filter():
         sim.advance(1e-3)
     assert sim.state().euler_rad[0] == pytest.approx(0.2, abs=2e-3)
     assert ic.att_ref_rad[0] == pytest.approx(0.2, abs=1e-3)
+
+
+def test_that_a_held_inner_loop_keeps_its_integral_and_disturbance_estimate_for_one_update():
+    # rates level anti-windup: a clipped rate setpoint holds ∫e and Γ̂ of the inner channels
+    w = V.mass_kg * V.g_m_s2
+    inner = InnerAsmc(C, V)
+    for _ in range(5):   # a small roll error: Γ̂ well inside its bound of 50 rad/s²
+        ic = inner.update((0.01, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, w, 0.02)
+    before = ic.gamma_hat.copy()
+    assert 0.0 < abs(before[0]) < 10.0
+    inner.hold_integrators()
+    held = inner.update((0.01, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, w, 0.02)
+    np.testing.assert_array_equal(held.gamma_hat, before)
+    free = inner.update((0.01, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, w, 0.02)
+    assert free.gamma_hat[0] != held.gamma_hat[0]     # one update only, then it adapts again
+
+
+@pytest.mark.parametrize("kind", ["asmc", "benchmark", "pid"])
+def test_that_every_controller_kind_holds_a_hover(kind):
+    from asmc_offboard.asmc import ControllerKind
+    outer = OuterAsmc(C, V, ControllerKind(kind))
+    cmd = outer.update((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), setpoint((0.0, 0.0, 1.0))(0.0), 0.0, 0.02)
+    assert cmd.thrust_n == pytest.approx(V.mass_kg * V.g_m_s2, rel=0.05)
+    assert abs(cmd.roll_rad) < 1e-6 and abs(cmd.pitch_rad) < 1e-6

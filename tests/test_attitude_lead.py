@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -80,7 +81,7 @@ def test_that_the_rates_level_flies_its_own_inner_gains_within_the_sampling_boun
 
 def test_that_an_inconsistent_rates_override_names_the_key(tmp_path):
     p = tmp_path / "off.yaml"
-    text = open("configs/offboard.yaml").read().replace(
+    text = Path("configs/offboard.yaml").read_text().replace(
         "roll:  {k1: 6.0", "roll:  {c_hat0: 9.0, k1: 6.0")
     p.write_text(text)
     with pytest.raises(ConfigError, match="roll.c_hat0"):

@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 import yaml
 
+from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry, mock_command
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
@@ -114,16 +115,19 @@ def mock_factory(tmp_path):
 
 
 OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
+# measured on the PX4 mock (speed-up 3, 2026-12-14), bound at about 3x: see the test
+BASELINE_BOUND_M = {ControllerKind.BENCHMARK: 0.0065, ControllerKind.PID: 0.015}  # 0.0021, 0.0045
 
 
-async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=None):
+async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=None,
+              kind: ControllerKind = ControllerKind.ASMC):
     """Connect to the mock and fly doc; `during(link)` runs alongside (e.g. to cut the link)."""
     mission = compile_mission(doc, doc["name"], check_fence=not doc.get("allow_geofence_breach"))
     link = await connect_with_retry(mock.url, 60.0, None, str(log_dir / TLOG_NAME))
     side = asyncio.create_task(during(link)) if during else None
     try:
         result, _ = await fly_mission(link, mission, level, OFFBOARD, log_dir,
-                                      handle_signals=False)
+                                      handle_signals=False, kind=kind)
         after = (link.latest_telemetry(), link.current_mode())
     finally:
         if side is not None:
@@ -158,6 +162,20 @@ async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_p
     assert doc["trajectory_steady_state_rmse_m"] == pytest.approx(rmse)
     assert doc["meta"]["level"] == level.value
     print(f"\n{autopilot.value} {level.value}: steady-state position RMSE {rmse:.4f} m")
+
+
+@pytest.mark.parametrize("kind", [ControllerKind.BENCHMARK, ControllerKind.PID],
+                         ids=lambda k: k.value)
+async def test_that_the_baseline_controllers_fly_the_rising_circle_too(mock_factory, tmp_path,
+                                                                       kind):
+    mock = mock_factory(AutopilotKind.PX4)
+    result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log", kind=kind)
+    rmse = steady_rmse(tmp_path / "log")
+    print(f"\npx4 {kind.value}: steady-state position RMSE {rmse:.4f} m")
+    _, meta = read_flight_log(tmp_path / "log")
+    assert result.reason is ExitReason.FINISHED, result.detail
+    assert meta["controller"] == kind.value
+    assert rmse <= BASELINE_BOUND_M[kind]
 
 
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)

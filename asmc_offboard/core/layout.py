@@ -47,7 +47,9 @@ CS_VEL_DF = 55            # PID low-passed velocity-error derivative (3)
 CS_RATE_DF = 58           # PID low-passed rate-error derivative (3)
 CS_ADAPT = 61             # 6 channels x 2 slots: 2*j + (0: low-passed s, 1: mean square of s - s_f)
 CS_DRAG = 73              # outer channels' drag estimate θ̂ (x, y, z) [1/s]: d̂ = Γ̂ + θ̂ v_d
-NCS = 76
+CS_INNER_SAT = 76         # 1 while the inner command is saturated downstream (rates level: the
+                          # rate setpoint clipped): the inner channels hold ∫e and Γ̂
+NCS = 77
 
 # Reference r(t): position, velocity, acceleration (ENU), yaw, yaw rate, yaw acceleration.
 R_POS, R_VEL, R_ACC, R_YAW, R_YAW_RATE, R_YAW_ACC = 0, 3, 6, 9, 10, 11

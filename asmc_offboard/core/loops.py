@@ -60,6 +60,7 @@ from asmc_offboard.core.layout import (
     CS_DRAG,
     CS_FILT,
     CS_INIT,
+    CS_INNER_SAT,
     CS_OMEGA_D,
     CS_RATE_DF,
     CS_RATE_EPREV,
@@ -154,6 +155,8 @@ def asmc_inner(cs, cp, chp, xm, att, benchmark, first, dt):
     dphi, dtheta, dpsi = xm[9], xm[10], xm[11]
     omega_d = cs[CS_OMEGA_D]
     zero_surface = cp[CP_ZEROSURF] > 0.5
+    freeze = cs[CS_INNER_SAT] > 0.5
+    cs[CS_INNER_SAT] = 0.0
     drift = (a1 * dtheta * dpsi + a2 * dtheta * omega_d,
              a3 * dphi * dpsi + a4 * dphi * omega_d,
              a5 * dphi * dtheta)
@@ -168,7 +171,7 @@ def asmc_inner(cs, cp, chp, xm, att, benchmark, first, dt):
         e_dot = xm[9 + j] - att[3 + j]
         if first:
             init_channel(cs, ch, e, e_dot, g, zero_surface)
-        s, sw = channel_step(cs, ch, e, e_dot, g, cp[CP_Q], benchmark, False, dt)
+        s, sw = channel_step(cs, ch, e, e_dot, g, cp[CP_Q], benchmark, freeze, dt)
         cs[CS_S + ch] = s
         tau[j] = inertia[j] * (att[6 + j] - drift[j] - g[CH_K1] * e_dot - g[CH_K2] * e + sw)
     return tau[0], tau[1], tau[2]
