@@ -37,7 +37,7 @@ from asmc_offboard.errors import ConfigError, LinkTimeout
 from asmc_offboard.flightlog import PHASE_CODES, FlightLog
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
-from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.link.modes import AutopilotKind, LandedState
 from asmc_offboard.mission import Mission, SegmentKind
 from asmc_offboard.rates import RateModel, euler_rates_from_body, torque_to_body_rates
 from asmc_offboard.safety import check_limits
@@ -56,6 +56,8 @@ from asmc_offboard.trajectories import RefSample
 
 DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
 NAN3 = (math.nan, math.nan, math.nan)
+TOUCHDOWN_ERR_M = 0.08   # land segment: this far above the reference and no longer descending...
+TOUCHDOWN_VZ_M_S = 0.05  # ...(vertical speed above -this): the ground holds it, hand over to LAND
 GROUND_HOLD_M = 0.15     # rates level: inner loop held at rest below this height in the takeoff
 MAX_CLOCK_REPEATS = 50   # samples with a vehicle clock that did not advance (≈ 1 s at 50 Hz)
 
@@ -344,7 +346,14 @@ class AsmcPilot:
             inner = NAN3 * 5  # rate command, torque, s, Γ̂, Ĉ of the inner loop: not run
             sent = (roll_sp, pitch_sp)
 
-        finished = t_m >= self.mission.duration_s
+        # touchdown before the land segment's end: hand over to the autopilot's LAND at once.
+        # On real PX4 the estimate's altitude drifted +0.27 m in a flight, so the vehicle sat on
+        # the ground while the reference still descended, and the horizontal channels wound up
+        # against ground friction into a tilt breach (2 of 3 MAVSDK runs)
+        touchdown = seg.kind is SegmentKind.LAND and (
+            tel.landed_state is LandedState.ON_GROUND
+            or (err[2] > TOUCHDOWN_ERR_M and vel[2] > -TOUCHDOWN_VZ_M_S))
+        finished = t_m >= self.mission.duration_s or touchdown
         out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
                           pos_err_m=err_norm,
                           land_handover=finished and self.mission.ends_with_land)
