@@ -155,7 +155,8 @@ def _inner_gains(rat: Section) -> dict[str, dict[str, float]]:
 
 
 def rates_level_controller(controller: ControllerConfig, gains: dict[str, dict[str, float]],
-                           filter_omega_rad_s: float | None = None) -> ControllerConfig:
+                           filter_omega_rad_s: float | None = None,
+                           source: str = "configs/offboard.yaml") -> ControllerConfig:
     """The controller with the rates level's inner-loop gains (and command filter) in place of
     its own."""
     if filter_omega_rad_s is not None:
@@ -167,7 +168,7 @@ def rates_level_controller(controller: ControllerConfig, gains: dict[str, dict[s
     for axis, over in gains.items():
         g = dataclasses.replace(channels[axis], **over)
         if g.c_hat0 > g.c_hat_max:
-            raise ConfigError("offboard rates.inner_gains", f"{axis}.c_hat0",
+            raise ConfigError(source, f"offboard.rates.inner_gains.{axis}.c_hat0",
                               f"= {g.c_hat0:g} exceeds c_hat_max = {g.c_hat_max:g}")
         channels[axis] = g
     asmc = dataclasses.replace(controller.asmc, channels=channels)
@@ -228,7 +229,8 @@ class AsmcPilot:
         self.kind = ControllerKind(kind)
         self.outer = OuterAsmc(controller, self.vehicle, self.kind)
         self.inner = (InnerAsmc(rates_level_controller(controller, offboard.rates_inner_gains,
-                                                       offboard.rates_filter_omega_rad_s),
+                                                       offboard.rates_filter_omega_rad_s,
+                                                       offboard.source),
                                 self.vehicle, self.kind)
                       if level is CommandLevel.RATES else None)
         v = self.vehicle
@@ -265,7 +267,6 @@ class AsmcPilot:
 
     def configure(self, params: dict[str, float], autopilot: AutopilotKind | None = None) -> None:
         """Set up the attitude lead from the autopilot's parameters (or the configured τ)."""
-        self.autopilot_params = dict(params)
         if self.level is not CommandLevel.ATTITUDE or not self.cfg.lead_enabled:
             self.lead = None
             return

@@ -26,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-from sitl_autopilots import AUTOPILOTS
+from sitl_autopilots import AUTOPILOTS, fly_argv
 
 from asmc_offboard.flightlog import read_flight_log
 
@@ -34,15 +34,7 @@ from asmc_offboard.flightlog import read_flight_log
 def fly_once(ap_name: str, mission: Path, level: str, controller: str, backend: str,
              log_dir: Path, extra: list[str]) -> dict:
     cls = AUTOPILOTS[ap_name]
-    url = cls.url
-    if backend == "mavsdk":
-        url = "mavsdk+" + {"px4": "udpin://0.0.0.0:14540",
-                           "ardupilot": "tcpout://127.0.0.1:5760"}[ap_name]
-    argv = [sys.executable, "-m", "asmc_offboard.cli", "fly", str(mission), "--connect", url,
-            "--autopilot", ap_name, "--level", level, "--controller", controller,
-            "--log", str(log_dir), "--quiet", "--connect-timeout", "60", *extra]
-    if ap_name == "ardupilot":
-        argv.append("--set-guid-options")
+    argv = fly_argv(cls, mission, log_dir, level, backend, controller, extra)
     t0 = time.monotonic()
     with cls(log_path=log_dir.parent / f"{log_dir.name}.sitl.log"):
         proc = subprocess.run(argv, check=False, cwd=ROOT, capture_output=True, text=True, timeout=1200,

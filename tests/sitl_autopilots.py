@@ -192,6 +192,20 @@ class ArduPilotSitl(Autopilot):
 
 
 AUTOPILOTS = {"px4": Px4Sitl, "ardupilot": ArduPilotSitl}
+MAVSDK_URLS = {"px4": "mavsdk+udpin://0.0.0.0:14540", "ardupilot": "mavsdk+tcpout://127.0.0.1:5760"}
+
+
+def fly_argv(ap_cls: type[Autopilot], mission: Path, log_dir: Path, level: str = "attitude",
+             backend: str = "pymavlink", controller: str = "asmc",
+             extra: list[str] | None = None) -> list[str]:
+    """The `asmc-offboard fly` command line that flies `mission` on this autopilot's SITL."""
+    url = MAVSDK_URLS[ap_cls.name] if backend == "mavsdk" else ap_cls.url
+    argv = [sys.executable, "-m", "asmc_offboard.cli", "fly", str(mission), "--connect", url,
+            "--autopilot", ap_cls.name, "--level", level, "--controller", controller,
+            "--log", str(log_dir), "--quiet", "--connect-timeout", "60", *(extra or [])]
+    if ap_cls is ArduPilotSitl:
+        argv.append("--set-guid-options")  # ArduPilot SITL boots with GUID_OPTIONS = 0
+    return argv
 
 
 def main(argv: list[str]) -> int:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sitl_autopilots import ArduPilotSitl, Autopilot, Px4Sitl
+from sitl_autopilots import ArduPilotSitl, Autopilot, Px4Sitl, fly_argv
 
 from asmc_offboard.flightlog import (
     PHASE_CODES,
@@ -52,16 +52,8 @@ def fly(ap_cls: type[Autopilot], mission: str, log_dir: Path, level: str = "atti
 
     Returns (exit code, flight-log columns, meta.json, the CLI's stdout + stderr)."""
     _need(ap_cls)
-    url = ap_cls.url
-    if backend == "mavsdk":
-        url = "mavsdk+" + {"px4": "udpin://0.0.0.0:14540",
-                           "ardupilot": "tcpout://127.0.0.1:5760"}[ap_cls.name]
-    argv = [sys.executable, "-m", "asmc_offboard.cli", "fly", str(MISSIONS / f"{mission}.yaml"),
-            "--connect", url, "--autopilot", ap_cls.name, "--level", level,
-            "--controller", controller, "--log", str(log_dir), "--quiet",
-            "--connect-timeout", "60", *(extra or [])]
-    if ap_cls is ArduPilotSitl:
-        argv.append("--set-guid-options")
+    argv = fly_argv(ap_cls, MISSIONS / f"{mission}.yaml", log_dir, level, backend, controller,
+                    extra)
     with ap_cls(log_path=log_dir.parent / f"{ap_cls.name}-{log_dir.name}.log"):
         proc = subprocess.run(argv, check=False, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s,
                               stdin=subprocess.DEVNULL)
