@@ -4,136 +4,13 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import math
 import time
-from collections.abc import Sequence
+
+from fakes import FakeLink
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
-from asmc_offboard.link.base import CommandAck, Link, LinkStats, Telemetry
-from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
-
-
-class FakeLink(Link):
-    """Telemetry every `period_s` of wall time, vehicle clock advancing `vehicle_dt_s` a sample.
-
-    Knobs: `arm_rejections` (arm answered TEMPORARILY_REJECTED that many times), `params`,
-    `silent_after` (stop all telemetry and heartbeats after that many samples: a link cut),
-    `disarm_on_land` (LAND disarms the vehicle a few samples later).
-    """
-
-    def __init__(self, autopilot: AutopilotKind = AutopilotKind.PX4, *, period_s: float = 0.002,
-                 vehicle_dt_s: float = 0.01, arm_rejections: int = 0,
-                 params: dict[str, float] | None = None, silent_after: int | None = None,
-                 reject_modes: Sequence[FlightMode] = ()) -> None:
-        self.url = "fake:"
-        self.autopilot = autopilot
-        self.target_system, self.target_component = 1, 1
-        self.period_s, self.vehicle_dt_s = period_s, vehicle_dt_s
-        self.arm_rejections = arm_rejections
-        self.params = dict(params or {"MPC_THR_HOVER": 0.5, "MOT_THST_HOVER": 0.39,
-                                      "GUID_OPTIONS": 8})
-        self.silent_after = silent_after
-        self.reject_modes = set(reject_modes)
-        self.calls: list[tuple] = []  # (name, args..., time_boot_s at the call)
-        self.mode = FlightMode.POSITION
-        self.armed = False
-        self.healthy = True
-        self.samples = 0
-        self.time_boot_s = 0.0
-        self._last_rx = time.monotonic()
-        self._land_countdown: int | None = None
-        self.closed = False
-
-    def _tel(self) -> Telemetry:
-        return Telemetry(self.time_boot_s, self.time_boot_s, self.time_boot_s, self._last_rx,
-                         (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                         (0.0, 0.0, 0.0), self.armed, self.mode, 0, LandedState.ON_GROUND,
-                         self.samples)
-
-    def latest_telemetry(self) -> Telemetry | None:
-        return self._tel() if self.samples else None
-
-    async def next_telemetry(self, timeout_s: float) -> Telemetry:
-        if self.silent_after is not None and self.samples >= self.silent_after:
-            await asyncio.sleep(timeout_s)
-            raise LinkTimeout(f"no telemetry within {timeout_s} s")
-        await asyncio.sleep(self.period_s)
-        self.samples += 1
-        self.time_boot_s += self.vehicle_dt_s
-        self._last_rx = time.monotonic()
-        if self._land_countdown is not None:
-            self._land_countdown -= 1
-            if self._land_countdown <= 0:
-                self.armed = False
-        return self._tel()
-
-    def telemetry_age_s(self) -> float:
-        return time.monotonic() - self._last_rx
-
-    def heartbeat_age_s(self) -> float:
-        return self.telemetry_age_s()
-
-    def stats(self) -> LinkStats:
-        return LinkStats(self.samples, 0, 0, len(self.calls), 100.0, self.heartbeat_age_s(),
-                         self.telemetry_age_s(), self.samples)
-
-    async def request_message_interval(self, message, rate_hz, timeout_s=3.0) -> None:
-        self.calls.append(("interval", message, rate_hz, self.time_boot_s))
-
-    def set_healthy(self, healthy: bool) -> None:
-        self.healthy = healthy
-        self.calls.append(("healthy", healthy, self.time_boot_s))
-
-    async def get_param(self, name, timeout_s=3.0):
-        self.calls.append(("get_param", name, self.time_boot_s))
-        if name not in self.params:   # a real autopilot does not answer for a missing name
-            raise LinkTimeout(f"no PARAM_VALUE for {name}")
-        return self.params[name]
-
-    async def set_param(self, name, value, timeout_s=3.0):
-        self.calls.append(("set_param", name, value, self.time_boot_s))
-        self.params[name] = value
-        return value
-
-    async def command_long(self, command, params=(), timeout_s=3.0) -> CommandAck:
-        self.calls.append(("command_long", command, tuple(params), self.time_boot_s))
-        return CommandAck(command, 0, "MAV_RESULT_ACCEPTED")
-
-    def _silent(self) -> bool:
-        return self.silent_after is not None and self.samples >= self.silent_after
-
-    async def set_mode(self, mode, timeout_s=3.0, confirm=True) -> None:
-        self.calls.append(("set_mode", mode, self.time_boot_s))
-        if self._silent():
-            await asyncio.sleep(timeout_s)
-            raise LinkTimeout(f"no ack for DO_SET_MODE within {timeout_s} s")
-        if mode in self.reject_modes:
-            raise CommandRejected(f"DO_SET_MODE {mode.value} rejected")
-        self.mode = mode
-        if mode is FlightMode.LAND and self.armed:
-            self._land_countdown = 5
-
-    async def arm(self, timeout_s=3.0) -> None:
-        self.calls.append(("arm", self.time_boot_s))
-        if self.arm_rejections > 0:
-            self.arm_rejections -= 1
-            raise CommandRejected("arm: MAV_RESULT_TEMPORARILY_REJECTED")
-        self.armed = True
-
-    async def disarm(self, timeout_s=3.0, force=False) -> None:
-        self.calls.append(("disarm", self.time_boot_s))
-        self.armed = False
-
-    async def send_attitude_target(self, q_enu_flu, thrust_norm) -> None:
-        self.calls.append(("attitude", tuple(q_enu_flu), thrust_norm, self.time_boot_s))
-
-    async def send_rates_target(self, rates_flu_rad_s, thrust_norm) -> None:
-        self.calls.append(("rates", tuple(rates_flu_rad_s), thrust_norm, self.time_boot_s))
-
-    async def close(self) -> None:
-        self.closed = True
-
-    def names(self) -> list[str]:
-        return [c[0] for c in self.calls]
+from asmc_offboard.link.modes import AutopilotKind, FlightMode
 
 
 # ----------------------------------------------------------------------------- tests
@@ -231,9 +108,13 @@ async def test_that_a_safety_breach_ends_offboard_into_hold_without_sending_the_
     link = FakeLink(AutopilotKind.PX4)
     s = await fly(link, ScriptedPilot(steps=100, breach_at=7))
     assert s.result.reason is ExitReason.SAFETY_BREACH
-    assert "geofence" in s.result.detail
+    assert s.result.detail == "geofence: x = 6.00 m outside [-5, 5] m"
     assert link.mode is FlightMode.HOLD and s.result.handback_mode is FlightMode.HOLD
     assert sum(1 for c in link.calls if c[0] == "attitude" and c[2] == 0.42) == 6
+    # HOLD asked once and confirmed; the heartbeat stays on (the controller is healthy)
+    assert [(c[1], c[4]) for c in link.mode_requests()[1:]] == [(FlightMode.HOLD, True)]
+    assert s.result.handback_ok and "healthy" not in link.names()
+    assert link.armed          # HOLD does not wait for (or cause) a disarm
 
 
 async def test_that_a_link_cut_is_detected_within_the_stale_timeout_and_stops_streaming():
@@ -242,12 +123,65 @@ async def test_that_a_link_cut_is_detected_within_the_stale_timeout_and_stops_st
                                                                   link.samples) if n == 50 else None)
     s = await fly(link, pilot)
     assert s.result.reason is ExitReason.LINK_LOST
+    # lower bound: stale_after_s = 0.2 (a wait can only be longer); the upper bound is the wall
+    # time of one more timed-out wait on a loaded machine (measured 0.20-0.21 s idle)
     assert 0.2 <= s.result.detect_latency_s < 1.0
     assert link.healthy is False  # companion heartbeat stopped
+    assert [c for c in link.calls if c[0] == "healthy"] == [("healthy", False, link.time_boot_s)]
     cut = next(i for i, c in enumerate(link.calls) if c[0] == "healthy")
     assert "attitude" not in [c[0] for c in link.calls[cut:]]  # no stale setpoints afterwards
-    assert s.result.handback_ok is False  # the LAND request could not get through
+    # LAND was asked for exactly once, best-effort: unconfirmed, with the short timeout
+    handback = link.mode_requests()[1:]                  # [0] is the OFFBOARD request
+    assert [(c[1], c[3], c[4]) for c in handback] == [(FlightMode.LAND, 0.5, False)]
+    assert s.result.handback_mode is FlightMode.LAND
+    assert s.result.handback_ok is False                 # the request could not get through...
+    assert any(n.startswith("hand-back to land failed") for n in s.result.notes)  # ...and says so
+    assert "disarm" not in link.names()
 
+
+async def test_that_stale_telemetry_with_a_live_heartbeat_hands_back_into_hold_once():
+    # position/attitude stop after 60 flight cycles, the HEARTBEAT goes on: the vehicle is there but the
+    # controller is blind -> HOLD (the autopilot holds on its own estimate), not LAND
+    link = FakeLink(AutopilotKind.PX4)
+    pilot = ScriptedPilot(steps=10_000, on_step=lambda n: setattr(
+        link, "telemetry_silent_after", link.samples) if n == 60 else None)
+    s = await fly(link, pilot)
+    assert s.result.reason is ExitReason.STALE_TELEMETRY
+    assert "heartbeat alive" in s.result.detail
+    assert pilot.n == 60
+    assert 0.2 <= s.result.detect_latency_s < 1.0
+    handback = link.mode_requests()[1:]
+    assert [(c[1], c[3], c[4]) for c in handback] == [(FlightMode.HOLD, 0.5, False)]
+    assert s.result.handback_mode is FlightMode.HOLD and s.result.handback_ok
+    assert link.mode is FlightMode.HOLD and link.healthy is False
+    cut = next(i for i, c in enumerate(link.calls) if c[0] == "healthy")
+    assert "attitude" not in [c[0] for c in link.calls[cut:]]
+
+
+async def test_that_hover_setpoints_stream_until_the_hand_back_mode_is_confirmed():
+    # the autopilot confirms LAND 0.3 s of wall time after the request: until then the session
+    # must keep a level hover setpoint streaming (else PX4's offboard-loss failsafe races it)
+    link = FakeLink(AutopilotKind.PX4, mode_confirm_delay_s=0.3)
+    s = await fly(link, ScriptedPilot(steps=20))
+    assert s.result.reason is ExitReason.FINISHED and s.result.handback_ok
+    req = max(i for i, c in enumerate(link.calls) if c[0] == "set_mode")
+    done = max(i for i, c in enumerate(link.calls) if c[0] == "set_mode_done")
+    assert link.calls[req][1] is FlightMode.LAND and link.calls[done][1] is FlightMode.LAND
+    during = [c for c in link.calls[req:done] if c[0] == "attitude"]
+    # 0.3 s at one sample per 2 ms is up to 150 samples; a loaded machine gets fewer, never < 5
+    assert len(during) >= 5
+    assert all(c[1] == Q_LEVEL and c[2] == 0.5 for c in during)   # level, MPC_THR_HOVER
+    assert "attitude" not in [c[0] for c in link.calls[done:]]      # stopped once confirmed
+    # the vehicle clock advanced while waiting: setpoints answered fresh samples
+    assert during[-1][3] > during[0][3]
+
+
+async def test_that_a_mode_confirmed_late_while_engaging_still_arms_after_it():
+    link = FakeLink(AutopilotKind.PX4, mode_confirm_delay_s=0.2)
+    s = await fly(link, ScriptedPilot(steps=5))
+    names = link.names()
+    assert names.index("set_mode_done") < names.index("arm")
+    assert s.result.reason is ExitReason.FINISHED
 
 async def test_that_an_exception_in_the_controller_lands_and_closes_the_log(tmp_path):
     link = FakeLink(AutopilotKind.PX4)
@@ -271,6 +205,47 @@ async def test_that_interrupt_lands():
         await session.fly(pilot)
     assert session.result.reason is ExitReason.INTERRUPTED
     assert link.mode is FlightMode.LAND and pilot.n == 30
+    assert [(c[1], c[4]) for c in link.mode_requests()] == [(FlightMode.OFFBOARD, True),
+                                                           (FlightMode.LAND, True)]
+    assert not link.armed and session.result.handback_ok      # waited until it disarmed
+
+
+async def test_that_one_ctrl_c_waits_for_the_landing_until_the_land_timeout():
+    # LAND never disarms here: a single Ctrl-C must keep waiting for the whole land_timeout_s
+    link = FakeLink(AutopilotKind.PX4, land_disarms=False)
+    holder = {}
+    pilot = ScriptedPilot(steps=10_000, on_step=lambda n: holder["s"].interrupt() if n == 10 else None)
+    session = OffboardSession(link, OPTS, None)         # land_timeout_s = 1.0
+    holder["s"] = session
+    async with session:
+        await session.fly(pilot)
+        t0 = time.monotonic()
+    waited = time.monotonic() - t0
+    assert waited >= 1.0            # a lower bound: load only lengthens it
+    assert any("still armed 1 s after LAND" in n for n in session.result.notes)
+
+
+async def test_that_a_second_ctrl_c_cuts_the_landing_wait_short():
+    link = FakeLink(AutopilotKind.PX4, land_disarms=False)
+    holder = {}
+    opts = dataclasses.replace(OPTS, land_timeout_s=60.0)
+
+    def second_ctrl_c(mode):
+        if mode is FlightMode.LAND:    # while handing back: the user presses Ctrl-C again
+            asyncio.get_running_loop().call_soon(holder["s"].interrupt)
+
+    link.on_set_mode = second_ctrl_c
+    pilot = ScriptedPilot(steps=10_000, on_step=lambda n: holder["s"].interrupt() if n == 10 else None)
+    session = OffboardSession(link, opts, None)
+    holder["s"] = session
+    async with session:
+        await session.fly(pilot)
+        t0 = time.monotonic()
+    waited = time.monotonic() - t0
+    # without the second Ctrl-C this waits 60 s; with it, one telemetry wait (<= 1 s) at most
+    assert waited < 20.0
+    assert session.result.reason is ExitReason.INTERRUPTED
+    assert link.mode is FlightMode.LAND and link.armed      # the autopilot is still landing it
 
 
 async def test_that_ardupilot_without_guid_options_bit_3_is_refused_with_a_clear_message():
@@ -291,16 +266,17 @@ async def test_that_ardupilot_guid_options_is_set_when_allowed_and_guided_is_use
 
 async def test_that_a_rejected_mode_request_never_arms():
     link = FakeLink(AutopilotKind.PX4, reject_modes=[FlightMode.OFFBOARD])
-    with pytest.raises(Exception, match="rejected"):
+    with pytest.raises(CommandRejected, match="rejected") as info:
         await fly(link, ScriptedPilot())
+    assert info.value.result == 2                        # the ack's MAV_RESULT, carried through
     assert "arm" not in link.names()
-    assert link.mode is not FlightMode.LAND  # never armed: nothing to hand back
+    assert [c[1] for c in link.mode_requests()] == [FlightMode.OFFBOARD]  # no hand-back asked
 
 
 async def test_that_ctrl_c_while_streaming_never_changes_mode_or_arms():
     link = FakeLink(AutopilotKind.PX4)
     session = OffboardSession(link, OPTS, None)
-    asyncio.get_running_loop().call_later(0.05, session.interrupt)
+    link.on_sample = lambda n: session.interrupt() if n == 20 else None   # of the 100 needed
     with pytest.raises(SessionInterrupted, match="streaming"):
         async with session:
             await session.fly(ScriptedPilot())
@@ -308,15 +284,26 @@ async def test_that_ctrl_c_while_streaming_never_changes_mode_or_arms():
     assert "set_mode" not in link.names() and "arm" not in link.names() and not link.armed
 
 
+class CtrlCOnArmLink(FakeLink):
+    """Ctrl-C arrives while the 3rd (rejected) arm attempt is answered."""
+
+    session: OffboardSession | None = None
+
+    async def arm(self, timeout_s=3.0) -> None:
+        if self.names().count("arm") == 2 and self.session is not None:
+            self.session.interrupt()
+        await super().arm(timeout_s)
+
+
 async def test_that_ctrl_c_during_arm_retries_stops_retrying():
-    link = FakeLink(AutopilotKind.PX4, arm_rejections=50)
+    link = CtrlCOnArmLink(AutopilotKind.PX4, arm_rejections=50)
     session = OffboardSession(link, OPTS, None)
-    asyncio.get_running_loop().call_later(0.6, session.interrupt)
+    link.session = session
     with pytest.raises(SessionInterrupted, match="arming"):
         async with session:
             await session.fly(ScriptedPilot())
     attempts = link.names().count("arm")
-    assert 1 <= attempts < 10 and not link.armed
+    assert attempts == 3 and not link.armed
     assert session.result.reason is ExitReason.INTERRUPTED
 
 
@@ -327,6 +314,36 @@ async def test_that_telemetry_going_stale_while_streaming_never_arms():
         async with session:
             await session.fly(ScriptedPilot())
     assert "arm" not in link.names() and not link.armed
+    assert "set_mode" not in link.names()
+
+
+async def test_that_stale_telemetry_with_a_live_heartbeat_while_streaming_never_arms():
+    link = FakeLink(AutopilotKind.PX4, telemetry_silent_after=30)
+    session = OffboardSession(link, OPTS, None)
+    with pytest.raises(LinkTimeout, match="stale"):
+        async with session:
+            await session.fly(ScriptedPilot())
+    assert "arm" not in link.names() and "set_mode" not in link.names()
+
+
+@pytest.mark.parametrize("autopilot, name", [(AutopilotKind.PX4, "MPC_THR_HOVER"),
+                                             (AutopilotKind.ARDUPILOT, "MOT_THST_HOVER")])
+@pytest.mark.parametrize("value", [0.0, 1.0, -0.2, 1.5, math.nan, math.inf])
+async def test_that_a_hover_thrust_outside_0_1_is_refused_before_anything_is_asked(
+        autopilot, name, value):
+    link = FakeLink(autopilot, params={name: value, "GUID_OPTIONS": 8})
+    with pytest.raises(ConfigError, match=rf"{name}.*hover thrust must be in \(0, 1\)"):
+        await fly(link, ScriptedPilot())
+    assert "arm" not in link.names() and "set_mode" not in link.names()
+    assert "attitude" not in link.names()
+
+
+@pytest.mark.parametrize("value", [0.001, 0.999])
+async def test_that_a_hover_thrust_just_inside_0_1_is_accepted(value):
+    link = FakeLink(AutopilotKind.PX4, params={"MPC_THR_HOVER": value})
+    pilot = ScriptedPilot(steps=3)
+    s = await fly(link, pilot)
+    assert s.result.reason is ExitReason.FINISHED and pilot.began_with[1] == value
 
 
 class DenyingLink(FakeLink):
