@@ -201,7 +201,8 @@ class SimLink(Link):
     `frame_offset`: the reported local position is the vehicle's plus this (an autopilot's local
     origin is where its estimator started, not where the vehicle stands). `tamper(tel)`: returns
     the telemetry to report instead (a sensor or estimator fault). `silent_after_s`: after that
-    much simulated time nothing arrives any more (heartbeat included). `land_disarms`: LAND
+    much simulated time nothing arrives any more (heartbeat included, unless `heartbeat_lives`:
+    then only position/attitude stop). `land_disarms`: LAND
     descends and disarms on the ground; False: it never disarms. `on_sample(n)`: called with
     each sample index.
     """
@@ -209,8 +210,8 @@ class SimLink(Link):
     def __init__(self, hover: float = 0.5, profile: PlantProfile | None = None,
                  rate_hz: float = 100.0, *, frame_offset=(0.0, 0.0, 0.0),
                  tamper: Callable[[Telemetry], Telemetry] | None = None,
-                 silent_after_s: float | None = None, land_disarms: bool = True,
-                 on_sample: Callable[[int], None] | None = None) -> None:
+                 silent_after_s: float | None = None, heartbeat_lives: bool = False,
+                 land_disarms: bool = True, on_sample: Callable[[int], None] | None = None) -> None:
         self.url, self.autopilot = "sim:", AutopilotKind.PX4
         self.target_system = self.target_component = 1
         self.vehicle = load_vehicle()
@@ -218,6 +219,7 @@ class SimLink(Link):
         self.hover, self.period = hover, 1.0 / rate_hz
         self.frame_offset = np.asarray(frame_offset, dtype=float)
         self.tamper, self.silent_after_s = tamper, silent_after_s
+        self.heartbeat_lives = heartbeat_lives
         self.land_disarms, self.on_sample = land_disarms, on_sample
         self.mode, self.armed, self.n = FlightMode.POSITION, False, 0
         self.modes: list[FlightMode] = []
@@ -272,7 +274,7 @@ class SimLink(Link):
         return time.monotonic() - self._rx
 
     def heartbeat_age_s(self):
-        if self._silent_since is not None:
+        if self._silent_since is not None and not self.heartbeat_lives:
             return time.monotonic() - self._silent_since
         return 0.05
 
@@ -296,7 +298,7 @@ class SimLink(Link):
 
     async def set_mode(self, mode, timeout_s=3.0, confirm=True):
         self.mode_requests.append((mode, timeout_s, confirm))
-        if self._silent():
+        if self._silent() and not self.heartbeat_lives:
             await asyncio.sleep(min(timeout_s, 0.5))
             raise LinkTimeout(f"no ack for DO_SET_MODE within {timeout_s} s")
         self.mode = mode

@@ -7,116 +7,19 @@ flights against the mock vehicle in tests/test_offboard_e2e.py.
 
 from __future__ import annotations
 
-import asyncio
 import time
 
 import numpy as np
 import pytest
+from fakes import SimLink
 
-from asmc_offboard.config import load_vehicle
 from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
-from asmc_offboard.frames import quat_to_euler
-from asmc_offboard.link.base import CommandAck, Link, LinkStats, Telemetry
+from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
 from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
 from asmc_offboard.profiles import AxisDisturbance, PlantProfile
 from asmc_offboard.session import CommandLevel, ExitReason
-from asmc_offboard.vehicle_sim import VehicleSim
-
-
-class SimLink(Link):
-    """VehicleSim behind the Link interface: telemetry at `rate_hz` of simulated time, each
-    next_telemetry() advances the physics one period with the last setpoint held. Thrust maps
-    to newtons through the hover parameter and the *nominal* mass, as a real autopilot does."""
-
-    def __init__(self, hover: float = 0.5, profile: PlantProfile | None = None,
-                 rate_hz: float = 100.0) -> None:
-        self.url, self.autopilot = "sim:", AutopilotKind.PX4
-        self.target_system = self.target_component = 1
-        self.vehicle = load_vehicle()
-        self.sim = VehicleSim(self.vehicle, profile=profile)
-        self.hover, self.period = hover, 1.0 / rate_hz
-        self.mode, self.armed, self.n = FlightMode.POSITION, False, 0
-        self.modes: list[FlightMode] = []
-        self._rx = time.monotonic()
-
-    def _tel(self) -> Telemetry:
-        st = self.sim.state()
-        from asmc_offboard.frames import euler_to_quat
-        q = tuple(float(v) for v in euler_to_quat(st.euler_rad))
-        return Telemetry(st.t_s, st.t_s, st.t_s, self._rx, tuple(st.pos_enu_m),
-                         tuple(st.vel_enu_m_s), q, tuple(st.euler_rad),
-                         tuple(st.body_rates_flu_rad_s), self.armed, self.mode, 0,
-                         LandedState.ON_GROUND if st.on_ground else LandedState.IN_AIR, self.n)
-
-    def latest_telemetry(self):
-        return self._tel() if self.n else None
-
-    async def next_telemetry(self, timeout_s):
-        await asyncio.sleep(0)
-        self.sim.advance(self.period)
-        self.n += 1
-        self._rx = time.monotonic()
-        if self.mode is FlightMode.LAND:  # the autopilot's land: descend, disarm on the ground
-            st = self.sim.state()
-            self.sim.command_position((st.pos_enu_m[0], st.pos_enu_m[1], -1.0))
-            if st.on_ground:
-                self.armed = False
-                self.sim.command_motors_off()
-        elif self.mode is FlightMode.HOLD:
-            st = self.sim.state()
-            self.sim.command_position(st.pos_enu_m)
-        return self._tel()
-
-    def telemetry_age_s(self):
-        return time.monotonic() - self._rx
-
-    def heartbeat_age_s(self):
-        return self.telemetry_age_s()
-
-    def stats(self):
-        return LinkStats(self.n, 0, 0, self.n, 100.0, 0.0, 0.0, self.n)
-
-    async def request_message_interval(self, message, rate_hz, timeout_s=3.0):
-        return None
-
-    def set_healthy(self, healthy):
-        return None
-
-    async def get_param(self, name, timeout_s=3.0):
-        return {"MPC_THR_HOVER": self.hover}[name]
-
-    async def set_param(self, name, value, timeout_s=3.0):
-        return value
-
-    async def command_long(self, command, params=(), timeout_s=3.0):
-        return CommandAck(command, 0, "MAV_RESULT_ACCEPTED")
-
-    async def set_mode(self, mode, timeout_s=3.0, confirm=True):
-        self.mode = mode
-        self.modes.append(mode)
-
-    async def arm(self, timeout_s=3.0):
-        self.armed = True
-
-    async def disarm(self, timeout_s=3.0, force=False):
-        self.armed = False
-
-    def _thrust_n(self, thrust_norm):
-        return thrust_norm / self.hover * self.vehicle.mass_kg * self.vehicle.g_m_s2
-
-    async def send_attitude_target(self, q_enu_flu, thrust_norm):
-        if self.armed and self.mode is FlightMode.OFFBOARD:
-            r, p, y = quat_to_euler(q_enu_flu)
-            self.sim.command_attitude(r, p, y, self._thrust_n(thrust_norm))
-
-    async def send_rates_target(self, rates_flu_rad_s, thrust_norm):
-        if self.armed and self.mode is FlightMode.OFFBOARD:
-            self.sim.command_body_rates(rates_flu_rad_s, self._thrust_n(thrust_norm))
-
-    async def close(self):
-        return None
 
 
 CIRCLE = {"safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 6]}},
@@ -134,6 +37,12 @@ def steady_rmse(data):
     return position_rmse_m(data, steady_state_mask(data, settle_s=4.0, trim_end_s=2.0))
 
 
+# Steady-state RMSE bounds: 3x the value measured on 2026-12-15 with the default configs (the
+# loop is driven by simulated time only, so the value is the same every run): attitude 0.00106 m,
+# rates 0.00346 m (0.00355 m from the north-facing start), payload 0.03542 m.
+RMSE_BOUND_M = {CommandLevel.ATTITUDE: 3 * 0.00106, CommandLevel.RATES: 3 * 0.00355}
+
+
 @pytest.mark.parametrize("level", [CommandLevel.ATTITUDE, CommandLevel.RATES])
 async def test_that_the_rising_circle_is_tracked_in_closed_loop(tmp_path, level):
     link = SimLink(hover=0.5)
@@ -142,10 +51,10 @@ async def test_that_the_rising_circle_is_tracked_in_closed_loop(tmp_path, level)
                                       handle_signals=False)
     data, meta = read_flight_log(tmp_path / "log")
     rmse = steady_rmse(data)
-    print(f"{level.value}: steady-state RMSE {rmse:.4f} m over {len(data['t_boot_s'])} cycles")
+    print(f"{level.value}: steady-state RMSE {rmse:.5f} m over {len(data['t_boot_s'])} cycles")
     assert result.reason is ExitReason.FINISHED and meta["exit_reason"] == "finished"
     assert link.modes == [FlightMode.OFFBOARD, FlightMode.LAND] and not link.armed
-    assert rmse < 0.05
+    assert rmse < RMSE_BOUND_M[level]
     # dt came from the vehicle clock: 100 Hz telemetry
     assert np.median(data["dt_s"]) == pytest.approx(0.01, abs=1e-6)
     if level is CommandLevel.RATES:
@@ -163,9 +72,9 @@ async def test_that_a_payload_and_wrong_hover_parameter_are_absorbed(tmp_path):
                                   handle_signals=False)
     data, _ = read_flight_log(tmp_path / "log")
     rmse = steady_rmse(data)
-    print(f"payload: steady-state RMSE {rmse:.4f} m")
+    print(f"payload: steady-state RMSE {rmse:.5f} m")
     assert result.reason is ExitReason.FINISHED
-    assert rmse < 0.10
+    assert rmse < 3 * 0.03542
 
 
 async def test_that_a_geofence_breach_ends_in_hold(tmp_path):
@@ -193,9 +102,9 @@ async def test_that_a_vehicle_facing_north_tracks_a_mission_flown_facing_east(tm
                                   tmp_path / "log", handle_signals=False)
     data, _ = read_flight_log(tmp_path / "log")
     rmse = steady_rmse(data)
-    print(f"{level.value}, initial yaw 90°: steady-state RMSE {rmse:.4f} m")
+    print(f"{level.value}, initial yaw 90°: steady-state RMSE {rmse:.5f} m")
     assert result.reason is ExitReason.FINISHED
-    assert rmse < 0.05
+    assert rmse < RMSE_BOUND_M[level]
     assert abs(data["yaw_rad"][-1]) < 0.05        # turned to the mission's yaw
 
 
@@ -236,3 +145,117 @@ def test_that_a_stopped_vehicle_clock_ends_the_flight_instead_of_repeating_forev
         assert pilot.step(tel(5.02), 0.0) is first          # re-sent sample: same setpoint
     with pytest.raises(LinkTimeout, match="vehicle clock has not advanced"):
         pilot.step(tel(1.0), 0.0)                            # a reboot: the clock went back
+
+
+# ----------------------------------------------------------------------------- anti-windup
+
+def _hover_pilot(thrust_max_norm: float):
+    import dataclasses
+
+    from asmc_offboard.core import layout as L
+    from asmc_offboard.offboard import AsmcPilot
+    hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
+                          {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
+    cfg = dataclasses.replace(OFFBOARD, thrust_max_norm=thrust_max_norm)
+    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, cfg)
+
+    def tel(t, z):
+        return Telemetry(t, t, t, time.monotonic(), (0.0, 0.0, z), (0.0, 0.0, 0.0),
+                         (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), True,
+                         FlightMode.OFFBOARD, 0, LandedState.IN_AIR, 1)
+
+    def integrators():
+        ch = pilot.outer._cs[L.CS_CH:L.CS_CH + 9].reshape(3, 3)
+        return ch[:, 0].copy(), ch[:, 1].copy()          # ∫e and Γ̂ of x, y, z
+    pilot.begin(tel(0.0, 0.0), 0.5)
+    return pilot, tel, integrators
+
+
+@pytest.mark.parametrize("thrust_max, holds", [(0.55, True), (1.0, False)])
+def test_that_thrust_saturation_holds_the_outer_integrators(thrust_max, holds):
+    # 1.5 m below the hold reference: the z channel asks for more than 0.55 of thrust
+    pilot, tel, integrators = _hover_pilot(thrust_max)
+    first = pilot.step(tel(10.0, -0.5), 0.0)
+    assert (first.setpoint.thrust_norm == pytest.approx(0.55)) is holds
+    ie0, g0 = integrators()
+    pilot.step(tel(10.01, -0.5), 0.0)
+    ie1, g1 = integrators()
+    if holds:   # saturated last cycle: ∫e and Γ̂ of every channel held this cycle
+        np.testing.assert_array_equal(ie1, ie0)
+        np.testing.assert_array_equal(g1, g0)
+    else:       # not saturated: the z integral moves by e dt = -1.5 m * 0.01 s
+        assert ie1[2] - ie0[2] == pytest.approx(-1.5 * 0.01, rel=1e-9)
+        assert g1[2] != g0[2]
+
+
+# ----------------------------------------------------------------------------- signals
+
+HOVER_SHORT = {"segments": [{"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 0.5},
+                            {"kind": "hold", "duration_s": 30.0},
+                            {"kind": "land", "speed_m_s": 0.5}]}
+
+
+def _send_at(n_at: int, sig, holder: dict):
+    import os
+
+    def on_sample(n):
+        if n in n_at if isinstance(n_at, tuple) else n == n_at:
+            holder.setdefault("sent", []).append(n)
+            os.kill(os.getpid(), sig)
+    return on_sample
+
+
+class _SignalGuard:
+    """A Python-level handler while the test runs, so a signal the session failed to catch is a
+    test failure, not the death of the test process; the previous handler is put back after."""
+
+    def __init__(self, sig):
+        import signal
+        self.sig, self.caught = sig, 0
+        self._old = signal.signal(sig, self._handler)
+
+    def _handler(self, *_):
+        self.caught += 1
+
+    def restore(self):
+        import signal
+        signal.signal(self.sig, self._old)
+
+
+async def test_that_sigterm_in_flight_lands_and_waits_for_the_disarm(tmp_path):
+    import signal
+    holder: dict = {}
+    link = SimLink(on_sample=_send_at(600, signal.SIGTERM, holder))   # 6 s: in the hold
+    guard = _SignalGuard(signal.SIGTERM)
+    try:
+        result, _ = await fly_mission(link, compile_mission(HOVER_SHORT, "inline"),
+                                      CommandLevel.ATTITUDE, OFFBOARD, tmp_path / "log")
+    finally:
+        guard.restore()
+    _, meta = read_flight_log(tmp_path / "log")
+    assert holder["sent"] == [600] and guard.caught == 0     # the session's handler took it
+    assert result.reason is ExitReason.INTERRUPTED and meta["exit_reason"] == "interrupted"
+    assert link.modes == [FlightMode.OFFBOARD, FlightMode.LAND] and not link.armed
+    assert result.handback_ok and not result.notes
+    assert link.sim.state().on_ground
+
+
+async def test_that_a_second_sigint_stops_waiting_for_a_landing_that_never_disarms(tmp_path):
+    import signal
+    holder: dict = {}
+    # LAND never disarms; the first Ctrl-C at 6 s, the second 0.5 s of vehicle time later
+    link = SimLink(land_disarms=False, on_sample=_send_at((600, 650), signal.SIGINT, holder))
+    opts = load_offboard(status_period_s=0.0, stream_before_s=1.0, land_timeout_s=120.0)
+    guard = _SignalGuard(signal.SIGINT)
+    t0 = time.monotonic()
+    try:
+        result, _ = await fly_mission(link, compile_mission(HOVER_SHORT, "inline"),
+                                      CommandLevel.ATTITUDE, opts, tmp_path / "log")
+    finally:
+        guard.restore()
+    assert holder["sent"] == [600, 650] and guard.caught == 0
+    assert result.reason is ExitReason.INTERRUPTED
+    assert link.modes == [FlightMode.OFFBOARD, FlightMode.LAND] and link.armed
+    assert any("still armed" in n for n in result.notes)
+    # the land wait was 120 s; the second Ctrl-C ended it (the whole flight took ~1-2 s idle)
+    assert time.monotonic() - t0 < 60.0
