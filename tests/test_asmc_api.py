@@ -63,7 +63,9 @@ def fly_circle(level: str, seconds: float = 20.0) -> float:
 
 @pytest.mark.parametrize("level", ["attitude", "torque"])
 def test_that_outer_and_inner_asmc_objects_fly_the_rising_circle(level):
-    assert fly_circle(level) < 0.05
+    # measured 2026-12-15: 0.000651 m on both levels (the vehicle's own inner loop is the same
+    # InnerAsmc at 1 kHz, and the run is deterministic); bound 3x that
+    assert fly_circle(level) < 3 * 0.000651
 
 
 def test_that_inner_asmc_tracks_a_roll_step_through_its_filter():

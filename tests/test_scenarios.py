@@ -28,18 +28,28 @@ def flights():
     return out
 
 
+# Measured on 2026-12-15 with the default configs (deterministic: fixed step, no noise):
+# A: ss RMSE 0.000206 m, overshoot 0.0 / 0.0 / 0.0 %, 2 % settling 5.97 / 5.97 / 2.908 s;
+# B: ss RMSE 0.000603 m; C: ss RMSE 0.03802 m. Bounds: 3x these (SPEC §4's 10 % / 8 s / 5 cm are
+# kept where they are tighter).
+MEASURED_SS_RMSE_M = {"A": 0.000206, "B": 0.000603, "C": 0.03802}
+MEASURED_SETTLING_S = {"x": 5.97, "y": 5.97, "z": 2.908}
+
+
 def test_that_scenario_a_reaches_the_setpoint_within_bounds(flights):
     res, m = flights["A", "asmc"]
     np.testing.assert_allclose(res.state[-1, 0:3], [1.0, 1.0, 2.0], atol=1e-3)
+    assert m.ss_rmse_3d_m <= 3 * MEASURED_SS_RMSE_M["A"]
     for axis in "xyz":
-        assert m.axes[axis].overshoot_pct <= 10.0
-        assert m.axes[axis].settling_time_s <= 8.0
+        assert m.axes[axis].overshoot_pct <= 0.5             # measured 0.0 %
+        # settling within ±10 % of the measured time: slower and faster are both a change
+        assert m.axes[axis].settling_time_s == pytest.approx(MEASURED_SETTLING_S[axis], rel=0.1)
 
 
 @pytest.mark.parametrize("name", ["B", "C"])
-def test_that_asmc_tracks_b_and_c_within_5_cm(flights, name):
+def test_that_asmc_tracks_b_and_c_near_the_measured_rmse(flights, name):
     _, m = flights[name, "asmc"]
-    assert m.ss_rmse_3d_m <= 0.05
+    assert m.ss_rmse_3d_m <= min(0.05, 3 * MEASURED_SS_RMSE_M[name])
 
 
 def test_that_asmc_thrust_chatters_100x_less_than_benchmark_on_c(flights):
@@ -65,10 +75,16 @@ def test_that_hover_at_the_reference_stays_exactly_there():
         np.testing.assert_allclose(res.u[:, 0], V.mass_kg * V.g_m_s2, rtol=1e-12)
 
 
-def test_that_q_minus_one_flag_changes_the_gain_law():
+def test_that_q_minus_one_raises_the_switching_gain_where_the_surface_is_below_alpha():
     import dataclasses
     c_neg = dataclasses.replace(C, asmc=dataclasses.replace(C.asmc, q_sign=-1))
     scen = load_scenario("C")
     pos = run_scenario(scen, "asmc", V, C)
     neg = run_scenario(scen, "asmc", V, c_neg)
-    assert not np.allclose(pos.c_hat[:, 0], neg.c_hat[:, 0])
+    # On C the x and y surfaces stay below α = 1, where (σ/α)^(qδ) is larger for q = −1: Ĉ rises
+    # faster and decays slower, so Ĉ(q = −1) ≥ Ĉ(q = +1) at every step (measured: the final x
+    # gain 1.746 against 1.413, y 0.520 against 0.342).
+    for j in (0, 1):
+        assert np.all(neg.c_hat[1:, j] >= pos.c_hat[1:, j] - 1e-12), j
+    assert neg.c_hat[-1, 0] - pos.c_hat[-1, 0] == pytest.approx(1.7463 - 1.4132, abs=0.05)
+    assert neg.c_hat[-1, 1] - pos.c_hat[-1, 1] == pytest.approx(0.5202 - 0.3421, abs=0.05)
