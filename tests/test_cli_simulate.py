@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 
 def run_cli(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "asmc_offboard", *args], capture_output=True,
@@ -18,17 +20,42 @@ def test_that_simulate_prints_json_and_writes_metrics_and_figures(tmp_path):
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     a = doc["controllers"]["asmc"]
-    assert a["axes"]["z"]["overshoot_pct"] <= 10.0 and a["axes"]["x"]["settling_time_s"] <= 8.0
+    # README's table, scenario A asmc: overshoot 0.0 %, settling 5.97 / 5.97 / 2.91 s
+    assert a["axes"]["z"]["overshoot_pct"] <= 0.5
+    assert a["axes"]["x"]["settling_time_s"] == pytest.approx(5.97, rel=0.1)
+    assert a["axes"]["z"]["settling_time_s"] == pytest.approx(2.908, rel=0.1)
     assert json.loads((tmp_path / "metrics.json").read_text()) == doc
     for fig in ("path_3d", "position", "attitude", "errors", "controls", "gains"):
         assert (tmp_path / f"{fig}.png").stat().st_size > 10_000
 
 
-def test_that_simulate_table_names_every_controller(tmp_path):
+def test_that_simulate_table_prints_the_values_the_library_computes(tmp_path):
+    from asmc_offboard.config import load_controller, load_vehicle
+    from asmc_offboard.report_data import flight_metrics
+    from asmc_offboard.scenarios import load_scenario
+    from asmc_offboard.simulate import run_scenario
     proc = run_cli("simulate", "--scenario", "C", "--controller", "asmc", "pid", "--out",
                    str(tmp_path), "--no-plots")
     assert proc.returncode == 0, proc.stderr
-    assert "asmc" in proc.stdout and "pid" in proc.stdout and "ss RMSE" in proc.stdout
+    rows = {}
+    for line in proc.stdout.splitlines():
+        parts = line.split()
+        if len(parts) >= 3 and parts[0] in ("asmc", "pid") and parts[1] in ("x", "y", "z", "3d"):
+            rows[parts[0], parts[1]] = parts[2:]
+    assert set(rows) == {(c, a) for c in ("asmc", "pid") for a in ("x", "y", "z", "3d")}
+    scen, vehicle, ctrl = load_scenario("C"), load_vehicle(), load_controller()
+    for name in ("asmc", "pid"):
+        m = flight_metrics(run_scenario(scen, name, vehicle, ctrl), scen.steady_state_from_s)
+        # the 3-D row: full-flight RMSE, then the steady-state RMSE (4 decimals as printed)
+        assert float(rows[name, "3d"][0]) == pytest.approx(m.rmse_3d_m, abs=5e-5)
+        assert float(rows[name, "3d"][1]) == pytest.approx(m.ss_rmse_3d_m, abs=5e-5)
+        for axis in "xyz":
+            assert float(rows[name, axis][0]) == pytest.approx(m.axes[axis].rmse_m, abs=5e-5)
+    # the values themselves, as measured on 2026-12-15 (README's results table): ss RMSE 3-D
+    # asmc 0.0380 m, pid 0.2982 m
+    assert rows["asmc", "3d"][1] == "0.0380" and rows["pid", "3d"][1] == "0.2982"
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert doc["controllers"]["asmc"]["ss_rmse_3d_m"] == pytest.approx(0.0380, abs=5e-5)
 
 
 def test_that_a_bad_config_is_a_clear_error_not_a_traceback(tmp_path):

@@ -13,6 +13,7 @@ import asyncio
 import json
 import socket
 
+import numpy as np
 import pytest
 from conftest_mock import free_port, mock_process
 
@@ -84,31 +85,61 @@ async def _fly(url: str, copter: bool, thrust: float) -> dict:
         report["offboard_alt_m"] = p.relative_altitude_m
         att = await _first(tel.subscribe_attitude_euler(), lambda a: True, 5)
         report["roll_deg"] = att.roll_deg
+        vel = await _first(tel.subscribe_velocity_ned(), lambda v: True, 5)
+        report["offboard_vz_down_m_s"] = vel.down_m_s
         await off.stop()
         await act.land()
         await _first(tel.subscribe_landed_state(), lambda s: s.name == "ON_GROUND", 20)
         await _first(tel.subscribe_armed(), lambda a: not a, 10)
-        report["disarmed"] = True
+        n = {"left": 3}   # a few more samples, so the vehicle's log has rows after the disarm
+
+        def countdown(_):
+            n["left"] -= 1
+            return n["left"] <= 0
+        await _first(tel.subscribe_position(), countdown, 10)
     return report
 
 
+def _mock_log(path):
+    """The mock's own trajectory log (the vehicle's truth, not what MAVSDK reports)."""
+    import csv
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in ("t_s", "z_enu_m", "vz_enu_m_s",
+                                                               "armed")}, [r["nav"] for r in rows]
+
+
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
-def test_that_mavsdk_arms_takes_off_flies_offboard_attitude_and_lands(autopilot):
+def test_that_mavsdk_arms_takes_off_flies_offboard_attitude_and_lands(autopilot, tmp_path):
     if autopilot == "px4":
         port = free_port()
         mock_conn, url, thrust = f"udpout:127.0.0.1:{port}", f"udpin://127.0.0.1:{port}", 0.6
     else:
         port = free_port(socket.SOCK_STREAM)
         mock_conn, url, thrust = f"tcpin:127.0.0.1:{port}", f"tcpout://127.0.0.1:{port}", 0.75
-    with mock_process(["--autopilot", autopilot, "--connect", mock_conn, "--speedup", "5"]) as mp:
+    log = tmp_path / "mock.csv"
+    with mock_process(["--autopilot", autopilot, "--connect", mock_conn, "--speedup", "5",
+                       "--log", str(log), "--log-every", "0.05"]) as mp:
         report = asyncio.run(asyncio.wait_for(_fly(url, autopilot == "ardupilot", thrust), 60))
         summary = mp.stop()
     assert report["health"].is_local_position_ok and report["health"].is_gyrometer_calibration_ok
     expected_lat = 47.397742 if autopilot == "px4" else -35.363261
     assert report["home_lat_deg"] == pytest.approx(expected_lat, abs=1e-5)
-    assert report["takeoff_alt_m"] == pytest.approx(2.0, abs=0.4)
-    assert report["offboard_alt_m"] > 4.0
+    # MAVSDK's reports agree with the vehicle's own log (the waits above only saw thresholds)
+    data, nav = _mock_log(log)
+    z, armed = data["z_enu_m"], data["armed"]
+    assert report["takeoff_alt_m"] == pytest.approx(
+        z[np.argmin(np.abs(z - report["takeoff_alt_m"]))], abs=0.05)
+    # the autopilot's takeoff climbed towards the requested 2 m and offboard began right after
+    # MAVSDK saw 1.8 m: the highest point of the takeoff is 1.8-2.25 m, not the 4 m of offboard
+    takeoff = np.array([n == "takeoff" for n in nav])
+    assert takeoff.any() and 1.8 < np.max(z[takeoff]) < 2.25
+    # thrust above hover in offboard: still climbing when MAVSDK saw 4 m (NED down < 0)
+    assert report["offboard_vz_down_m_s"] < -0.3
+    assert np.max(z) > report["offboard_alt_m"] > 4.0
     assert abs(report["roll_deg"]) < 2.0
-    assert report["disarmed"]
+    # landed and disarmed by the autopilot itself, on the ground, at the end of the log
+    assert armed[0] == 0 and np.max(armed) == 1 and armed[-1] == 0
+    assert abs(z[-1]) < 0.05
     assert summary["dropped_total"] == 0
     assert summary["messages_accepted"] > 10

@@ -87,13 +87,19 @@ def test_that_tuning_never_worsens_the_training_objective_and_writes_a_valid_con
     flights = S.sample_flights(R, SC, V, 4, seed=5)
     before = T.score(C, tune, flights, V, SC, 12.0).objective
     x, j, used = T.optimise(base, tune, flights, V, SC, budget=40, seed=0, duration_s=12.0)
-    assert used == 40 and j <= before + 1e-12
+    assert used == 40
     for p, v in zip(tune.params, x):
         assert p.lo <= v <= p.hi
     out = tmp_path / "tuned.yaml"
     T.write_config(T.apply(base, tune, x), out, "# test\n")
     tuned = load_controller(out)
     assert tuned.asmc.channel("y").k1 == pytest.approx(x[0])     # y tied to x
+    # the objective reported is the one the written config actually scores (not just the
+    # optimiser's bookkeeping), and the search found better gains than the start: measured on
+    # 2026-12-15 (seeded, deterministic) 0.1637 -> 0.04747; bound: at most 3x the measured result
+    assert T.score(tuned, tune, flights, V, SC, 12.0).objective == pytest.approx(j, rel=1e-9)
+    assert before == pytest.approx(0.16372, rel=1e-3)
+    assert j <= 3 * 0.04747 < before
 
 
 def test_that_sweep_cli_writes_json_figures_and_table(tmp_path):
@@ -103,6 +109,15 @@ def test_that_sweep_cli_writes_json_figures_and_table(tmp_path):
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     assert set(doc["controllers"]) == {"asmc", "benchmark", "pid"} and doc["seed"] == 2
-    for c in doc["controllers"].values():
-        assert c["n"] == 20 and 0.0 <= c["failure_rate"] <= 1.0
+    # the CLI reports what the library computes for the same seeded flights
+    flights = S.sample_flights(R, SC, V, 20, seed=2)
+    for kind in ("asmc", "pid"):
+        summary, _ = S.fly(kind, flights, C, V, SC, duration_s=12.0)
+        st = S.statistics(summary)
+        c = doc["controllers"][kind]
+        assert c["n"] == 20 and c["failure_rate"] == st.failure_rate == 0.0
+        assert c["failures"] == st.failures
+        for key in ("p50", "p95", "max"):
+            assert c["ss_rmse_m"][key] == pytest.approx(getattr(st.ss_rmse_m, key), rel=1e-9)
+        assert c["thrust_tv_n"]["p50"] == pytest.approx(st.thrust_tv_n.p50, rel=1e-9)
     assert (tmp_path / "sweep_cdf.png").exists() and (tmp_path / "sweep_hist.png").exists()
