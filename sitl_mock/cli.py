@@ -4,6 +4,7 @@ Examples::
 
     sitl-mock --autopilot px4 --connect udpout:127.0.0.1:14540 --speedup 5
     sitl-mock --autopilot ardupilot --connect tcpin:127.0.0.1:5760 --scenario C --inner pid
+    sitl-mock --autopilot ardupilot --connect /dev/pts/3,57600     # a serial device (pty_relay)
 
 On exit it prints one JSON line of counters (received, dropped by reason, overruns, sim time)
 to stdout, so scripts can check what the vehicle saw.
@@ -46,7 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sitl-mock", description=__doc__.split("\n\n")[0])
     p.add_argument("--autopilot", choices=[k.value for k in AutopilotKind], default="px4")
     p.add_argument("--connect", action="append", default=None, metavar="CONN",
-                   help="pymavlink connection string, repeatable (default: PX4 "
+                   help="pymavlink connection string or serial device /dev/DEVICE[,BAUD] "
+                        "(default 115200 baud), repeatable (default: PX4 "
                         "udpout:127.0.0.1:14540, ArduPilot tcpin:127.0.0.1:5760)")
     p.add_argument("--speedup", type=float, default=1.0, help="sim seconds per wall second")
     p.add_argument("--scenario", choices=SCENARIOS, default="none",

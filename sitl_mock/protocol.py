@@ -2,7 +2,9 @@
 
 The socket comes from ``pymavlink.mavutil.mavlink_connection`` (``udpout:127.0.0.1:14540`` as PX4
 SITL's offboard link does, ``udpin:...``, ``tcpin:127.0.0.1:5760`` as ArduPilot SITL does,
-``tcp:...`` to dial out). Parsing and encoding use a MAVLink 2 `MAVLink` object of the
+``tcp:...`` to dial out), or a serial device from ``mavutil.mavserial`` (``/dev/ttyACM0,921600``,
+``/dev/pts/3,57600``: a pty of `sitl_mock.pty_relay`; a serial link is a byte stream like TCP and
+always has a peer). Parsing and encoding use a MAVLink 2 `MAVLink` object of the
 ``ardupilotmega`` dialect (a superset of ``common``) in robust mode, so nothing on the wire can
 raise out of `VehicleLink.poll`:
 
@@ -72,14 +74,45 @@ class ReceivedMessage:
     msg: object  # a pymavlink MAVLink_message
 
 
-def validate_connection_string(conn: str) -> str:
-    """Check that ``conn`` is ``scheme:host:port`` with a supported scheme; return it stripped."""
+SERIAL_PREFIX = "/dev/"
+DEFAULT_SERIAL_BAUD = 115200
+
+
+def parse_serial(conn: str) -> tuple[str, int] | None:
+    """``/dev/ttyX[,BAUD]`` -> (device, baud), None for a socket connection string.
+
+    ValueError (naming what is allowed) for a serial string with a bad baud rate."""
     conn = conn.strip()
+    if not conn.startswith(SERIAL_PREFIX):
+        return None
+    device, sep, baud = conn.partition(",")
+    if not device[len(SERIAL_PREFIX):] or (sep and not baud):
+        raise ValueError(f"connection string {conn!r}: expected /dev/DEVICE[,BAUD], "
+                         "e.g. /dev/pts/3,57600")
+    if not baud:
+        return device, DEFAULT_SERIAL_BAUD
+    try:
+        rate = int(baud)
+    except ValueError:
+        raise ValueError(f"connection string {conn!r}: baud rate {baud!r} is not an "
+                         "integer (e.g. 57600, 115200, 921600)") from None
+    if not 300 <= rate <= 12_000_000:
+        raise ValueError(f"connection string {conn!r}: baud rate {rate} outside 300..12000000")
+    return device, rate
+
+
+def validate_connection_string(conn: str) -> str:
+    """Check that ``conn`` is ``scheme:host:port`` with a supported scheme, or a serial device
+    ``/dev/ttyX[,BAUD]`` (default 115200 baud); return it stripped."""
+    conn = conn.strip()
+    if parse_serial(conn) is not None:
+        return conn
     parts = conn.split(":")
     if len(parts) != 3 or parts[0] not in ALLOWED_SCHEMES:
         raise ValueError(
             f"connection string {conn!r}: expected <scheme>:<host>:<port> with scheme one of "
-            f"{', '.join(ALLOWED_SCHEMES)} (pymavlink syntax, e.g. udpout:127.0.0.1:14540)")
+            f"{', '.join(ALLOWED_SCHEMES)} (pymavlink syntax, e.g. udpout:127.0.0.1:14540), "
+            "or a serial device /dev/DEVICE[,BAUD] (e.g. /dev/ttyACM0,921600)")
     try:
         port = int(parts[2])
     except ValueError:
@@ -87,6 +120,16 @@ def validate_connection_string(conn: str) -> str:
     if not 0 < port < 65536:
         raise ValueError(f"connection string {conn!r}: port {port} outside 1..65535")
     return conn
+
+
+def _is_serial_error(exc: BaseException) -> bool:
+    """pyserial's SerialException (e.g. 'device reports readiness to read but returned no
+    data' when the other end of a pty went away), or an OSError of the device."""
+    try:
+        import serial
+    except ImportError:  # pragma: no cover - pymavlink's serial needs pyserial anyway
+        return isinstance(exc, OSError)
+    return isinstance(exc, (serial.SerialException, OSError))
 
 
 def message_targets(msg: object) -> tuple[int | None, int | None]:
@@ -108,6 +151,7 @@ class VehicleLink:
         self.mav: mavlink2.MAVLink | None = None
         self._is_udp = self.conn_str.startswith("udp")
         self._is_tcpin = self.conn_str.startswith("tcpin")
+        self.serial = parse_serial(self.conn_str)  # (device, baud) of a serial link, else None
         self.last_bad_reason: str = ""
 
     # --- lifecycle ------------------------------------------------------------------------------
@@ -116,7 +160,16 @@ class VehicleLink:
         """Open the socket (bind/listen/connect as the scheme says). OSError if the port is taken."""
         if self._file is not None:
             return
-        if self.conn_str.startswith("tcp:"):
+        if self.serial is not None:
+            # pyserial on the device (a tty: a UART, a USB CDC port or a pty); the baud rate
+            # matters to a real UART and is ignored by a pty (see sitl_mock/pty_relay.py)
+            device, baud = self.serial
+            try:
+                self._file = mavutil.mavserial(device, baud=baud, source_system=self.system_id,
+                                               source_component=self.component_id)
+            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException (an OSError)
+                raise OSError(f"cannot open serial device {device}: {exc}") from None
+        elif self.conn_str.startswith("tcp:"):
             # Dial out without pymavlink's blocking retry loop: a refused connection is an error.
             self._file = mavutil.mavlink_connection(self.conn_str, source_system=self.system_id,
                                                     source_component=self.component_id,
@@ -185,6 +238,10 @@ class VehicleLink:
         try:
             data = f.recv(65535)
         except (BlockingIOError, InterruptedError):
+            return b""
+        except Exception as exc:  # serial: a vanished device is "nothing there"
+            if self.serial is None or not _is_serial_error(exc):
+                raise
             return b""
         except OSError as exc:
             if exc.errno in (errno.ECONNREFUSED, errno.ECONNRESET, errno.EAGAIN):
@@ -300,6 +357,7 @@ __all__ = [
     "ReceivedMessage",
     "VehicleLink",
     "mavlink",
+    "parse_serial",
     "validate_connection_string",
     "wait_readable",
 ]
