@@ -16,6 +16,7 @@ import asyncio
 import dataclasses
 import math
 import signal
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +38,7 @@ from asmc_offboard.errors import ConfigError, LinkTimeout
 from asmc_offboard.flightlog import PHASE_CODES, FlightLog
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
+from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_baud
 from asmc_offboard.link.modes import AutopilotKind, LandedState
 from asmc_offboard.mission import Mission, SegmentKind
 from asmc_offboard.rates import RateModel, euler_rates_from_body, torque_to_body_rates
@@ -203,6 +205,82 @@ def lead_time_constants(autopilot: AutopilotKind, params: dict[str, float],
     if math.isfinite(tc) and 0.0 <= tc <= 1.0:
         return (tc, tc)
     return None
+
+
+# The fastest mode of a loop closed over the link may advance at most this much per sample
+# (λ T, rad). A sample-and-hold lags by ω T / 2 at frequency ω, so at the fastest loop's crossover
+# (≈ λ) this costs <= 0.25 rad (14°) of phase margin. PROJECT CHOICE: the 50 Hz default keeps
+# every loop below it (outer z 0.24, rates-level roll 0.36), as flown on real PX4 and ArduPilot.
+MAX_PHASE_PER_SAMPLE_RAD = 0.5
+
+
+@dataclass(frozen=True)
+class ControlRateNeed:
+    """The slowest sample rate the controller's gains tolerate, and the loop that sets it."""
+
+    min_rate_hz: float
+    loop: str  # e.g. "z channel" or "roll channel (rates level)"
+    fastest_rad_s: float  # λ of that loop
+
+    def explain(self) -> str:
+        return (f"{self.loop}: fastest mode {self.fastest_rad_s:g} rad/s, at most "
+                f"{MAX_PHASE_PER_SAMPLE_RAD:g} rad per sample")
+
+
+def _channel_speed(g, kind: ControllerKind) -> float:
+    """λ of one sliding channel: the gain on the error rate ė, k1 + C2 + Ĉmax/Φ (the switching
+    term's slope in its boundary layer); the benchmark's sign(s) chatters at any rate, so only its
+    linear part counts."""
+    lam = g.k1 + g.c2
+    if kind is ControllerKind.ASMC and g.boundary > 0.0:
+        lam += g.c_hat_max / g.boundary
+    return lam
+
+
+def min_control_rate_hz(controller: ControllerConfig, level: CommandLevel,
+                        offboard: OffboardConfig,
+                        kind: ControllerKind = ControllerKind.ASMC) -> ControlRateNeed:
+    """The minimum telemetry (= control) rate for the loops the companion closes over the link.
+
+    Each loop's fastest mode λ (rad/s) must move at most ``MAX_PHASE_PER_SAMPLE_RAD`` per sample,
+    so the rate is ``max λ / MAX_PHASE_PER_SAMPLE_RAD``. Outer loop (both levels): x, y, z. At the
+    `rates` level also the inner loop with the rates level's own gains and its command filter
+    (configs/offboard.yaml). The PID cascade: its velocity (and at `rates` its rate) P gains.
+    Pure math."""
+    kind = ControllerKind(kind)
+    loops: dict[str, float] = {}
+    if kind is ControllerKind.PID:
+        pid = controller.pid
+        loops["velocity loop (xy)"] = pid.vel_p_xy
+        loops["velocity loop (z)"] = pid.vel_p_z
+        if level is CommandLevel.RATES:
+            for axis, p in zip(("roll", "pitch", "yaw"), pid.rate_p):
+                loops[f"{axis} rate loop (rates level)"] = p
+    else:
+        for axis in ("x", "y", "z"):
+            loops[f"{axis} channel"] = _channel_speed(controller.asmc.channel(axis), kind)
+        if level is CommandLevel.RATES:
+            inner = rates_level_controller(controller, offboard.rates_inner_gains,
+                                           offboard.rates_filter_omega_rad_s, offboard.source)
+            for axis in ("roll", "pitch", "yaw"):
+                loops[f"{axis} channel (rates level)"] = _channel_speed(inner.asmc.channel(axis),
+                                                                        kind)
+            loops["command filter (rates level)"] = inner.asmc.filter_omega_rad_s
+    loop, lam = max(loops.items(), key=lambda kv: kv[1])
+    return ControlRateNeed(lam / MAX_PHASE_PER_SAMPLE_RAD, loop, lam)
+
+
+def plan_serial_link(url: str, offboard: OffboardConfig, need: ControlRateNeed,
+                     signed: bool = False) -> LinkPlan | None:
+    """The link budget of a serial URL (None for UDP / TCP): the telemetry rate that fits.
+    Raises LinkTooSlow (naming the baud rate and the rates) when the link cannot carry the loop."""
+    baud = serial_baud(url)
+    if baud is None:
+        return None
+    plan = plan_link(baud, offboard.session.telemetry_rate_hz, need.min_rate_hz, signed)
+    if not plan.carries_loop:
+        raise LinkTooSlow(plan.refusal(need.explain()))
+    return plan
 
 
 def _names(sec: Section, key: str) -> tuple[str, ...]:
@@ -395,21 +473,48 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                       ) -> tuple[SessionResult, AsmcPilot]:
     """Fly ``mission`` over an open ``link``; Ctrl-C / SIGTERM end it into LAND.
 
+    On a serial link (``/dev/ttyX,BAUD``) the telemetry rate is lowered to what the baud rate
+    carries (`link.budget`, printed to stderr); if that is below what the controller's gains need
+    (`min_control_rate_hz`) it raises `LinkTooSlow` before asking anything of the vehicle. On
+    every link the session refuses to arm if the rate measured while streaming is below it.
+
     Returns the session result and the pilot (its ``errors_m`` for summaries). The flight log
     (if ``log_dir``) is closed with the exit reason on every path.
     """
     meta = {"mission": mission.name, "mission_file": mission.source, "level": level.value,
             "autopilot": link.autopilot.value, "url": link.url,
             "offboard_config": offboard.source, "controller": ControllerKind(kind).value}
+    controller = controller or load_controller()
+    need = min_control_rate_hz(controller, level, offboard, kind)
+    meta["min_control_rate_hz"] = round(need.min_rate_hz, 2)
+    telemetry_rate_hz = offboard.session.telemetry_rate_hz
     log = FlightLog(log_dir, meta).open() if log_dir is not None else None
     try:
-        pilot = AsmcPilot(mission, level, offboard, controller, vehicle, log, kind)
-    except BaseException:
+        # a serial link: stream at what its baud rate carries, or refuse before anything is
+        # asked of the vehicle (no stream request, no mode change, no arming)
+        plan = plan_serial_link(link.url, offboard, need,
+                                signed=getattr(link, "signing", None) is not None)
+        if plan is not None:
+            telemetry_rate_hz = plan.rate_hz
+            print(plan.describe(), file=sys.stderr, flush=True)
         if log is not None:
-            log.close(exit_reason="error")
+            log.meta["telemetry_rate_hz"] = telemetry_rate_hz
+            if plan is not None:
+                log.meta["link_plan"] = {
+                    "baud": plan.baud, "signed": plan.signed, "rate_hz": plan.rate_hz,
+                    "max_telemetry_hz": round(plan.max_telemetry_hz, 2),
+                    "max_setpoint_hz": round(plan.max_setpoint_hz, 2),
+                    "downlink_load": round(plan.downlink_load, 3),
+                    "uplink_load": round(plan.uplink_load, 3)}
+        pilot = AsmcPilot(mission, level, offboard, controller, vehicle, log, kind)
+    except BaseException as exc:
+        if log is not None:
+            log.close(exit_reason="error", exit_detail=f"{type(exc).__name__}: {exc}")
         raise
     options = dataclasses.replace(offboard.session, level=level,
-                                  pilot_params=pilot.wanted_params(link.autopilot))
+                                  pilot_params=pilot.wanted_params(link.autopilot),
+                                  telemetry_rate_hz=telemetry_rate_hz,
+                                  min_telemetry_rate_hz=need.min_rate_hz)
     session = OffboardSession(link, options, log, status)
     loop = asyncio.get_running_loop()
     installed: list[int] = []
@@ -422,6 +527,8 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                 pass
     try:
         async with session:
+            if log is not None:
+                log.meta["telemetry_measured_hz"] = getattr(session, "measured_telemetry_hz", None)
             await session.fly(pilot)
     except SessionInterrupted:
         pass   # Ctrl-C before the flight began: handed back, result.reason says so

@@ -42,12 +42,17 @@ from asmc_offboard.errors import AsmcError, CommandRejected, ConfigError, LinkTi
 from asmc_offboard.flightlog import FlightLog
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
+from asmc_offboard.link.budget import LinkTooSlow, serial_baud
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, offboard_mode
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
 # MAV_RESULT DENIED, UNSUPPORTED, FAILED for "stop this stream": the autopilot does not send it
 HARMLESS_STREAM_REFUSALS = frozenset({2, 3, 4})
 HOVER_PARAM = {AutopilotKind.PX4: "MPC_THR_HOVER", AutopilotKind.ARDUPILOT: "MOT_THST_HOVER"}
+# serial links, while streaming before arming: telemetry falling this far behind the vehicle clock,
+# or more corrupted frames than this fraction of the samples, means the link is queueing/overrunning
+SERIAL_QUEUE_LAG_MAX_S = 0.1
+SERIAL_CORRUPT_MAX = 0.05
 
 
 class Phase(enum.Enum):
@@ -145,6 +150,9 @@ class SessionOptions:
     # best-effort: one that cannot be read is a note and the pilot falls back to its default)
     pilot_params: tuple[str, ...] = ()
     status_period_s: float = 0.5  # wall time between status lines; <= 0 disables them
+    # the sample rate measured while streaming before arming (vehicle clock) must reach this, or
+    # the session refuses to arm (LinkTooSlow); 0 disables the check (offboard.min_control_rate_hz)
+    min_telemetry_rate_hz: float = 0.0
 
 
 @dataclass
@@ -360,9 +368,18 @@ class OffboardSession:
     async def _engage(self) -> None:
         link, opt = self.link, self.options
         self._enter(Phase.STREAMING)
+        self.measured_telemetry_hz = math.nan
+        # (vehicle time, arrival time) of the distinct samples streamed against
+        samples: list[tuple[float, float]] = []
+        bad_before = link.stats().rx_bad
+
+        def idle(tel: Telemetry | None) -> Setpoint:
+            if tel is not None and (not samples or tel.time_boot_s > samples[-1][0]):
+                samples.append((tel.time_boot_s, tel.received_monotonic_s))  # not a re-send
+            return self._idle_setpoint(tel)
+
         streamed, stop = asyncio.Event(), asyncio.Event()
-        stream = asyncio.create_task(self._keepalive(self._idle_setpoint, stop, streamed,
-                                                     opt.stream_before_s))
+        stream = asyncio.create_task(self._keepalive(idle, stop, streamed, opt.stream_before_s))
         try:
             # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (SPEC §6)
             wall = opt.ready_timeout_s + 3.0 * opt.stream_before_s
@@ -379,6 +396,34 @@ class OffboardSession:
             finally:
                 waiter.cancel()
             self._check_engage(stream)
+            # the rate the loop would really get over this link (vehicle clock, so a mock's
+            # speed-up does not count): refuse before the mode change and arming if too slow
+            seen = list(samples)
+            span = seen[-1][0] - seen[0][0] if len(seen) > 1 else 0.0
+            self.measured_telemetry_hz = (len(seen) - 1) / span if span > 0.0 else 0.0
+            baud = serial_baud(link.url)
+            over = f" over a {baud}-baud serial link" if baud is not None else ""
+            if self.measured_telemetry_hz < opt.min_telemetry_rate_hz:
+                raise LinkTooSlow(
+                    f"telemetry arrived at {self.measured_telemetry_hz:.1f} samples/s{over} "
+                    f"({len(seen)} samples in {span:.2f} s of vehicle time while streaming, "
+                    f"{opt.telemetry_rate_hz:g} Hz requested), but the control loop needs "
+                    f">= {opt.min_telemetry_rate_hz:.0f} Hz: not arming")
+            if baud is not None and len(seen) > 1:
+                # A serial link that carries less than its baud rate says (a radio whose air
+                # rate is lower, a mis-set SERIALn_BAUD) queues: the samples arrive ever later
+                # than the vehicle clock, then its buffers overrun and frames arrive corrupted.
+                # Either would be flown as seconds of delay. A real autopilot's clock runs at
+                # wall speed; a mock run faster only makes the lag negative.
+                lag = (seen[-1][1] - seen[0][1]) - span
+                bad = link.stats().rx_bad - bad_before if bad_before >= 0 else 0
+                if lag > SERIAL_QUEUE_LAG_MAX_S or bad > SERIAL_CORRUPT_MAX * len(seen):
+                    raise LinkTooSlow(
+                        f"the {baud}-baud serial link does not keep up: over {span:.2f} s of "
+                        f"vehicle time the telemetry fell {lag:.2f} s behind and {bad} corrupted "
+                        f"frames arrived ({len(seen)} samples at {opt.telemetry_rate_hz:g} Hz "
+                        f"requested); it carries less than {baud} baud (a radio's air rate, "
+                        f"the autopilot's SERIALn_BAUD?): not arming")
             self._enter(Phase.ENGAGING)
             await link.set_mode(offboard_mode(link.autopilot), timeout_s=opt.command_timeout_s)
             self._enter(Phase.ARMING)

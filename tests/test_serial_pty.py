@@ -15,9 +15,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Self
 
+import numpy as np
 import pytest
+from pymavlink import mavutil
 
+from asmc_offboard.flightlog import TLOG_NAME, read_flight_log
 from sitl_mock.pty_relay import PtyRelay
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(240)]
@@ -118,3 +122,126 @@ def test_that_the_relay_cli_prints_both_paths_and_its_counters_on_sigterm(tmp_pa
 def test_that_bad_relay_settings_are_refused_naming_what_is_allowed(kwargs, match):
     with pytest.raises(ValueError, match=match):
         PtyRelay(**kwargs)
+
+
+# ----------------------------------------------------------------------------- fly over the relay
+
+
+class SerialFlight:
+    """The mock vehicle on slave A of a paced relay, `asmc-offboard fly` on slave B."""
+
+    def __init__(self, tmp_path: Path, relay_baud: int, autopilot: str = "ardupilot") -> None:
+        self.tmp = tmp_path
+        self.relay = PtyRelay(relay_baud)
+        self.autopilot = autopilot
+        self.mock: subprocess.Popen | None = None
+        self.mock_csv = tmp_path / "mock.csv"
+
+    def __enter__(self) -> Self:
+        a, self.device = self.relay.start().paths
+        self.mock = subprocess.Popen(
+            [sys.executable, "-m", "sitl_mock", "--autopilot", self.autopilot, "--connect",
+             f"{a},{self.relay.baud}", "--speedup", "1", "--log", str(self.mock_csv)],
+            cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True)
+        return self
+
+    def fly(self, url_baud: int, level: str = "attitude") -> tuple[int, str, dict, dict]:
+        """Fly the short mission; (exit code, CLI output, flight-log columns, meta.json)."""
+        mission = self.tmp / "serial_hop.yaml"
+        mission.write_text(json.dumps(MISSION))
+        log = self.tmp / "log"
+        argv = [sys.executable, "-m", "asmc_offboard.cli", "fly", str(mission), "--connect",
+                f"{self.device},{url_baud}", "--autopilot", self.autopilot, "--level", level,
+                "--log", str(log), "--quiet", "--connect-timeout", "60"]
+        if self.autopilot == "ardupilot":
+            argv.append("--set-guid-options")
+        proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=180,
+                              stdin=subprocess.DEVNULL, check=False)
+        data, meta = read_flight_log(log) if (log / "flight.csv").exists() else ({}, {})
+        if not meta and (log / "meta.json").exists():
+            meta = json.loads((log / "meta.json").read_text())
+        self.log = log
+        return proc.returncode, proc.stdout + proc.stderr, data, meta
+
+    def __exit__(self, *exc: object) -> None:
+        if self.mock is not None and self.mock.poll() is None:
+            self.mock.terminate()
+            try:
+                self.mock.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.mock.kill()
+                self.mock.communicate(timeout=5)
+        self.relay.stop()
+
+
+def vehicle_armed_ever(tlog: Path) -> tuple[bool, bool]:
+    """(an ARM command was sent, the vehicle reported itself armed) from the flight's .tlog."""
+    log = mavutil.mavlogfile(str(tlog), robust_parsing=True)
+    arm_sent = armed = False
+    while (m := log.recv_match(type=["COMMAND_LONG", "HEARTBEAT"])) is not None:
+        if m.get_type() == "COMMAND_LONG" and m.command == 400 and m.param1 == 1:
+            arm_sent = True
+        if (m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1
+                and m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED):
+            armed = True
+    return arm_sent, armed
+
+
+def dt_median_s(data: dict) -> float:
+    return float(np.median(data["dt_s"][1:]))
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_that_a_mission_finishes_over_a_921600_baud_relay_at_the_full_rate(tmp_path, autopilot):
+    with SerialFlight(tmp_path, 921600, autopilot) as f:
+        rc, out, data, meta = f.fly(921600)
+        counters = f.relay.counters()
+    assert rc == 0, out[-3000:]
+    assert meta["exit_reason"] == "finished" and meta["handback_ok"], meta
+    assert meta["link_plan"]["baud"] == 921600 and meta["telemetry_rate_hz"] == 50.0
+    assert 48.0 <= meta["telemetry_measured_hz"] <= 51.0
+    assert dt_median_s(data) == pytest.approx(0.02, abs=0.002)
+    assert counters["a_to_b"]["dropped"] == counters["b_to_a"]["dropped"] == 0
+    assert "serial link 921600 baud" in out
+
+
+def test_that_57600_baud_flies_the_attitude_level_at_the_32_hz_it_carries(tmp_path):
+    with SerialFlight(tmp_path, 57600) as f:
+        rc, out, data, meta = f.fly(57600)
+        counters = f.relay.counters()
+    assert rc == 0, out[-3000:]
+    # (0.6 x 5760 B/s - 159 B/s of other streams) / 100 B per sample = 32.97 -> 32 Hz >= 24 Hz
+    assert meta["link_plan"]["rate_hz"] == 32.0 and meta["min_control_rate_hz"] == 24.0
+    assert "32 Hz (lowered to fit)" in out
+    assert 30.0 <= meta["telemetry_measured_hz"] <= 33.0
+    assert dt_median_s(data) == pytest.approx(1 / 32, rel=0.1)
+    # it completes and never loses control: no breach, LAND confirmed, small errors throughout
+    assert meta["exit_reason"] == "finished" and meta["handback_mode"] == "land"
+    assert meta["handback_ok"]
+    err = np.linalg.norm(np.stack([data[f"err_{a}_m"] for a in "xyz"], axis=1), axis=1)
+    assert err.max() < 0.3
+    assert counters["a_to_b"]["dropped"] == counters["b_to_a"]["dropped"] == 0
+
+
+def test_that_57600_baud_refuses_the_rates_level_before_arming(tmp_path):
+    with SerialFlight(tmp_path, 57600) as f:
+        rc, out, _data, meta = f.fly(57600, level="rates")
+        tlog = f.log / TLOG_NAME
+    assert rc == 2, out[-3000:]
+    assert "57600-baud serial link carries at most 32" in out
+    assert ">= 36 Hz (roll channel (rates level)" in out and "not arming" in out
+    assert meta["exit_reason"] == "error" and "LinkTooSlow" in meta["exit_detail"]
+    assert vehicle_armed_ever(tlog) == (False, False)
+
+
+def test_that_a_link_slower_than_its_url_says_is_refused_before_arming(tmp_path):
+    # the relay carries 38400 baud but the URL says 921600 (a radio whose air rate is lower):
+    # 50 Hz of telemetry does not fit, the samples queue and fall behind the vehicle clock
+    with SerialFlight(tmp_path, 38400) as f:
+        rc, out, _data, meta = f.fly(921600)
+        tlog = f.log / TLOG_NAME
+    assert rc == 2, out[-3000:]
+    assert "921600-baud serial link does not keep up" in out and "not arming" in out
+    assert meta["exit_reason"] == "error" and "LinkTooSlow" in meta["exit_detail"]
+    assert vehicle_armed_ever(tlog) == (False, False)
