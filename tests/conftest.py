@@ -2,7 +2,20 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from hypothesis import HealthCheck, settings
+
+# Hypothesis profiles. "ci" is derandomised: the same examples every run and no example
+# database, so every run (CI, .ci/run, a developer's) tests the same cases and a failure
+# reproduces exactly. It is the default, and what CI=... or HYPOTHESIS_PROFILE=ci select.
+# "explore" (HYPOTHESIS_PROFILE=explore) draws new random examples each run, to hunt for cases
+# the fixed set misses. Neither has a deadline: a loaded machine must not fail a test by being slow.
+settings.register_profile("ci", derandomize=True, database=None, deadline=None,
+                          print_blob=True, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("explore", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE") or "ci")
 
 
 @pytest.fixture(scope="session", autouse=True)

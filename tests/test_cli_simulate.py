@@ -9,6 +9,9 @@ import sys
 import pytest
 
 
+pytestmark = pytest.mark.e2e   # each test runs the CLI in its own process
+
+
 def run_cli(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "asmc_offboard", *args], capture_output=True,
                           text=True, timeout=timeout)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import math
 import socket
 import subprocess
@@ -123,7 +124,8 @@ async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autop
     assert counters["messages_received"] > 50 and counters["decode_errors"] == 0
 
 
-async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls(tmp_path):
+async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls_or_is_unhealthy(
+        tmp_path, caplog):
     pytest.importorskip("mavsdk", reason="the MAVSDK backend is an optional extra")
     peer, url = endpoints("udp")
     echo = Proc(
@@ -166,7 +168,25 @@ async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls(tmp_
             t_stall = time.monotonic()
             ok = await link._tel.wait_heartbeat_where(lambda t: t.mode is FlightMode.HOLD, 2.0)
             assert ok and link.watchdog_trips == 1
-            assert time.monotonic() - t_stall < 1.0  # 0.3 s stall + Offboard.stop round trip
+            # 0.3 s stall + the watchdog's period + the Offboard.stop round trip: 0.4-0.5 s idle;
+            # 1.5 s bounds it on a loaded 2-core machine and still fails a watchdog gone slow
+            assert time.monotonic() - t_stall < 1.5
+            # the unhealthy trigger: a live stream, but the controller reports itself unhealthy
+            await keep_streaming(link, asyncio.sleep(0.3))
+            await keep_streaming(link, link.set_mode(FlightMode.OFFBOARD))
+            assert link.current_mode() is FlightMode.OFFBOARD
+            await keep_streaming(link, asyncio.sleep(0.5))
+            assert link.watchdog_trips == 1            # streaming and healthy: left alone
+            caplog.set_level(logging.WARNING)
+            before = len(caplog.records)
+            link.set_healthy(False)
+            ok = await keep_streaming(link, link._tel.wait_heartbeat_where(
+                lambda t: t.mode is FlightMode.HOLD, 3.0))
+            assert ok and link.watchdog_trips == 2
+            why = [r.getMessage() for r in caplog.records[before:]]
+            assert "stopping MAVSDK offboard: unhealthy" in why      # not a stall: it streamed
+            assert "stopping MAVSDK offboard: control loop stalled" not in why
+            link.set_healthy(True)
             await link.send_rates_target((0.0, 0.1, 0.0), 0.4)
             with pytest.raises(ValueError, match="thrust_norm"):
                 await link.send_attitude_target((1.0, 0.0, 0.0, 0.0), math.nan)

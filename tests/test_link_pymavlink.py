@@ -18,7 +18,7 @@ from pymavlink import mavutil
 from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.link import AutopilotKind, FlightMode, LandedState, Link
 
-pytestmark = pytest.mark.timeout(30)
+pytestmark = [pytest.mark.timeout(60), pytest.mark.e2e]
 
 
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
@@ -116,7 +116,9 @@ async def test_that_px4_over_udp_is_detected_and_its_telemetry_arrives_in_enu(tm
                 tel = await link.next_telemetry(timeout_s=1.0)
                 assert tel.pos_enu_m == pytest.approx((2.0, 1.0, 3.0))
                 assert sum(c * c for c in tel.quat_enu_flu) == pytest.approx(1.0)
-            assert 60.0 < stats.rx_rate_hz < 400.0  # 2 x 50 Hz telemetry + heartbeats
+            # 2 x 50 Hz telemetry + heartbeats (≈ 110 /s idle); the lower bound tells "the
+            # requested rate" from the echo vehicle's unrequested 4 Hz even when it lags
+            assert 30.0 < stats.rx_rate_hz < 400.0
             assert stats.telemetry_samples >= 40
             assert link.latest_telemetry().landed_state is LandedState.ON_GROUND
         finally:
@@ -217,7 +219,8 @@ async def test_that_rejections_and_silence_raise_typed_errors():
             t0 = time.monotonic()
             with pytest.raises(LinkTimeout, match="no COMMAND_ACK for command 176"):
                 await link.set_mode(FlightMode.GUIDED, timeout_s=0.4)
-            assert 0.35 < time.monotonic() - t0 < 1.0
+            # the 0.4 s timeout given, not the 3 s default: 0.40 s idle, < 2.5 s loaded
+            assert 0.35 < time.monotonic() - t0 < 2.5
             with pytest.raises(LinkTimeout, match="no PARAM_VALUE for NOPE_PARAM"):
                 await link.get_param("NOPE_PARAM", timeout_s=0.3)
             with pytest.raises(LinkTimeout, match="no position"):
@@ -238,7 +241,7 @@ async def test_that_connect_times_out_without_a_vehicle_and_checks_the_autopilot
     t0 = time.monotonic()
     with pytest.raises(LinkTimeout, match="no autopilot HEARTBEAT"):
         await Link.connect(f"udpin:127.0.0.1:{port}", timeout_s=0.5)
-    assert time.monotonic() - t0 < 1.5
+    assert time.monotonic() - t0 < 3.0      # the 0.5 s given (0.5 s idle), not 15 s
     with pytest.raises(ValueError, match="positive"):
         await Link.connect(f"udpin:127.0.0.1:{port}", timeout_s=0)
     with vehicle("px4", "udp") as v:

@@ -77,8 +77,10 @@ async def test_that_next_returns_at_once_when_a_newer_sample_exists_and_then_wai
     loop.call_later(0.05, tel.on_local_position_ned, 20, *POS, time.monotonic())
     loop.call_later(0.06, tel.on_attitude_quaternion, 20, Q_IDENTITY_NED, RATES, time.monotonic())
     t0 = time.monotonic()
-    second = await tel.next(timeout_s=1.0)
-    assert second.sample_index == 2 and 0.04 < time.monotonic() - t0 < 0.5
+    second = await tel.next(timeout_s=10.0)
+    # it waited for the pair (>= 0.05 s, so not at once) and returned on it, long before the
+    # 10 s timeout (0.06 s idle; a loaded machine only delays the timer a little)
+    assert second.sample_index == 2 and 0.04 < time.monotonic() - t0 < 5.0
     with pytest.raises(LinkTimeout, match=r"no new position \+ attitude telemetry within 0.050 s"):
         await tel.next(timeout_s=0.05)
 

@@ -29,6 +29,15 @@ def _stream_targets(c: Client, q, thrust: float, sim_s: float, type_mask: int = 
     return seen
 
 
+def _boot_ms(m) -> int | None:
+    """The vehicle time a message is stamped with (ms since boot), None if it carries none."""
+    if hasattr(m, "time_boot_ms"):
+        return int(m.time_boot_ms)
+    if hasattr(m, "time_usec"):
+        return int(m.time_usec // 1000)
+    return None
+
+
 def _vz_up(msgs) -> float:
     """Mean climb rate [m/s] over a list of LOCAL_POSITION_NED messages."""
     a, b = msgs[0], msgs[-1]
@@ -38,9 +47,12 @@ def _vz_up(msgs) -> float:
 @pytest.fixture(scope="module")
 def copter():
     port = free_port(__import__("socket").SOCK_STREAM)
+    # speed-up 4: the GPS origin (sim 10 s) comes 2.5 s of wall time after the client connects,
+    # room for the pre-GPS checks on a loaded machine (they also judge by the messages' own
+    # timestamps, not by when they arrived)
     with mock_process(["--autopilot", "ardupilot", "--connect", f"tcpin:127.0.0.1:{port}",
-                       "--speedup", "8", "--ready-after", "10"]) as mp:
-        time.sleep(1.5)  # 12 s of sim time at speedup 8, if the clock were running
+                       "--speedup", "4", "--ready-after", "10"]) as mp:
+        time.sleep(3.0)  # 12 s of sim time at speedup 4, if the clock were running
         c = Client(f"tcp:127.0.0.1:{port}")
         try:
             yield c, mp
@@ -59,10 +71,19 @@ def test_that_copter_streams_only_on_request_and_has_no_local_position_before_gp
                        (ml.MAVLINK_MSG_ID_SYS_STATUS, 4)):
         assert c.set_rate(msg_id, hz) == ml.MAV_RESULT_ACCEPTED
     c.mav.request_data_stream_send(1, 1, ml.MAV_DATA_STREAM_EXTENDED_STATUS, 4, 1)
-    early = c.drain(0.4)
-    # ArduPilot SITL waits for its client before simulating: the clock started at connect
-    assert c.last_boot_ms < 10_000, "this check must run before the GPS origin (10 s)"
-    assert "LOCAL_POSITION_NED" not in {m.get_type() for m in early}
+    drained = c.drain(0.4)
+    # ArduPilot SITL waits for its client before simulating: the clock started at connect,
+    # so the first messages come before the GPS origin at 10 s
+    stamped = [_boot_ms(m) for m in drained if _boot_ms(m) is not None]
+    assert stamped and stamped[0] < 10_000, "the clock ran before the client connected"
+    # the messages sent before the origin: up to the first one stamped at or after 10 s
+    early = []
+    for m in drained:
+        if (_boot_ms(m) or 0) >= 10_000:
+            break
+        early.append(m)
+    assert "LOCAL_POSITION_NED" not in {m.get_type() for m in drained
+                                        if (_boot_ms(m) or 0) < 10_000}
     assert {"ATTITUDE", "SYS_STATUS", "EXTENDED_SYS_STATE", "GPS_RAW_INT"} <= {
         m.get_type() for m in early}
     sys_status = [m for m in early if m.get_type() == "SYS_STATUS"][-1]

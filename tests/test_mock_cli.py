@@ -30,6 +30,7 @@ def test_that_a_cli_run_logs_the_trajectory_and_prints_its_counters(tmp_path):
     assert {r["armed"] for r in rows} == {"0"} and {r["mode"] for r in rows} == {"POSCTL"}
 
 
+@pytest.mark.e2e   # the CLI in its own process
 @pytest.mark.parametrize("args, message", [
     (["--speedup", "0"], "speedup"),
     (["--signing-key", "/nonexistent/key"], "cannot read signing key"),

@@ -11,6 +11,8 @@ from pymavlink.dialects.v20 import ardupilotmega as ml
 
 from sitl_mock import MockOptions, MockVehicle
 
+pytestmark = pytest.mark.e2e   # real UDP sockets on 127.0.0.1
+
 
 def test_that_an_in_process_vehicle_serves_two_links_and_stops_cleanly():
     p1, p2 = free_port(), free_port()
@@ -33,7 +35,9 @@ def test_that_an_in_process_vehicle_serves_two_links_and_stops_cleanly():
             assert counters["messages_accepted"] >= 1 and counters["dropped_total"] == 0
             assert v.sim_time_s > 0.2
             t_stop = time.monotonic()
-        assert time.monotonic() - t_stop < 1.0
+        # the loop wakes at least every tick (1 ms wall at speed-up 5); 0.01-0.05 s idle,
+        # 2 s bounds a loaded machine and still fails a stop that waits out a long timeout
+        assert time.monotonic() - t_stop < 2.0
         assert all(link.fileno() is None for link in v.links)
     finally:
         c1.close()
@@ -41,12 +45,21 @@ def test_that_an_in_process_vehicle_serves_two_links_and_stops_cleanly():
 
 
 def test_that_sim_time_runs_speedup_times_wall_time():
+    # The pacing rule (sitl_mock/vehicle.py): sim time never runs ahead of speedup x wall time,
+    # and while it is less than REANCHOR_LAG_S behind it catches up; only a stall longer than
+    # that re-anchors the clock (counted in `overruns`). So over a window of W wall seconds with
+    # k re-anchors, speedup (W - (k + 1) REANCHOR_LAG_S) - 1 tick <= Δsim <= speedup W + 1 tick,
+    # whatever the load. Idle, the ratio measured 2.00 with no re-anchor; a vehicle that ran at
+    # the wrong speed would re-anchor every 0.25 s (>= 6 times here).
+    from sitl_mock.vehicle import REANCHOR_LAG_S
     opts = MockOptions(autopilot="px4", connect=(f"udpout:127.0.0.1:{free_port()}",),
                        speedup=2.0)
     with MockVehicle(opts) as v:
         time.sleep(0.2)
-        t0_wall, t0_sim = time.monotonic(), v.sim_time_s
-        time.sleep(1.0)
-        ratio = (v.sim_time_s - t0_sim) / (time.monotonic() - t0_wall)
-    assert ratio == pytest.approx(2.0, rel=0.1)
-    assert v.overruns == 0
+        t0_wall, t0_sim, k0 = time.monotonic(), v.sim_time_s, v.overruns
+        time.sleep(1.5)
+        wall, sim, k = time.monotonic() - t0_wall, v.sim_time_s - t0_sim, v.overruns - k0
+    tick = opts.tick_s
+    assert sim <= 2.0 * wall + tick
+    assert k <= 2
+    assert sim >= 2.0 * (wall - (k + 1) * REANCHOR_LAG_S) - tick

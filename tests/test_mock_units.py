@@ -113,6 +113,7 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.e2e   # a real UDP socket
 def test_that_the_link_counts_and_drops_garbage_truncation_unknown_ids_and_wrong_targets():
     port = _free_udp_port()
     link = VehicleLink(f"udpin:127.0.0.1:{port}", max_messages_per_poll=5)
@@ -140,6 +141,7 @@ def test_that_the_link_counts_and_drops_garbage_truncation_unknown_ids_and_wrong
         link.close()
 
 
+@pytest.mark.e2e   # a real TCP socket
 def test_that_a_tcp_client_can_reconnect_after_closing():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -195,6 +195,18 @@ async def test_that_an_exception_in_the_controller_lands_and_closes_the_log(tmp_
     assert link.mode is FlightMode.LAND
 
 
+async def test_that_an_error_lands_without_waiting_for_the_disarm():
+    # after an exception the session asks for LAND and returns: it does not sit in a land wait
+    # (the exception must reach the caller); LAND never disarms here, land_timeout_s is 30 s
+    link = FakeLink(AutopilotKind.PX4, land_disarms=False)
+    opts = dataclasses.replace(OPTS, land_timeout_s=30.0)
+    t0 = time.monotonic()
+    with pytest.raises(RuntimeError, match="blew up"):
+        await fly(link, ScriptedPilot(steps=100, raise_at=5), opts)
+    assert time.monotonic() - t0 < 15.0
+    assert [c[1] for c in link.mode_requests()] == [FlightMode.OFFBOARD, FlightMode.LAND]
+
+
 async def test_that_interrupt_lands():
     link = FakeLink(AutopilotKind.PX4)
     holder = {}
@@ -228,7 +240,7 @@ async def test_that_one_ctrl_c_waits_for_the_landing_until_the_land_timeout():
 async def test_that_a_second_ctrl_c_cuts_the_landing_wait_short():
     link = FakeLink(AutopilotKind.PX4, land_disarms=False)
     holder = {}
-    opts = dataclasses.replace(OPTS, land_timeout_s=60.0)
+    opts = dataclasses.replace(OPTS, land_timeout_s=30.0)
 
     def second_ctrl_c(mode):
         if mode is FlightMode.LAND:    # while handing back: the user presses Ctrl-C again
@@ -242,8 +254,9 @@ async def test_that_a_second_ctrl_c_cuts_the_landing_wait_short():
         await session.fly(pilot)
         t0 = time.monotonic()
     waited = time.monotonic() - t0
-    # without the second Ctrl-C this waits 60 s; with it, one telemetry wait (<= 1 s) at most
-    assert waited < 20.0
+    # without the second Ctrl-C this waits 30 s; with it, one telemetry wait (<= 1 s) at most
+    # (measured 0.00-0.01 s idle); 15 s leaves room for any load
+    assert waited < 15.0
     assert session.result.reason is ExitReason.INTERRUPTED
     assert link.mode is FlightMode.LAND and link.armed      # the autopilot is still landing it
 

@@ -102,6 +102,7 @@ def test_that_tuning_never_worsens_the_training_objective_and_writes_a_valid_con
     assert j <= 3 * 0.04747 < before
 
 
+@pytest.mark.e2e   # the CLI in its own process
 def test_that_sweep_cli_writes_json_figures_and_table(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "asmc_offboard", "sweep", "--n", "20",
                            "--duration", "12", "--seed", "2", "--out", str(tmp_path), "--json"],
