@@ -24,3 +24,11 @@ def compiled_kernels():
     so that no timing-bounded test pays the one-off compilation."""
     from asmc_offboard.warmup import warm_up
     warm_up()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test that is neither `e2e` nor `sitl` is `fast`: `pytest -m fast` runs the unit tests
+    (no sockets, no processes, simulated time only)."""
+    for item in items:
+        if item.get_closest_marker("e2e") is None and item.get_closest_marker("sitl") is None:
+            item.add_marker(pytest.mark.fast)

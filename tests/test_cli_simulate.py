@@ -8,13 +8,12 @@ import sys
 
 import pytest
 
-
 pytestmark = pytest.mark.e2e   # each test runs the CLI in its own process
 
 
 def run_cli(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "asmc_offboard", *args], capture_output=True,
-                          text=True, timeout=timeout)
+                          text=True, timeout=timeout, check=False)
 
 
 def test_that_simulate_prints_json_and_writes_metrics_and_figures(tmp_path):

@@ -127,7 +127,7 @@ def test_that_an_exception_in_flight_code_exits_1_after_landing(tmp_path):
     proc = subprocess.run([sys.executable, "-c", DRIVER.format(tests=str(REPO / "tests")),
                            "fly", str(mission), "--connect", "udpin:127.0.0.1:9", "--quiet",
                            "--log", str(tmp_path / "log")], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=120, check=False)
     assert proc.returncode == 1, proc.stderr
     assert "RuntimeError: flight code blew up" in proc.stderr
     _, meta = read_flight_log(tmp_path / "log")

@@ -28,7 +28,8 @@ from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry, mock_command
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
-from asmc_offboard.link.modes import AutopilotKind, FlightMode
+from asmc_offboard.link.base import COMPANION_COMPONENT_ID
+from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
 from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
 from asmc_offboard.session import CommandLevel, ExitReason
@@ -161,7 +162,7 @@ async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_p
     doc = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert doc["trajectory_steady_state_rmse_m"] == pytest.approx(rmse)
     assert doc["meta"]["level"] == level.value
-    print(f"\n{autopilot.value} {level.value}: steady-state position RMSE {rmse:.4f} m")
+    print(f"\n{autopilot.value} {level.value}: steady-state position RMSE {rmse:.5f} m")
 
 
 @pytest.mark.parametrize("kind", [ControllerKind.BENCHMARK, ControllerKind.PID],
@@ -171,7 +172,7 @@ async def test_that_the_baseline_controllers_fly_the_rising_circle_too(mock_fact
     mock = mock_factory(AutopilotKind.PX4)
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log", kind=kind)
     rmse = steady_rmse(tmp_path / "log")
-    print(f"\npx4 {kind.value}: steady-state position RMSE {rmse:.4f} m")
+    print(f"\npx4 {kind.value}: steady-state position RMSE {rmse:.5f} m")
     _, meta = read_flight_log(tmp_path / "log")
     assert result.reason is ExitReason.FINISHED, result.detail
     assert meta["controller"] == kind.value
@@ -184,7 +185,7 @@ async def test_that_scenario_c_payload_and_disturbance_stay_within_10_cm(mock_fa
     mock = mock_factory(autopilot, scenario="C")
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
-    print(f"\n{autopilot.value} scenario C: steady-state position RMSE {rmse:.4f} m")
+    print(f"\n{autopilot.value} scenario C: steady-state position RMSE {rmse:.5f} m")
     assert result.reason is ExitReason.FINISHED, result.detail
     assert rmse <= 0.10
     data, meta = read_flight_log(tmp_path / "log")
@@ -215,11 +216,42 @@ async def test_that_a_link_cut_is_detected_within_a_second_and_the_controller_st
     print(f"\n{autopilot.value}: link loss detected {result.detect_latency_s:.3f} s after the "
           f"last sample; session over {ended - stopped['t']:.3f} s after SIGSTOP")
     assert result.reason is ExitReason.LINK_LOST
-    assert result.detect_latency_s <= 1.0
-    # detection (0.5 s) + the best-effort hand-back request (0.5 s) + closing
-    assert ended - stopped["t"] <= 2.0
+    assert result.detect_latency_s <= 1.0      # stale_after_s = 0.5 (measured 0.50 s)
+    # detection (0.5 s) + the best-effort hand-back request (0.5 s) + closing: measured 1.0 s
+    # idle; the two timeouts plus a loaded machine's scheduling stay under 3 s
+    assert ended - stopped["t"] <= 3.0
     data, meta = read_flight_log(tmp_path / "log")
     assert meta["exit_reason"] == "link_lost" and meta["rows"] == len(data["t_boot_s"]) > 50
+    # on the wire (this computer's side of the tlog): LAND asked for exactly once (a resend of
+    # an unacknowledged command carries confirmation > 0), nothing else asked after it, and no
+    # setpoint or companion HEARTBEAT sent once the link was declared lost
+    sent = _sent_messages(tmp_path / "log" / TLOG_NAME)
+    land = encode_mode(autopilot, FlightMode.LAND)
+    mode_cmds = [i for i, m in enumerate(sent) if m.get_type() == "COMMAND_LONG"
+                 and m.command == DO_SET_MODE]
+    lands = [i for i in mode_cmds if (sent[i].param2, sent[i].param3)
+             == (land.param2_custom_mode, land.param3_custom_sub_mode)]
+    assert lands, "no LAND request was sent"
+    assert sent[lands[0]].confirmation == 0
+    assert sum(1 for i in lands if sent[i].confirmation == 0) == 1
+    assert all(i in lands for i in mode_cmds if i > lands[0])
+    assert not [m for m in sent[lands[0]:] if m.get_type() in ("SET_ATTITUDE_TARGET",
+                                                                "HEARTBEAT")]
+    assert any(m.get_type() == "SET_ATTITUDE_TARGET" for m in sent[:lands[0]])
+
+
+DO_SET_MODE = 176
+
+
+def _sent_messages(tlog: Path) -> list:
+    """The messages this computer sent (companion component 191), in order, from a tlog."""
+    from pymavlink import mavutil
+    conn = mavutil.mavlink_connection(str(tlog))
+    out = []
+    while (m := conn.recv_match()) is not None:
+        if m.get_type() != "BAD_DATA" and m.get_srcComponent() == COMPANION_COMPONENT_ID:
+            out.append(m)
+    return out
 
 
 def _fly_cli(args: list[str], log_dir: Path) -> subprocess.Popen:

@@ -146,7 +146,7 @@ def test_that_the_minimum_altitude_applies_only_while_airborne():
 
 
 def test_that_the_first_violated_limit_is_reported_fence_tilt_speed_altitude():
-    everything = dict(pos=(9.0, 0.0, 0.1), vel=(5.0, 0.0, 0.0), roll=1.0)
+    everything = {"pos": (9.0, 0.0, 0.1), "vel": (5.0, 0.0, 0.0), "roll": 1.0}
     assert check(**everything).kind is BreachKind.GEOFENCE
     assert check(**{**everything, "pos": (0.0, 0.0, 0.1)}).kind is BreachKind.TILT
     assert check(pos=(0.0, 0.0, 0.1), vel=(5.0, 0.0, 0.0)).kind is BreachKind.SPEED

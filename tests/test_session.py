@@ -7,19 +7,12 @@ import dataclasses
 import math
 import time
 
+import pytest
 from fakes import FakeLink
 
-from asmc_offboard.errors import CommandRejected, LinkTimeout
-from asmc_offboard.link.modes import AutopilotKind, FlightMode
-
-
-# ----------------------------------------------------------------------------- tests
-
-
-import pytest
-
-from asmc_offboard.errors import ConfigError
+from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout
 from asmc_offboard.flightlog import COLUMNS, FlightLog, read_flight_log
+from asmc_offboard.link.modes import AutopilotKind, FlightMode
 from asmc_offboard.session import (
     CommandLevel,
     ExitReason,

@@ -15,12 +15,11 @@ from fakes import SimLink
 
 from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.base import Telemetry
-from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
+from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
 from asmc_offboard.profiles import AxisDisturbance, PlantProfile
 from asmc_offboard.session import CommandLevel, ExitReason
-
 
 CIRCLE = {"safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 6]}},
           "segments": [

@@ -106,7 +106,7 @@ def test_that_tuning_never_worsens_the_training_objective_and_writes_a_valid_con
 def test_that_sweep_cli_writes_json_figures_and_table(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "asmc_offboard", "sweep", "--n", "20",
                            "--duration", "12", "--seed", "2", "--out", str(tmp_path), "--json"],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=600, check=False)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     assert set(doc["controllers"]) == {"asmc", "benchmark", "pid"} and doc["seed"] == 2
