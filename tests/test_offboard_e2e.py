@@ -116,8 +116,14 @@ def mock_factory(tmp_path):
 
 
 OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
-# measured on the PX4 mock (speed-up 3, 2026-12-14), bound at about 3x: see the test
-BASELINE_BOUND_M = {ControllerKind.BENCHMARK: 0.0065, ControllerKind.PID: 0.015}  # 0.0021, 0.0045
+# Steady-state RMSE over 10 runs of each flight (speed-up 3, 2026-12-15, another test suite
+# running alongside), min-max [m]: px4 attitude 0.00125-0.00136, px4 rates 0.00319-0.00338,
+# ardupilot attitude 0.00129-0.00137, ardupilot rates 0.00314-0.00329, px4 benchmark
+# 0.00212-0.00276, px4 pid 0.00452-0.00501, scenario C px4 0.03747-0.03756, ardupilot
+# 0.03966-0.03973. Bounds: 3x the largest of the 10 (C: the SPEC's 10 cm, tighter than 3x).
+RMSE_BOUND_M = {CommandLevel.ATTITUDE: 3 * 0.00137, CommandLevel.RATES: 3 * 0.00338}
+BASELINE_BOUND_M = {ControllerKind.BENCHMARK: 3 * 0.00276, ControllerKind.PID: 3 * 0.00501}
+SCENARIO_C_BOUND_M = min(0.10, 3 * 0.03973)
 
 
 async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=None,
@@ -145,13 +151,13 @@ def steady_rmse(log_dir: Path) -> float:
 
 @pytest.mark.parametrize("level", [CommandLevel.ATTITUDE, CommandLevel.RATES], ids=lambda l: l.value)
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
-async def test_that_the_rising_circle_is_tracked_within_5_cm(mock_factory, tmp_path, autopilot,
-                                                              level, capsys):
+async def test_that_the_rising_circle_is_tracked_near_the_measured_rmse(mock_factory, tmp_path,
+                                                                        autopilot, level, capsys):
     mock = mock_factory(autopilot)
     result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
     assert result.reason is ExitReason.FINISHED, result.detail
-    assert rmse <= 0.05
+    assert rmse <= RMSE_BOUND_M[level]
     assert result.handback_mode is FlightMode.LAND and result.handback_ok
     assert after is not None and not after.armed  # landed and disarmed by the autopilot
     _, meta = read_flight_log(tmp_path / "log")
@@ -180,14 +186,14 @@ async def test_that_the_baseline_controllers_fly_the_rising_circle_too(mock_fact
 
 
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
-async def test_that_scenario_c_payload_and_disturbance_stay_within_10_cm(mock_factory, tmp_path,
-                                                                         autopilot):
+async def test_that_scenario_c_payload_and_disturbance_stay_near_the_measured_rmse(
+        mock_factory, tmp_path, autopilot):
     mock = mock_factory(autopilot, scenario="C")
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
     print(f"\n{autopilot.value} scenario C: steady-state position RMSE {rmse:.5f} m")
     assert result.reason is ExitReason.FINISHED, result.detail
-    assert rmse <= 0.10
+    assert rmse <= SCENARIO_C_BOUND_M
     data, meta = read_flight_log(tmp_path / "log")
     # the payload is a real uncertainty: with 0.80-0.83 kg on a 0.65 kg model (vehicle time
     # 5-9 s) the controller needs about 0.81 / 0.65 = 1.25 x the hover thrust parameter
