@@ -79,6 +79,7 @@ async def test_that_a_finished_mission_hands_back_into_land_and_waits_for_disarm
     assert s.result.reason is ExitReason.FINISHED
     assert s.result.handback_mode is FlightMode.LAND and s.result.handback_ok
     assert link.mode is FlightMode.LAND and not link.armed
+    assert s.result.notes == []     # saw the disarm: no "still armed ... after LAND"
     assert pilot.n == 15 and s.result.cycles == 15
     assert [p for p in s.result.phases] == [Phase.PREFLIGHT, Phase.STREAMING, Phase.ENGAGING,
                                             Phase.ARMING, Phase.FLYING, Phase.HANDING_BACK,
