@@ -28,6 +28,16 @@ class LinkTimeout(AsmcError, TimeoutError):
     """Nothing (or nothing fresh) arrived from the vehicle within the allowed time."""
 
 
+class ImplausibleTelemetry(LinkTimeout):
+    """Telemetry kept arriving but none of it was physically plausible (link/plausibility.py):
+    spoofed packets from the autopilot's address, or an estimator jump. The flight holds."""
+
+
+class SigningRequired(AsmcError):
+    """The autopilot signs its MAVLink traffic and will ignore this unsigned link (or the
+    backend cannot sign at all)."""
+
+
 class CommandRejected(AsmcError):
     """The autopilot answered a command with a result other than ACCEPTED.
 

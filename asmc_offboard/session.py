@@ -30,6 +30,7 @@ State machine (``Phase``)::
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import enum
 import math
 import sys
@@ -38,10 +39,16 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, Self
 
-from asmc_offboard.errors import AsmcError, CommandRejected, ConfigError, LinkTimeout
+from asmc_offboard.errors import (
+    AsmcError,
+    CommandRejected,
+    ConfigError,
+    ImplausibleTelemetry,
+    LinkTimeout,
+)
 from asmc_offboard.flightlog import FlightLog
 from asmc_offboard.frames import euler_to_quat
-from asmc_offboard.link.base import Link, Telemetry
+from asmc_offboard.link.base import Link, LinkStats, Telemetry
 from asmc_offboard.link.budget import LinkTooSlow, serial_baud
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, offboard_mode
 
@@ -64,6 +71,28 @@ class Phase(enum.Enum):
     FLYING = "flying"
     HANDING_BACK = "handing_back"
     DONE = "done"
+
+
+def _count(n: int) -> str:
+    return str(n) if n >= 0 else "n/a"
+
+
+def _security_status(st: LinkStats) -> str:
+    """The status line's security part: shown when signing is on or something was dropped."""
+    if not (st.signed or st.rx_rejected > 0 or st.rx_spoofed > 0 or st.rx_implausible > 0):
+        return ""
+    return (f" {'signed' if st.signed else 'unsigned'} rej={_count(st.rx_rejected)}"
+            f" spoof={_count(st.rx_spoofed)} implaus={st.rx_implausible}")
+
+
+def link_record(link: Link) -> dict[str, object]:
+    """The link's counters and security state for meta.json (never the key itself)."""
+    rec: dict[str, object] = dict(dataclasses.asdict(link.stats()))
+    signing = getattr(link, "signing", None)
+    rec["signing_key_id"] = signing.fingerprint if signing is not None else None
+    pinned = getattr(link, "pinned_address", None)
+    rec["pinned_address"] = f"{pinned[0]}:{pinned[1]}" if pinned else None
+    return rec
 
 
 class SessionInterrupted(AsmcError):
@@ -250,7 +279,8 @@ class OffboardSession:
                                hover_thrust_norm=self.hover_thrust_norm,
                                autopilot_params=self.autopilot_params,
                                phases=[p.value for p in self.result.phases],
-                               notes=self.result.notes, streams_kept=self.result.streams_kept)
+                               notes=self.result.notes, streams_kept=self.result.streams_kept,
+                               link=link_record(self.link))
         return False
 
     # ------------------------------------------------------------------ phases
@@ -327,9 +357,11 @@ class OffboardSession:
         while not stop.is_set():
             try:
                 tel = await self.link.next_telemetry(timeout_s=self.options.stale_after_s)
-            except LinkTimeout:
+            except LinkTimeout as exc:
                 tel = self._last_sample  # keep streaming the last known setpoint, bounded:
                 engaging = self.phase in (Phase.STREAMING, Phase.ENGAGING, Phase.ARMING)
+                if engaging and isinstance(exc, ImplausibleTelemetry):
+                    raise  # e.g. two telemetry streams: no origin can be trusted, never arm
                 if engaging and tel is not None and \
                         self.link.telemetry_age_s() > 2.0 * self.options.stale_after_s:
                     raise LinkTimeout(f"telemetry went stale ({self.link.telemetry_age_s():.2f} s)"
@@ -464,6 +496,9 @@ class OffboardSession:
         while self._stop_reason is None:
             try:
                 tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
+            except ImplausibleTelemetry as exc:  # spoofed or jumping estimate: never fly on it
+                self.result.reason, self.result.detail = ExitReason.SAFETY_BREACH, str(exc)
+                break
             except LinkTimeout:
                 self._stale()
                 break
@@ -504,7 +539,7 @@ class OffboardSession:
             f"t={tel.time_boot_s:7.2f}s mode={tel.mode.value:<9} armed={'yes' if tel.armed else 'no '}"
             f" err={out.pos_err_m:6.3f}m thrust={out.setpoint.thrust_norm:5.3f}"
             f" link: {st.rx_rate_hz:5.0f} msg/s age={st.telemetry_age_s * 1000:4.0f}ms"
-            f" lost={st.rx_lost if st.rx_lost >= 0 else 'n/a'}")
+            f" lost={_count(st.rx_lost)}" + _security_status(st))
 
     # ------------------------------------------------------------------ hand back
 

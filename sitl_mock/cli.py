@@ -71,7 +71,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after this much simulated time")
     p.add_argument("--sysid", type=int, default=1)
+    p.add_argument("--position-jump", type=_position_jump, default=None, metavar="T:DX",
+                   help="fault injection: from sim time T s on, report the position DX m "
+                        "further north (an estimator reset or a spoofer at our address)")
     return p
+
+
+def _position_jump(text: str) -> tuple[float, float]:
+    try:
+        at, dx = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--position-jump {text!r}: expected T:DX, e.g. "
+                                         "20:1.5") from None
+    return at, dx
 
 
 def options_from_args(a: argparse.Namespace) -> MockOptions:
@@ -83,7 +95,8 @@ def options_from_args(a: argparse.Namespace) -> MockOptions:
         noise_std=a.noise or {}, signing_key=key,
         home=Home.parse(a.home) if a.home else None, ready_after_s=a.ready_after,
         tick_s=a.tick_ms / 1000.0, wait_for_client=wait, log_path=a.log,
-        log_every_s=a.log_every, system_id=a.sysid, max_sim_s=a.duration)
+        log_every_s=a.log_every, system_id=a.sysid, max_sim_s=a.duration,
+        position_jump=a.position_jump)
 
 
 def main(argv: list[str] | None = None) -> int:

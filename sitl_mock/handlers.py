@@ -43,6 +43,7 @@ class MessageHandlers:
             "SET_POSITION_TARGET_LOCAL_NED": self._position_target,
             "REQUEST_DATA_STREAM": self._request_data_stream,
             "TIMESYNC": self._timesync,
+            "SETUP_SIGNING": self._setup_signing,
         }
 
     def reject(self, reason: str) -> None:
@@ -130,6 +131,22 @@ class MessageHandlers:
                                      f" trunc={c['truncated_frames']}")
         ap.say(ml.MAV_SEVERITY_INFO, f"mock drop sig={c['bad_signature']} tgt={c['wrong_target']}"
                                      f" flood={c['flood_dropped']} err={c['decode_errors']}")
+
+    def _setup_signing(self, li: int, m: object) -> None:
+        """ArduPilot's handle_setup_signing: refused while armed (a STATUSTEXT, no ack), else the
+        key is active at once on every link; an all-zero key with timestamp 0 turns signing off.
+        PX4 v1.16 has no signing: its personality ignores the message."""
+        ap = self.v.ap
+        if ap.kind.value != "ardupilot":
+            self.reject("setup_signing_unsupported")
+            return
+        if ap.armed:
+            ap.say(ml.MAV_SEVERITY_WARNING, "ERROR: Won't setup signing when armed")
+            return
+        key = bytes(m.secret_key)
+        off = not any(key) and int(m.initial_timestamp) == 0
+        self.v.set_signing_key(None if off else key, int(m.initial_timestamp))
+        ap.event("signing " + ("disabled" if off else "key installed") + " by SETUP_SIGNING")
 
     def _set_mode(self, li: int, m: object) -> None:
         ap = self.v.ap

@@ -48,6 +48,9 @@ class MockOptions:
     system_id: int = 1
     component_id: int = 1
     max_sim_s: float | None = None
+    # fault injection: from sim time T on, LOCAL_POSITION_NED reports north + DX metres (an
+    # estimator reset, or a spoofer sending from the autopilot's own address)
+    position_jump: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "autopilot", AutopilotKind.parse(self.autopilot)
@@ -75,6 +78,11 @@ class MockOptions:
             raise ValueError("system_id and component_id must be in 1..255")
         if self.signing_key is not None and len(self.signing_key) != 32:
             raise ValueError("signing_key must be 32 bytes (see sitl_mock.signing.load_key)")
+        if self.position_jump is not None:
+            at, dx = self.position_jump
+            if not (math.isfinite(at) and at >= 0.0 and math.isfinite(dx)):
+                raise ValueError(f"position_jump = {self.position_jump!r}; allowed (T >= 0 s, "
+                                 "finite DX m)")
         if self.log_every_s <= 0.0:
             raise ValueError(f"log_every_s = {self.log_every_s}; must be > 0")
 

@@ -1,67 +1,58 @@
-"""Optional MAVLink 2 message signing for the mock vehicle.
+"""Optional MAVLink 2 message signing for the mock vehicle, as ArduPilot does it.
 
-The key file holds the 32-byte secret in one of three forms (first match wins):
+Key files are read by `asmc_offboard.link.signing.load_key_file` (32 raw bytes, 64 hex
+characters or a passphrase hashed with SHA-256, as MAVProxy's ``signing setup`` does; owner-only
+permissions), so the mock and `fly` always agree on what a key file means.
 
-* exactly 32 raw bytes;
-* 64 hexadecimal characters (whitespace around them ignored);
-* any other text: a passphrase, hashed with SHA-256 (what MAVProxy's ``signing setup`` does).
-
-With signing on, every message the vehicle sends is signed, and incoming messages must carry a
-valid signature (correct key, timestamp not going backwards per link/system/component stream).
-Unsigned or badly signed messages are dropped and counted as ``bad_signature``; only
-HEARTBEAT and RADIO_STATUS are let through unsigned (as ArduPilot does), so a client can still
-be seen, but no unsigned command, setpoint or parameter write ever acts.
+With signing on (``--signing-key`` or a ``SETUP_SIGNING`` message, see handlers.py), every
+message the vehicle sends is signed on every link, and incoming messages must carry a valid
+signature (correct key, timestamp not going backwards per link/system/component stream).
+Unsigned or badly signed messages are dropped and counted as ``bad_signature``. Like ArduPilot
+(``GCS_Signing.cpp``): only RADIO_STATUS and RADIO pass unsigned, except on the ArduPilot
+personality's first link (ArduPilot's channel 0, taken to be the trusted USB link), which
+accepts unsigned messages too. An all-zero key with timestamp 0 turns signing off.
 """
 
 from __future__ import annotations
 
-import hashlib
-import re
 import time
-from pathlib import Path
 
+from asmc_offboard.link.signing import load_key_file, timestamp_from_unix
 from sitl_mock.protocol import mavlink
 
-# Signing timestamps count 10 µs units since 2015-01-01T00:00:00Z.
-_EPOCH_2015_S = 1420070400
-UNSIGNED_ALLOWED_MSG_IDS = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT,
-                                      mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
+UNSIGNED_ALLOWED_MSG_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS,
+                                      mavlink.MAVLINK_MSG_ID_RADIO})
+
+__all__ = ["UNSIGNED_ALLOWED_MSG_IDS", "disable_signing", "enable_signing", "load_key"]
 
 
-def load_key(path: str | Path) -> bytes:
+def load_key(path: object) -> bytes:
     """Read a signing key file -> 32-byte secret; ValueError naming the file if unusable."""
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"{p}: cannot read signing key file: {exc.strerror}") from None
-    if len(raw) == 32:
-        return raw
-    text = raw.decode("utf-8", errors="replace").strip()
-    if re.fullmatch(r"[0-9a-fA-F]{64}", text):
-        return bytes.fromhex(text)
-    if not text:
-        raise ValueError(f"{p}: signing key file is empty; expected 32 raw bytes, 64 hex "
-                         "characters or a passphrase")
-    return hashlib.sha256(text.encode("utf-8")).digest()
+    return load_key_file(path)  # type: ignore[arg-type]
 
 
-def signing_timestamp_now(wall_time_s: float | None = None) -> int:
-    """The current MAVLink signing timestamp (10 µs units since 2015)."""
-    t = time.time() if wall_time_s is None else wall_time_s
-    return int((t - _EPOCH_2015_S) * 100_000)
-
-
-def _allow_unsigned(_mav: object, msg_id: int) -> bool:
+def _allow_listed(_mav: object, msg_id: int) -> bool:
     return msg_id in UNSIGNED_ALLOWED_MSG_IDS
 
 
-def enable_signing(mav: mavlink.MAVLink, key: bytes, link_id: int = 0) -> None:
-    """Sign outgoing messages and require signatures on incoming ones."""
+def _allow_all(_mav: object, _msg_id: int) -> bool:
+    return True
+
+
+def enable_signing(mav: mavlink.MAVLink, key: bytes, link_id: int = 0,
+                   trusted_link: bool = False, initial_timestamp: int = 0) -> None:
+    """Sign outgoing messages and require signatures on incoming ones (but on a trusted link)."""
     if len(key) != 32:
         raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
     mav.signing.secret_key = key
     mav.signing.link_id = link_id
-    mav.signing.timestamp = signing_timestamp_now()
+    mav.signing.timestamp = max(timestamp_from_unix(time.time()),
+                                int(initial_timestamp))
     mav.signing.sign_outgoing = True
-    mav.signing.allow_unsigned_callback = _allow_unsigned
+    mav.signing.allow_unsigned_callback = _allow_all if trusted_link else _allow_listed
+
+
+def disable_signing(mav: mavlink.MAVLink) -> None:
+    mav.signing.secret_key = None
+    mav.signing.sign_outgoing = False
+    mav.signing.allow_unsigned_callback = None

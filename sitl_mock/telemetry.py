@@ -76,6 +76,7 @@ class TelemetryBuilder:
     def __init__(self, ap: AutopilotCore, home: Home) -> None:
         self.ap = ap
         self.home = home
+        self.position_jump: tuple[float, float] | None = None  # (from sim time s, north m)
         self._ned_cache: tuple[object, tuple] | None = None
 
     # --- conversions -----------------------------------------------------------------------------
@@ -152,6 +153,8 @@ class TelemetryBuilder:
         if not self.ap.ready():
             return None
         pos, vel, _, _, _ = self._ned()
+        if self.position_jump is not None and self.ap.t_s >= self.position_jump[0]:
+            pos = (pos[0] + self.position_jump[1], pos[1], pos[2])
         return ml.MAVLink_local_position_ned_message(self._time_boot_ms(), *pos, *vel)
 
     def attitude(self) -> object:

@@ -41,7 +41,7 @@ from sitl_mock.options import MockOptions
 from sitl_mock.protocol import VehicleLink, wait_readable
 from sitl_mock.protocol import mavlink as ml
 from sitl_mock.px4 import Px4Autopilot
-from sitl_mock.signing import enable_signing
+from sitl_mock.signing import disable_signing, enable_signing
 from sitl_mock.streams import ARDUPILOT_DEFAULT_RATES_HZ, PX4_DEFAULT_RATES_HZ, StreamScheduler
 from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
 
@@ -77,6 +77,7 @@ class MockVehicle:
                       for c in options.connect]
         self.streams = [StreamScheduler(rates, SUPPORTED) for _ in self.links]
         self.telemetry = TelemetryBuilder(self.ap, options.resolved_home)
+        self.telemetry.position_jump = options.position_jump
         self.handlers = MessageHandlers(self)
         self.overruns = 0
         self.ticks = 0
@@ -97,10 +98,23 @@ class MockVehicle:
         """Open all sockets (OSError if a port is taken); idempotent."""
         for link in self.links:
             link.open()
-            if self.options.signing_key is not None:
-                enable_signing(link.mav, self.options.signing_key)
+        if self.options.signing_key is not None:
+            self.set_signing_key(self.options.signing_key)
         if self.options.log_path is not None and self._log_file is None:
             self._open_log(Path(self.options.log_path))
+
+    def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None:
+        """Sign on every link with ``key`` (None: stop signing). As ArduPilot: its first link
+        (channel 0) still accepts unsigned messages; PX4's mock links accept none."""
+        for i, link in enumerate(self.links):
+            if link.mav is None:
+                continue
+            if key is None:
+                disable_signing(link.mav)
+            else:
+                trusted = i == 0 and self.options.autopilot is AutopilotKind.ARDUPILOT
+                enable_signing(link.mav, key, link_id=i, trusted_link=trusted,
+                               initial_timestamp=initial_timestamp)
 
     def close(self) -> None:
         for link in self.links:

@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, str] = {
     "report": "asmc_offboard.cli.report_cmd",
     "sweep": "asmc_offboard.cli.sweep_cmd",
     "tune": "asmc_offboard.cli.tune_cmd",
+    "signing": "asmc_offboard.cli.signing_cmd",
 }
 
 

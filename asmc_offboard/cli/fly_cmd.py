@@ -3,7 +3,9 @@
 With ``--connect URL`` it flies whatever is at URL (PX4 SITL: ``udpin:127.0.0.1:14540``;
 ArduPilot SITL: ``tcp:127.0.0.1:5760``; serial: ``/dev/ttyACM0,921600``). Without it, it starts the
 bundled mock vehicle (``sitl-mock``) in its own process on a free loopback port and flies that.
-Ctrl-C lands. Exit codes: 0 finished, 1 error, 3 safety breach (hold), 4 link lost, 130 Ctrl-C.
+Ctrl-C lands. Exit codes: 0 finished, 1 error, 2 refused before flying (bad config, mission,
+key, or an unsigned link to a signing autopilot), 3 safety breach (hold), 4 link lost,
+130 Ctrl-C.
 """
 
 from __future__ import annotations
@@ -20,10 +22,11 @@ from pathlib import Path
 
 from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.config import load_controller, load_vehicle
-from asmc_offboard.errors import ConfigError, LinkTimeout
+from asmc_offboard.errors import ConfigError, LinkTimeout, SigningRequired
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.base import Link
 from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.link.signing import SigningConfig
 from asmc_offboard.mission import load_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
 from asmc_offboard.session import CommandLevel, ExitReason
@@ -58,6 +61,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="embedded mock only: extra sitl-mock argument (repeatable)")
     p.add_argument("--set-guid-options", action="store_true",
                    help="ArduPilot: set GUID_OPTIONS bit 3 (thrust is thrust) if it is clear")
+    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                   help="MAVLink 2 signing key (32 raw bytes, 64 hex characters or a "
+                        "passphrase; owner-only permissions): sign everything sent and drop "
+                        "what is not correctly signed. Install it first with "
+                        "'asmc-offboard signing setup'. pymavlink URLs only")
     p.add_argument("--connect-timeout", type=float, default=None,
                    help="seconds to wait for the vehicle's HEARTBEAT (default 15; 90 for the "
                         "embedded mock, whose first start may compile its numba kernels)")
@@ -135,14 +143,16 @@ def start_mock(autopilot: AutopilotKind, speedup: float, scenario: str | None,
 
 
 async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKind | None,
-                             tlog_path: str | None) -> Link:
+                             tlog_path: str | None, signing: SigningConfig | None = None
+                             ) -> Link:
     """Link.connect, retried while a TCP server is not listening yet, within timeout_s."""
     deadline = time.monotonic() + timeout_s
+    options = {"signing": signing} if signing is not None else {}
     while True:
         left = deadline - time.monotonic()
         try:
             return await Link.connect(url, timeout_s=max(left, 0.5), autopilot=autopilot,
-                                      tlog_path=tlog_path)
+                                      tlog_path=tlog_path, **options)
         except (ValueError, OverflowError) as exc:   # unknown scheme, bad host or port
             raise ConfigError("--connect", url, f"is not a usable connection URL ({exc}); e.g. "
                               "udpin:127.0.0.1:14540, tcp:127.0.0.1:5760, /dev/ttyACM0,921600"
@@ -151,6 +161,21 @@ async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKin
             if time.monotonic() + 0.2 >= deadline:
                 raise
             await asyncio.sleep(0.2)
+
+
+def load_signing(path: Path | None) -> SigningConfig | None:
+    """The --signing-key file as a config; SigningError naming the file if it is unusable."""
+    return None if path is None else SigningConfig.from_key_file(path)
+
+
+def check_signing(link: Link, signing: SigningConfig | None) -> None:
+    """Before anything is asked of the vehicle: an unsigned link to a signing autopilot is
+    refused (the autopilot would silently drop every command and setpoint)."""
+    if signing is None and getattr(link, "vehicle_signs", False):
+        raise SigningRequired(
+            f"the autopilot at {link.url} signs its MAVLink messages (signed HEARTBEAT from "
+            f"system {link.target_system}) and ignores unsigned commands and setpoints: pass "
+            "--signing-key FILE with the key installed on it (asmc-offboard signing setup)")
 
 
 async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
@@ -163,19 +188,24 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
                              **({"status_period_s": 0.0} if args.quiet else {}))
     controller, vehicle = load_controller(args.config), load_vehicle(args.vehicle)
     expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None
+    signing = load_signing(args.signing_key)
     mock = None
     url = args.connect
     if url is None:
+        mock_args = list(args.mock_arg)
+        if args.signing_key is not None:  # the bundled mock gets the same key
+            mock_args += ["--signing-key", str(args.signing_key)]
         mock = start_mock(expected or AutopilotKind.PX4, args.speedup, args.scenario,
-                          args.mock_arg, log_dir)
+                          mock_args, log_dir)
         url = mock.url
         print(f"started the bundled mock vehicle (pid {mock.proc.pid}) at {url}, "
               f"speed-up {args.speedup:g}", file=sys.stderr)
     try:
         timeout = args.connect_timeout or (90.0 if mock is not None else 15.0)
         link = await connect_with_retry(url, timeout, expected,
-                                        str(log_dir / TLOG_NAME))
+                                        str(log_dir / TLOG_NAME), signing)
         try:
+            check_signing(link, signing)
             print(f"connected: {link.autopilot.value} at {url}; flying '{mission.name}' "
                   f"({mission.duration_s:.1f} s) at the {level.value} level with the {args.controller} "
                   "controller", file=sys.stderr)

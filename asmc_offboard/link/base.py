@@ -145,6 +145,10 @@ class LinkStats:
     heartbeat_age_s: float  # since the vehicle's last HEARTBEAT
     telemetry_age_s: float  # since the last complete Telemetry sample
     telemetry_samples: int
+    rx_rejected: int = 0  # signing on: unsigned, wrongly signed or replayed packets dropped
+    rx_spoofed: int = 0  # the autopilot's ids from another address than its pinned one
+    rx_implausible: int = 0  # position/attitude samples the plausibility gate dropped
+    signed: bool = False  # this link signs what it sends and checks what it receives
 
 
 @dataclass(frozen=True)

@@ -54,7 +54,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from asmc_offboard import frames
-from asmc_offboard.errors import CommandRejected, LinkTimeout
+from asmc_offboard.errors import CommandRejected, LinkTimeout, SigningRequired
 from asmc_offboard.link.base import (
     COMPANION_COMPONENT_ID,
     COMPANION_HEARTBEAT_PERIOD_S,
@@ -68,6 +68,7 @@ from asmc_offboard.link.base import (
 from asmc_offboard.link.confirmed import HeartbeatConfirmed
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode, offboard_mode
 from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
+from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.telemetry import TelemetryAssembler
 from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
@@ -132,6 +133,7 @@ class MavsdkLink(HeartbeatConfirmed, Link):
         tlog: TlogWriter | None,
         healthy: bool,
         stall_timeout_s: float,
+        plausibility: PlausibilityLimits | None = None,
     ) -> None:
         self.url = url
         self.autopilot = autopilot
@@ -145,7 +147,7 @@ class MavsdkLink(HeartbeatConfirmed, Link):
         self._tlog = tlog
         self._healthy = bool(healthy)
         self.stall_timeout_s = float(stall_timeout_s)
-        self._tel = TelemetryAssembler()
+        self._tel = TelemetryAssembler(plausibility)
         self._tel.autopilot = autopilot
         self._rx = 0
         self._tx = 0
@@ -332,6 +334,9 @@ class MavsdkLink(HeartbeatConfirmed, Link):
             heartbeat_age_s=self._tel.heartbeat_age_s(),
             telemetry_age_s=self._tel.age_s(),
             telemetry_samples=self._tel.samples,
+            rx_rejected=-1,
+            rx_spoofed=-1,
+            rx_implausible=self._tel.implausible,
         )
 
     async def request_message_interval(
@@ -531,8 +536,15 @@ async def open_link(
     healthy: bool,
     source_system: int = 1,
     stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S,
+    signing: object | None = None,
+    plausibility: PlausibilityLimits | None = None,
 ) -> MavsdkLink:
     """Start MAVSDK's core, add the connection, wait for the first autopilot."""
+    if signing is not None:
+        raise SigningRequired(
+            "the MAVSDK backend cannot sign MAVLink messages (MAVSDK-Python has no signing "
+            "API), and flying unsigned was not asked for: use a pymavlink connection URL "
+            "(e.g. udpin:0.0.0.0:14540 or tcp:HOST:5760) with --signing-key")
     if not stall_timeout_s > 0:
         raise ValueError(f"stall_timeout_s must be positive, got {stall_timeout_s!r}")
     _route_logs_once()
@@ -570,6 +582,7 @@ async def open_link(
         tlog,
         healthy,
         stall_timeout_s,
+        plausibility,
     )
     link.start()
     return link

@@ -10,6 +10,16 @@ Wire protocol, as this driver speaks it:
   ``call_soon_threadsafe``. All state lives in the loop's thread; sends happen there too.
 * Garbage (bytes that are not a valid MAVLink packet, CRC failures) arrives from the parser
   as ``BAD_DATA``: counted in ``LinkStats.rx_bad`` and dropped.
+* UDP is read datagram by datagram with one parser per source address, so every message is
+  known to come from one address and a sender's broken bytes never mix with another's. The
+  autopilot's address is pinned at its first HEARTBEAT: afterwards packets claiming its system
+  id from any other address are dropped (``rx_spoofed``), and setpoints go to that address only
+  (pymavlink's udpin would otherwise send to everyone who ever wrote to the port).
+* With a `SigningConfig` every outgoing packet is signed and every incoming one is checked by
+  `link.signing.SignatureVerifier` before anything else looks at it; unsigned, wrongly signed
+  and replayed packets are dropped (``rx_rejected``). Without one, a signed HEARTBEAT from the
+  vehicle sets ``vehicle_signs`` (the autopilot will ignore us: `fly` refuses to go on).
+* Position and attitude pass the plausibility gate of `TelemetryAssembler` (link/plausibility.py).
 * The vehicle is the first HEARTBEAT from component 1 (MAV_COMP_ID_AUTOPILOT1) whose
   ``autopilot`` is PX4 or ArduPilot and whose ``type`` is not a GCS / onboard controller /
   gimbal / ADS-B; only its system's messages are used afterwards.
@@ -30,6 +40,7 @@ from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from asmc_offboard import frames
@@ -47,12 +58,24 @@ from asmc_offboard.link.base import (
 from asmc_offboard.link.confirmed import HeartbeatConfirmed
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
 from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
+from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.pymavlink_transport import (
     open_transport,
     param_value_bytes,
     reset_tcpin,
 )
 from asmc_offboard.link.sequence import SequenceTracker
+from asmc_offboard.link.signing import (
+    TIMESTAMP_SAVE_PERIOD_S,
+    SignatureVerifier,
+    SigningConfig,
+    Verdict,
+    is_signed,
+    load_timestamp,
+    save_timestamp,
+    start_timestamp,
+    timestamp_from_unix,
+)
 from asmc_offboard.link.telemetry import TelemetryAssembler
 from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
@@ -79,6 +102,8 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         tlog: TlogWriter | None,
         healthy: bool,
         source_system: int | None,
+        signing: SigningConfig | None = None,
+        plausibility: PlausibilityLimits | None = None,
     ) -> None:
         self.url = url
         self._conn = conn
@@ -91,7 +116,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self.target_component = 0
         self._detected: asyncio.Future[None] = loop.create_future()
         self._expected: AutopilotKind | None = None
-        self._tel = TelemetryAssembler()
+        self._tel = TelemetryAssembler(plausibility)
         self._ack_waiters: dict[int, asyncio.Future[CommandAck]] = {}
         self._param_waiters: dict[str, asyncio.Future[tuple[bytes, int]]] = {}
         self._param_types: dict[str, int] = {}
@@ -101,6 +126,14 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self.transport_eof = False
         self._rx = 0
         self._rx_bad = 0
+        self._rx_spoofed = 0
+        self.vehicle_signs = False  # a signed HEARTBEAT came from the vehicle
+        self._pinned: Any = None  # the autopilot's UDP address, from its first HEARTBEAT
+        self._is_udp = isinstance(conn, mavutil.mavudp)
+        self._rx_parsers: dict[Any, Any] = {}  # source address (None off UDP) -> parser
+        self._signing: SigningConfig | None = None
+        self._verifier: SignatureVerifier | None = None
+        self._timestamp_saved_at = time.monotonic()
         self._seq = SequenceTracker()
         self._tx = 0
         self._rx_times: deque[float] = deque(maxlen=4096)
@@ -110,6 +143,8 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self._hb_task: asyncio.Task[None] | None = None
         self._closed = False
         self._install_parser(source_system if source_system is not None else 1)
+        if signing is not None:
+            self.start_signing(signing)
 
     def _install_parser(self, source_system: int) -> None:
         mav = mavlink2.MAVLink(
@@ -132,6 +167,69 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         if self._tlog is not None:
             self._tlog.write(msg.get_msgbuf())
 
+    def _new_rx_parser(self) -> Any:
+        # Receive-only: no key, so pymavlink parses signed packets without checking them
+        # (the verifier does that, see the module docstring).
+        mav = mavlink2.MAVLink(None)
+        mav.robust_parsing = True
+        return mav
+
+    def _parser_for(self, addr: Any) -> Any:
+        parser = self._rx_parsers.get(addr)
+        if parser is None:
+            if len(self._rx_parsers) >= 64:  # a flood of senders: keep only the autopilot's
+                pinned = self._rx_parsers.get(self._pinned)
+                self._rx_parsers = {} if pinned is None else {self._pinned: pinned}
+            parser = self._rx_parsers[addr] = self._new_rx_parser()
+        return parser
+
+    # --- signing ------------------------------------------------------------------------------
+    def start_signing(self, config: SigningConfig) -> None:
+        """Sign from now on, and accept only correctly signed packets (see link/signing.py)."""
+        persisted = load_timestamp(config.timestamp_file) if config.timestamp_file else 0
+        signing = self._conn.mav.signing
+        signing.secret_key = config.key
+        signing.link_id = config.link_id
+        signing.timestamp = start_timestamp(persisted, time.time())
+        signing.sign_outgoing = True
+        signing.allow_unsigned_callback = None
+        self._verifier = SignatureVerifier(config.key, signing.timestamp)
+        self._signing = config
+        self._save_timestamp()
+
+    @property
+    def signing(self) -> SigningConfig | None:
+        return self._signing
+
+    def send_setup_signing(self, key: bytes, initial_timestamp: int) -> None:
+        """SETUP_SIGNING to the vehicle (there is no ack: confirm by its signed traffic)."""
+        if len(key) != 32:
+            raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
+        self._conn.mav.setup_signing_send(self.target_system, self.target_component,
+                                          list(key), int(initial_timestamp))
+        self._tx += 1
+
+    def verified_messages(self) -> int:
+        """Packets that passed the signature check so far (0 without signing)."""
+        return self._verifier.counts[Verdict.OK] if self._verifier is not None else 0
+
+    def _save_timestamp(self) -> None:
+        cfg = self._signing
+        self._timestamp_saved_at = time.monotonic()
+        if cfg is not None and cfg.timestamp_file is not None:
+            save_timestamp(cfg.timestamp_file, self._conn.mav.signing.timestamp)
+
+    def _advance_timestamp(self) -> None:
+        """Keep our signing clock at or above the wall clock and above what the vehicle uses."""
+        if self._verifier is None:
+            return
+        signing = self._conn.mav.signing
+        signing.timestamp = max(signing.timestamp, timestamp_from_unix(time.time()),
+                                self._verifier.newest_timestamp + 1)
+        self._verifier.own_timestamp = signing.timestamp
+        if time.monotonic() - self._timestamp_saved_at >= TIMESTAMP_SAVE_PERIOD_S:
+            self._save_timestamp()
+
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self, expected: AutopilotKind | None) -> None:
         self._expected = expected
@@ -145,9 +243,13 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         try:
             await asyncio.wait_for(asyncio.shield(self._detected), timeout_s)
         except TimeoutError:
+            rejected = self._verifier.rejected if self._verifier is not None else 0
+            hint = (f"; {rejected} packets failed the signature check: is the key the one "
+                    "installed on the autopilot (asmc-offboard signing setup)?"
+                    if rejected else "")
             raise LinkTimeout(
                 f"no autopilot HEARTBEAT on {self.url} within {timeout_s:.1f} s "
-                f"({self._rx} messages, {self._rx_bad} bad packets received)"
+                f"({self._rx} messages, {self._rx_bad} bad packets received{hint})"
             ) from None
 
     async def close(self) -> None:
@@ -173,20 +275,53 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
             pass
         if self._tlog is not None:
             self._tlog.close()
+        if self._signing is not None:
+            self._advance_timestamp()
+            self._save_timestamp()
 
     # --- receive path -------------------------------------------------------------------------
+    def _read_available(self) -> tuple[list[tuple[Any, float, Any]], int]:
+        """Everything readable now, parsed: ([(message, rx time, source address)], bytes)."""
+        conn = self._conn
+        out: list[tuple[Any, float, Any]] = []
+        nbytes = 0
+        if self._is_udp:
+            for _ in range(256):
+                try:
+                    data, addr = conn.port.recvfrom(65535)
+                except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                    break  # nothing more, or an ICMP reply to an earlier send
+                nbytes += len(data)
+                rx = time.monotonic()
+                out.extend((m, rx, addr) for m in self._parse(addr, data))
+            return out, nbytes
+        for _ in range(64):
+            data = conn.recv(4096)  # tcp, tcpin and serial: one peer, non-blocking
+            if not data:
+                break
+            if isinstance(data, str):
+                data = data.encode("latin-1")
+            nbytes += len(data)
+            rx = time.monotonic()
+            out.extend((m, rx, None) for m in self._parse(None, data))
+        return out, nbytes
+
+    def _parse(self, addr: Any, data: bytes) -> list[Any]:
+        try:
+            return self._parser_for(addr).parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - pymavlink may raise anything on garbage
+            self._rx_parsers.pop(addr, None)
+            self.reader_errors += 1
+            return []
+
     def _reader(self) -> None:
         conn = self._conn
-        idle_readable = 0  # select() said readable but no message came: EOF or a dead peer
+        idle_readable = 0  # select() said readable but no byte came: EOF or a dead peer
         while not self._stop.is_set():
-            batch: list[tuple[Any, float]] = []
+            batch: list[tuple[Any, float, Any]] = []
             try:
-                while len(batch) < 256:
-                    msg = conn.recv_msg()
-                    if msg is None:
-                        break
-                    batch.append((msg, time.monotonic()))
-                if batch:
+                batch, nbytes = self._read_available()
+                if nbytes:
                     idle_readable = 0
                 elif conn.select(0.05):
                     idle_readable += 1
@@ -202,11 +337,24 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
                 except RuntimeError:  # loop closed: the link is gone
                     return
 
-    def _dispatch(self, batch: list[tuple[Any, float]]) -> None:
-        for msg, rx_s in batch:
+    def _dispatch(self, batch: list[tuple[Any, float, Any]]) -> None:
+        for msg, rx_s, addr in batch:
             mtype = msg.get_type()
             if mtype == "BAD_DATA":
                 self._rx_bad += 1
+                continue
+            src = msg.get_srcSystem()
+            if self._verifier is not None:
+                if self._verifier.verify(msg.get_msgbuf(), src, msg.get_srcComponent()) \
+                        is not Verdict.OK:
+                    continue  # counted by the verifier
+                signing = self._conn.mav.signing  # never sign below what the vehicle uses
+                signing.timestamp = max(signing.timestamp, self._verifier.newest_timestamp + 1)
+            elif mtype == "HEARTBEAT" and src == self.target_system and \
+                    is_signed(msg.get_msgbuf()):
+                self.vehicle_signs = True
+            if self._pinned is not None and addr != self._pinned and src == self.target_system:
+                self._rx_spoofed += 1  # the autopilot's ids from somewhere else
                 continue
             self._rx += 1
             self._rx_times.append(rx_s)
@@ -214,7 +362,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
             if self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf())
             if mtype == "HEARTBEAT":
-                self._on_heartbeat(msg, rx_s)
+                self._on_heartbeat(msg, rx_s, addr)
                 continue
             if not self._detected.done() or msg.get_srcSystem() != self.target_system:
                 continue
@@ -226,7 +374,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
                     # well-framed but meaningless (NaN pose, zero quaternion): drop and count
                     self._rx_bad += 1
 
-    def _on_heartbeat(self, msg: Any, rx_s: float) -> None:
+    def _on_heartbeat(self, msg: Any, rx_s: float, addr: Any = None) -> None:
         if not self._detected.done():
             kind = AutopilotKind.from_heartbeat_autopilot(msg.autopilot)
             if (
@@ -249,12 +397,28 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
             self.target_component = msg.get_srcComponent()
             if self._fixed_source_system is None:
                 self._conn.mav.srcSystem = self.target_system
+            if self._is_udp and addr is not None:
+                self._pin(addr)
+            self.vehicle_signs = self.vehicle_signs or (
+                self._verifier is None and is_signed(msg.get_msgbuf()))
             self._detected.set_result(None)
         if (msg.get_srcSystem(), msg.get_srcComponent()) == (
             self.target_system,
             self.target_component,
         ):
             self._tel.on_heartbeat(msg.base_mode, msg.custom_mode, rx_s)
+
+    def _pin(self, addr: Any) -> None:
+        """Talk to, and believe, only this address from now on (UDP)."""
+        self._pinned = addr
+        conn = self._conn
+        if conn.udp_server:
+            conn.clients = {addr}
+            conn.clients_last_alive = {addr: time.time()}
+
+    @property
+    def pinned_address(self) -> Any:
+        return self._pinned
 
     def _on_local_position(self, msg: Any, rx_s: float) -> None:
         self._tel.on_local_position_ned(
@@ -316,6 +480,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         wake = asyncio.ensure_future(asyncio.shield(self._detected))
         try:
             while True:
+                self._advance_timestamp()
                 if self._healthy:
                     self._conn.mav.heartbeat_send(
                         mavlink2.MAV_TYPE_ONBOARD_CONTROLLER,
@@ -350,6 +515,10 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
             heartbeat_age_s=self._tel.heartbeat_age_s(),
             telemetry_age_s=self._tel.age_s(),
             telemetry_samples=self._tel.samples,
+            rx_rejected=self._verifier.rejected if self._verifier is not None else 0,
+            rx_spoofed=self._rx_spoofed,
+            rx_implausible=self._tel.implausible,
+            signed=self._signing is not None,
         )
 
     async def request_message_interval(
@@ -530,6 +699,8 @@ async def open_link(
     tlog_path: str | None,
     healthy: bool,
     source_system: int | None = None,
+    signing: SigningConfig | None = None,
+    plausibility: PlausibilityLimits | None = None,
 ) -> PymavlinkLink:
     """Open the transport, start the reader and the companion heartbeat, detect the vehicle."""
     loop = asyncio.get_running_loop()
@@ -543,7 +714,7 @@ async def open_link(
     except OSError as exc:
         raise LinkTimeout(f"could not open {url}: {exc}") from exc
     tlog = TlogWriter(tlog_path).open() if tlog_path else None
-    link = PymavlinkLink(url, conn, loop, tlog, healthy, source_system)
+    link = PymavlinkLink(url, conn, loop, tlog, healthy, source_system, signing, plausibility)
     link.start(autopilot)
     try:
         await link.wait_detected(max(0.01, deadline - time.monotonic()))

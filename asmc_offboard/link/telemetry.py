@@ -14,9 +14,10 @@ import time
 import numpy as np
 
 from asmc_offboard import frames
-from asmc_offboard.errors import LinkTimeout
+from asmc_offboard.errors import ImplausibleTelemetry, LinkTimeout
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState, decode_mode
+from asmc_offboard.link.plausibility import PlausibilityGate, PlausibilityLimits
 
 
 def _check_finite(*groups: tuple[float, ...], what: str) -> None:
@@ -32,8 +33,12 @@ class TelemetryAssembler:
     Not thread-safe: call every method from the event loop's thread.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, plausibility: PlausibilityLimits | None = None) -> None:
         self.autopilot: AutopilotKind | None = None
+        self.gate = PlausibilityGate(plausibility)
+        self.implausible = 0  # samples dropped by the gate
+        self.last_implausible = ""
+        self._implausible_since: float | None = None  # wall time of the first of a streak
         self._pos: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = (
             None
         )
@@ -58,6 +63,9 @@ class TelemetryAssembler:
     # --- feeding (wire frames in) -------------------------------------------------------------
     def on_heartbeat(self, base_mode: int, custom_mode: int, rx_monotonic_s: float) -> None:
         self.armed = bool(int(base_mode) & 128)  # MAV_MODE_FLAG_SAFETY_ARMED
+        self.gate.active = self.armed
+        if not self.armed:
+            self._implausible_since = None
         self.custom_mode = int(custom_mode)
         self.mode = decode_mode(self.autopilot, self.custom_mode)
         self.heartbeat_monotonic_s = rx_monotonic_s
@@ -77,11 +85,12 @@ class TelemetryAssembler:
         # ENU <- NED by swapping x/y and negating z; scalar code on the hot path.
         n, e, d = pos_ned_m
         vn, ve, vd = vel_ned_m_s
-        self._pos = (
-            time_boot_ms / 1000.0,
-            (float(e), float(n), -float(d)),
-            (float(ve), float(vn), -float(vd)),
-        )
+        t_s = time_boot_ms / 1000.0
+        pos = (float(e), float(n), -float(d))
+        vel = (float(ve), float(vn), -float(vd))
+        if self._implausible(self.gate.check_position(t_s, pos, vel), rx_monotonic_s):
+            return
+        self._pos = (t_s, pos, vel)
         self._pos_rx_s = rx_monotonic_s
         self._pos_new = True
         self._maybe_publish()
@@ -120,6 +129,10 @@ class TelemetryAssembler:
         rates_frd: tuple[float, float, float],
         rx_monotonic_s: float,
     ) -> None:
+        q_t = tuple(float(v) for v in q)
+        if self._implausible(self.gate.check_attitude(time_boot_ms / 1000.0, q_t),
+                             rx_monotonic_s):
+            return
         self._att = (
             time_boot_ms / 1000.0,
             tuple(float(v) for v in q),
@@ -130,10 +143,28 @@ class TelemetryAssembler:
         self._att_new = True
         self._maybe_publish()
 
+    def _implausible(self, reason: str | None, rx_monotonic_s: float) -> bool:
+        """Count a rejected sample and start (or continue) a streak; True if rejected."""
+        if reason is None:
+            return False
+        self.implausible += 1
+        self.last_implausible = reason
+        if self._implausible_since is None and self.gate.active:  # only a flight holds
+            self._implausible_since = rx_monotonic_s
+        self._event.set()  # wake `next`, which decides whether the streak is long enough
+        return True
+
+    def implausible_for_s(self) -> float:
+        """Wall time since the first sample of the current run of rejected ones (0 if none)."""
+        if self._implausible_since is None:
+            return 0.0
+        return time.monotonic() - self._implausible_since
+
     def _maybe_publish(self) -> None:
         if not (self._pos_new and self._att_new) or self._pos is None or self._att is None:
             return
         self._pos_new = self._att_new = False
+        self._implausible_since = None
         self._samples += 1
         pos_t, pos, vel = self._pos
         att_t, q, euler, rates = self._att
@@ -179,6 +210,13 @@ class TelemetryAssembler:
             if latest is not None and latest.sample_index > self._returned_index:
                 self._returned_index = latest.sample_index
                 return latest
+            if self.gate.conflict is not None and not self.armed:
+                raise ImplausibleTelemetry(f"conflicting telemetry: {self.gate.conflict}")
+            streak = self.implausible_for_s()
+            if streak >= self.gate.limits.hold_after_s:
+                raise ImplausibleTelemetry(
+                    f"no plausible telemetry for {streak:.2f} s ({self.implausible} samples "
+                    f"rejected; last: {self.last_implausible})")
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 age = self.age_s()
@@ -190,6 +228,8 @@ class TelemetryAssembler:
                     "(is LOCAL_POSITION_NED streaming? request_telemetry() asks for it)"
                 )
             self._event.clear()
+            if self._implausible_since is not None:  # wake when the streak would be long enough
+                remaining = min(remaining, max(1e-3, self.gate.limits.hold_after_s - streak))
             try:
                 await asyncio.wait_for(self._event.wait(), remaining)
             except TimeoutError:

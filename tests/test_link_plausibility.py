@@ -1,0 +1,146 @@
+"""The plausibility gate on telemetry, against values worked out by hand.
+
+At dt = 0.02 s with the defaults (A = 20 m/s², margins 0.15 m, 0.75 m/s, 0.3 rad, 5 rad/s):
+position allowance 0.15 + 20·0.02²/8 = 0.151 m; velocity 0.75 + 20·0.02 = 1.15 m/s;
+attitude 0.3 + 5·0.02 = 0.40 rad. Beyond max_gap_s = 0.25 s the allowances stop growing:
+0.15 + 20·0.25²/8 = 0.30625 m.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from asmc_offboard.errors import ImplausibleTelemetry
+from asmc_offboard.link.plausibility import PlausibilityGate, PlausibilityLimits, quat_angle_rad
+from asmc_offboard.link.telemetry import TelemetryAssembler
+
+
+def _gate() -> PlausibilityGate:
+    g = PlausibilityGate()
+    g.active = True
+    return g
+
+
+def _qz(deg: float) -> tuple[float, float, float, float]:
+    h = math.radians(deg) / 2
+    return (math.cos(h), 0.0, 0.0, math.sin(h))
+
+
+def test_that_the_quaternion_angle_is_the_rotation_between_them():
+    assert quat_angle_rad(_qz(0), _qz(30)) == pytest.approx(math.radians(30))
+    assert quat_angle_rad(_qz(170), _qz(-170)) == pytest.approx(math.radians(20))
+    q = _qz(40)
+    assert quat_angle_rad(q, tuple(-v for v in q)) == pytest.approx(0.0, abs=1e-7)  # same rotation
+
+
+def test_that_a_position_follows_the_trapezoid_of_the_velocities():
+    g = _gate()
+    assert g.check_position(1.00, (0, 0, 1), (1, 0, 0)) is None
+    # 1 m/s -> 1.2 m/s over 20 ms: trapezoid 0.022 m east; 0.151 m allowed around it
+    assert g.check_position(1.02, (0.022 + 0.150, 0, 1), (1.2, 0, 0)) is None
+    g2 = _gate()
+    g2.check_position(1.00, (0, 0, 1), (1, 0, 0))
+    why = g2.check_position(1.02, (0.022 + 0.152, 0, 1), (1.2, 0, 0))
+    assert why is not None and "0.15 m" in why
+
+
+def test_that_velocity_steps_beyond_the_acceleration_bound_are_rejected():
+    g = _gate()
+    g.check_position(0.0, (0, 0, 1), (0, 0, 0))
+    assert g.check_position(0.02, (0.0114, 0, 1), (1.14, 0, 0)) is None
+    g = _gate()
+    g.check_position(0.0, (0, 0, 1), (0, 0, 0))
+    why = g.check_position(0.02, (0.0116, 0, 1), (1.16, 0, 0))
+    assert why is not None and "velocity changed 1.16 m/s" in why
+
+
+def test_that_a_persistent_offset_never_becomes_plausible_with_time():
+    g = _gate()
+    g.check_position(0.0, (0, 0, 1), (0, 0, 0))
+    for t in (0.02, 0.1, 0.25, 0.5, 2.0, 10.0):
+        assert g.check_position(t, (0.31, 0, 1), (0, 0, 0)) is not None, t
+    assert g.check_position(10.02, (0.30, 0, 1), (0, 0, 0)) is None  # 0.30 < 0.30625
+
+
+def test_that_attitude_steps_are_bounded_by_rate_and_margin():
+    g = _gate()
+    assert g.check_attitude(0.0, _qz(0)) is None
+    assert g.check_attitude(0.02, _qz(22.5)) is None  # 0.393 rad < 0.40
+    g = _gate()
+    g.check_attitude(0.0, _qz(0))
+    why = g.check_attitude(0.02, _qz(23.5))  # 0.410 rad
+    assert why is not None and "turned 24°" in why
+
+
+def test_that_a_clock_going_back_is_rejected():
+    g = _gate()
+    assert g.check_position(0.04, (0, 0, 0), (0, 0, 0)) is None
+    why = g.check_position(0.02, (0, 0, 0), (0, 0, 0))
+    assert why is not None and "clock went back 0.020 s" in why
+
+
+def test_that_on_the_ground_a_persistent_jump_becomes_the_new_reference_after_half_a_second():
+    g = PlausibilityGate()  # disarmed
+    assert g.check_position(0.0, (0, 0, 0), (0, 0, 0)) is None
+    for k in range(1, 25):  # 0.02 .. 0.48 s: the reset is still a candidate
+        assert g.check_position(0.02 * k, (5, 0, 0), (0, 0, 0)) is not None, k
+    assert g.check_position(0.52, (5, 0, 0), (0, 0, 0)) is None  # 0.50 s after it began
+    assert g.resets == 1
+    assert g.check_position(0.54, (5, 0, 0), (0, 0, 0)) is None
+
+
+def test_that_forged_samples_between_real_ones_never_become_the_reference():
+    g = PlausibilityGate()  # disarmed: where the mission origin will be taken
+    for k in range(200):  # 4 s of real samples at the origin, each followed by a forged one
+        t = 0.02 * k
+        assert g.check_position(t, (0, 0, 0), (0, 0, 0)) is None
+        assert g.check_position(t + 0.001, (2, 0, 1), (0, 0, 0)) is not None
+    assert g.resets == 0
+    assert g.conflict is not None and "two position streams" in g.conflict
+
+
+def test_that_a_single_rejected_glitch_on_the_ground_is_no_conflict():
+    g = PlausibilityGate()
+    for k in range(100):
+        t = 0.02 * k
+        assert g.check_position(t, (0, 0, 0), (0, 0, 0)) is None
+        if k == 10:
+            assert g.check_position(t + 0.001, (2, 0, 1), (0, 0, 0)) is not None
+    assert g.conflict is None and g.resets == 0
+
+
+def test_that_armed_a_persistent_jump_stays_rejected():
+    g = _gate()
+    g.check_position(0.0, (0, 0, 1), (0, 0, 0))
+    for k in range(1, 100):
+        assert g.check_position(0.02 * k, (3, 0, 1), (0, 0, 0)) is not None
+    assert g.resets == 0
+
+
+def test_that_limits_must_be_positive():
+    with pytest.raises(ValueError, match="pos_margin_m.*> 0"):
+        PlausibilityLimits(pos_margin_m=0.0)
+
+
+async def test_that_a_streak_of_rejections_raises_after_hold_after_s():
+    tel = TelemetryAssembler(PlausibilityLimits(hold_after_s=0.05))
+    tel.on_heartbeat(128, 0, time.monotonic())  # armed
+    q_ned = (1.0, 0.0, 0.0, 0.0)
+    tel.on_local_position_ned(1000, (0, 0, -1), (0, 0, 0), time.monotonic())
+    tel.on_attitude_quaternion(1000, q_ned, (0, 0, 0), time.monotonic())
+    first = await tel.next(timeout_s=0.1)
+    assert first.sample_index == 1
+    tel.on_local_position_ned(1020, (3, 0, -1), (0, 0, 0), time.monotonic())  # 3 m north jump
+    tel.on_attitude_quaternion(1020, q_ned, (0, 0, 0), time.monotonic())
+    assert tel.implausible == 1 and "position" in tel.last_implausible
+    t0 = time.monotonic()
+    with pytest.raises(ImplausibleTelemetry, match="no plausible telemetry"):
+        await tel.next(timeout_s=5.0)
+    assert time.monotonic() - t0 < 1.0  # raised on the streak, not on the 5 s timeout
+    # a plausible pair ends the streak
+    tel.on_local_position_ned(1040, (0, 0, -1), (0, 0, 0), time.monotonic())
+    tel.on_attitude_quaternion(1040, q_ned, (0, 0, 0), time.monotonic())
+    assert (await tel.next(timeout_s=0.1)).sample_index == 2
