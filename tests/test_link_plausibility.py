@@ -144,3 +144,16 @@ async def test_that_a_streak_of_rejections_raises_after_hold_after_s():
     tel.on_local_position_ned(1040, (0, 0, -1), (0, 0, 0), time.monotonic())
     tel.on_attitude_quaternion(1040, q_ned, (0, 0, 0), time.monotonic())
     assert (await tel.next(timeout_s=0.1)).sample_index == 2
+
+
+def test_that_the_status_line_shows_security_counters_only_when_they_matter():
+    from asmc_offboard.link.base import LinkStats
+    from asmc_offboard.session import _security_status
+
+    quiet = LinkStats(10, 0, 0, 5, 50.0, 0.1, 0.02, 10)
+    assert _security_status(quiet) == ""
+    signed = LinkStats(10, 0, 0, 5, 50.0, 0.1, 0.02, 10, rx_rejected=7, signed=True)
+    assert _security_status(signed) == " signed rej=7 spoof=0 implaus=0"
+    mavsdk = LinkStats(10, -1, -1, 5, 50.0, 0.1, 0.02, 10, rx_rejected=-1, rx_spoofed=-1,
+                       rx_implausible=2)
+    assert _security_status(mavsdk) == " unsigned rej=n/a spoof=n/a implaus=2"

@@ -189,6 +189,8 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
     controller, vehicle = load_controller(args.config), load_vehicle(args.vehicle)
     expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None
     signing = load_signing(args.signing_key)
+    # only now, with the mission and every config valid, is there a flight to log
+    log_dir.mkdir(parents=True, exist_ok=True)
     mock = None
     url = args.connect
     if url is None:
@@ -237,5 +239,15 @@ def _summary(result, log_dir: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     log_dir = args.log or Path("logs") / f"{args.mission.stem}-{stamp}"
-    log_dir.mkdir(parents=True, exist_ok=True)
-    return asyncio.run(_fly(args, log_dir))
+    try:
+        return asyncio.run(_fly(args, log_dir))
+    finally:
+        _drop_if_empty(log_dir)
+
+
+def _drop_if_empty(log_dir: Path) -> None:
+    """A flight that never opened its link (a bad URL, no vehicle) leaves no empty folder."""
+    try:
+        log_dir.rmdir()  # only succeeds when empty
+    except OSError:
+        pass
