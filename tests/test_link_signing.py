@@ -163,3 +163,31 @@ def test_that_the_key_file_must_belong_to_the_owner_only_even_if_it_was_fine_bef
     os.chmod(p, 0o644)
     with pytest.raises(SigningError, match="chmod 600"):
         SigningConfig.from_key_file(p)
+
+
+def test_that_real_ardupilot_traffic_verifies_in_both_directions():
+    """A transcript of real ArduPilot 4.7 SITL signing (tests/fixtures/README.md): every packet
+    it sent verifies with our verifier, and every packet we sent carries a signature the same
+    check accepts, with timestamps rising per stream."""
+    from pathlib import Path
+
+    from pymavlink import mavutil
+
+    fixtures = Path(__file__).parent / "fixtures"
+    key = bytes.fromhex((fixtures / "ardupilot-4.7-signed.key.hex").read_text().strip())
+    tlog = mavutil.mavlink_connection(str(fixtures / "ardupilot-4.7-signed.tlog"),
+                                      dialect="ardupilotmega")
+    theirs, ours = SignatureVerifier(key), SignatureVerifier(key)
+    counts = {"ardupilot": 0, "ours": 0}
+    first = None
+    while (m := tlog.recv_match()) is not None:
+        who = "ardupilot" if m.get_srcComponent() == 1 else "ours"
+        v = theirs if who == "ardupilot" else ours
+        assert v.verify(m.get_msgbuf(), m.get_srcSystem(), m.get_srcComponent()) is Verdict.OK
+        counts[who] += 1
+        if first is None and who == "ardupilot":
+            first = bytes(m.get_msgbuf())
+    assert counts["ardupilot"] > 300 and counts["ours"] > 100
+    assert theirs.verify(first, 1, 1) is Verdict.REPLAY  # the transcript replayed: refused
+    wrong = SignatureVerifier(bytes(32))
+    assert wrong.verify(first, 1, 1) is Verdict.BAD_SIGNATURE
