@@ -91,7 +91,9 @@ def link_record(link: Link) -> dict[str, object]:
     signing = getattr(link, "signing", None)
     rec["signing_key_id"] = signing.fingerprint if signing is not None else None
     pinned = getattr(link, "pinned_address", None)
-    rec["pinned_address"] = f"{pinned[0]}:{pinned[1]}" if pinned else None
+    if isinstance(pinned, tuple):
+        pinned = f"{pinned[0]}:{pinned[1]}"  # UDP: host and port; tcpin: the host alone
+    rec["pinned_address"] = pinned or None
     return rec
 
 

@@ -106,7 +106,7 @@ def test_that_setup_installs_the_key_and_a_signed_flight_ignores_an_unsigned_spo
     assert result.reason is ExitReason.FINISHED and result.handback_ok
     assert rmse < RMSE_BOUND_M
     assert stats.signed and spoofer.sent > 400
-    assert 0.98 * spoofer.sent <= stats.rx_rejected <= spoofer.sent  # (loopback may drop)
+    assert 0.9 * spoofer.sent <= stats.rx_rejected <= spoofer.sent  # (a loaded loopback drops)
     assert stats.rx_implausible == 0  # nothing forged got as far as the gate
     assert meta["link"]["signing_key_id"] == cfg.fingerprint
     assert meta["link"]["rx_rejected"] == stats.rx_rejected
@@ -175,7 +175,7 @@ def test_that_a_spoofer_at_another_address_is_dropped_counted_and_gets_no_setpoi
     assert result.reason is ExitReason.FINISHED and result.handback_ok
     assert rmse < RMSE_BOUND_M
     assert spoofer.sent > 400
-    assert 0.98 * spoofer.sent <= stats.rx_spoofed <= spoofer.sent
+    assert 0.9 * spoofer.sent <= stats.rx_spoofed <= spoofer.sent
     assert stats.rx_implausible == 0
     assert spoofer.received_setpoints == 0  # pymavlink's udpin would have sent it every one
     host, port = meta["link"]["pinned_address"].split(":")

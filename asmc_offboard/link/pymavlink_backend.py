@@ -14,7 +14,8 @@ Wire protocol, as this driver speaks it:
   known to come from one address and a sender's broken bytes never mix with another's. The
   autopilot's address is pinned at its first HEARTBEAT: afterwards packets claiming its system
   id from any other address are dropped (``rx_spoofed``), and setpoints go to that address only
-  (pymavlink's udpin would otherwise send to everyone who ever wrote to the port).
+  (pymavlink's udpin would otherwise send to everyone who ever wrote to the port). On tcpin the
+  client's host is pinned the same way; tcp and serial have one peer, the connection itself.
 * With a `SigningConfig` every outgoing packet is signed and every incoming one is checked by
   `link.signing.SignatureVerifier` before anything else looks at it; unsigned, wrongly signed
   and replayed packets are dropped (``rx_rejected``). Without one, a signed HEARTBEAT from the
@@ -130,6 +131,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self.vehicle_signs = False  # a signed HEARTBEAT came from the vehicle
         self._pinned: Any = None  # the autopilot's UDP address, from its first HEARTBEAT
         self._is_udp = isinstance(conn, mavutil.mavudp)
+        self._is_tcpin = isinstance(conn, mavutil.mavtcpin)
         self._rx_parsers: dict[Any, Any] = {}  # source address (None off UDP) -> parser
         self._signing: SigningConfig | None = None
         self._verifier: SignatureVerifier | None = None
@@ -303,8 +305,20 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
                 data = data.encode("latin-1")
             nbytes += len(data)
             rx = time.monotonic()
-            out.extend((m, rx, None) for m in self._parse(None, data))
+            peer = self._tcpin_peer()
+            out.extend((m, rx, peer) for m in self._parse(peer, data))
         return out, nbytes
+
+    def _tcpin_peer(self) -> Any:
+        """tcpin: the connected client's host (a reconnecting autopilot keeps its host, not its
+        port); None for tcp and serial, whose one peer is the connection itself."""
+        port = getattr(self._conn, "port", None) if self._is_tcpin else None
+        if port is None:
+            return None
+        try:
+            return port.getpeername()[0]
+        except OSError:
+            return None
 
     def _parse(self, addr: Any, data: bytes) -> list[Any]:
         try:
@@ -399,6 +413,8 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
                 self._conn.mav.srcSystem = self.target_system
             if self._is_udp and addr is not None:
                 self._pin(addr)
+            elif self._is_tcpin and addr is not None:
+                self._pinned = addr  # a later client from another host cannot take over
             self.vehicle_signs = self.vehicle_signs or (
                 self._verifier is None and is_signed(msg.get_msgbuf()))
             self._detected.set_result(None)
