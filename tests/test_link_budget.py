@@ -82,6 +82,7 @@ def test_that_a_sample_and_a_setpoint_have_their_hand_computed_sizes():
     ("pymavlink+/dev/ttyS1,57600", 57600),
     ("mavsdk+serial:///dev/ttyACM0:921600", 921600),
     ("mavsdk+serial:///dev/ttyACM0", 57600),       # MAVSDK's default
+    ("serial:///dev/ttyUSB0:57600", 57600),        # the MAVSDK link's own url
     ("udpin:127.0.0.1:14540", None),
     ("tcp:127.0.0.1:5760", None),
     ("mavsdk+udpin://0.0.0.0:14540", None),

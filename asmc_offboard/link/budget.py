@@ -98,17 +98,16 @@ def serial_baud(url: str) -> int | None:
     """The baud rate of a serial connection URL, None for UDP / TCP.
 
     ``/dev/ttyACM0,921600`` -> 921600, ``/dev/ttyUSB0`` -> 115200 (the transport's default),
-    ``COM3,57600``, ``pymavlink+/dev/ttyS1,57600``, ``mavsdk+serial:///dev/ttyACM0:921600``
-    (MAVSDK's form; its default 57600). ValueError for a serial URL whose baud is not a positive
+    ``COM3,57600``, ``pymavlink+/dev/ttyS1,57600``, ``mavsdk+serial:///dev/ttyACM0:921600`` or
+    ``serial:///dev/ttyACM0:921600`` (MAVSDK's form; its default 57600). ValueError for a serial URL whose baud is not a positive
     integer."""
     u = url.strip()
-    lowered = u.lower()
-    if lowered.startswith("mavsdk+"):
-        inner = u[len("mavsdk+"):]
-        if not inner.lower().startswith("serial://"):
+    if u.lower().startswith("mavsdk+"):
+        u = u[len("mavsdk+"):]
+        if not u.lower().startswith("serial://"):
             return None
-        path = inner[len("serial://"):]
-        _, sep, baud = path.rpartition(":")
+    if u.lower().startswith("serial://"):  # MAVSDK's form (the MAVSDK link's own url)
+        _, sep, baud = u[len("serial://"):].rpartition(":")
         return _int_baud(baud, url) if sep else MAVSDK_DEFAULT_BAUD
     u = u.removeprefix("pymavlink+")
     lowered = u.lower()
