@@ -45,21 +45,22 @@ def test_that_an_in_process_vehicle_serves_two_links_and_stops_cleanly():
 
 
 def test_that_sim_time_runs_speedup_times_wall_time():
-    # The pacing rule (sitl_mock/vehicle.py): sim time never runs ahead of speedup x wall time,
-    # and while it is less than REANCHOR_LAG_S behind it catches up; only a stall longer than
-    # that re-anchors the clock (counted in `overruns`). So over a window of W wall seconds with
-    # k re-anchors, speedup (W - (k + 1) REANCHOR_LAG_S) - 1 tick <= Δsim <= speedup W + 1 tick,
-    # whatever the load. Idle, the ratio measured 2.00 with no re-anchor; a vehicle that ran at
-    # the wrong speed would re-anchor every 0.25 s (>= 6 times here).
-    from sitl_mock.vehicle import REANCHOR_LAG_S
+    # The pacing rule (sitl_mock/vehicle.py): the sim clock never runs ahead of speedup x wall
+    # time since its anchor, and it is never more than REANCHOR_LAG_S (L) of wall time behind it
+    # without a re-anchor (counted in `overruns`). The two reads of sim_time_s can each be up to
+    # L behind, so over a window of W wall seconds with k re-anchors, whatever the load:
+    #     speedup (W - (k + 1) L) - 1 tick  <=  Δsim  <=  speedup (W + L) + 1 tick.
+    # With W = 3 s that is 2.0 ± 8 % (k = 0); idle, the ratio measured 2.00 with no re-anchor.
+    # A vehicle paced at the wrong speed would re-anchor every 0.25 s (>= 12 times here).
+    from sitl_mock.vehicle import REANCHOR_LAG_S as L
     opts = MockOptions(autopilot="px4", connect=(f"udpout:127.0.0.1:{free_port()}",),
                        speedup=2.0)
     with MockVehicle(opts) as v:
         time.sleep(0.2)
         t0_wall, t0_sim, k0 = time.monotonic(), v.sim_time_s, v.overruns
-        time.sleep(1.5)
+        time.sleep(3.0)
         wall, sim, k = time.monotonic() - t0_wall, v.sim_time_s - t0_sim, v.overruns - k0
     tick = opts.tick_s
-    assert sim <= 2.0 * wall + tick
+    assert sim <= 2.0 * (wall + L) + tick
     assert k <= 2
-    assert sim >= 2.0 * (wall - (k + 1) * REANCHOR_LAG_S) - tick
+    assert sim >= 2.0 * (wall - (k + 1) * L) - tick
