@@ -51,7 +51,3 @@ class CommandRejected(AsmcError):
         self.command = command
         self.result = result
         self.result_name = result_name
-
-
-class SafetyViolation(AsmcError):
-    """A safety limit (geofence, tilt, speed, altitude) was breached in flight."""

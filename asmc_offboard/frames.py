@@ -221,6 +221,3 @@ def quat_enu_flu_to_ned_frd(q_enu_flu: ArrayLike) -> FloatArray:
     return quat_normalize(quat_multiply(quat_multiply(Q_ENU_FROM_NED, q), Q_FRD_FROM_FLU))
 
 
-def dcm_enu_from_ned() -> FloatArray:
-    """The constant 3x3 matrix T with v_enu = T @ v_ned (a copy: safe to modify)."""
-    return _T.copy()

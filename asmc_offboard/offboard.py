@@ -367,7 +367,8 @@ class AsmcPilot:
             self.lead.reset()
 
     def step(self, tel: Telemetry, link_age_s: float) -> PilotOutput:
-        assert self.tmap is not None, "begin() first"
+        if self.tmap is None:
+            raise RuntimeError("AsmcPilot.step() called before begin()")
         dt = tel.time_boot_s - self._last_t_s
         if dt <= 0.0 and self._last is not None:
             # the same vehicle instant (a re-sent message): repeat, but not forever: a vehicle
@@ -451,7 +452,8 @@ class AsmcPilot:
                         dt: float) -> tuple[Setpoint, tuple[float, ...]]:
         """The `rates` level: inner ASMC torque -> body-rate setpoint (rates.py), plus the 15
         inner-loop log values (rate command, torque, s, Γ̂, Ĉ; roll, pitch, yaw each)."""
-        assert self.inner is not None
+        if self.inner is None:
+            raise RuntimeError("the rates level needs the inner loop (level 'rates' at creation)")
         eul_rates = euler_rates_from_body(tel.euler_rad, tel.body_rates_flu_rad_s)
         ic = self.inner.update(np.array(tel.euler_rad), eul_rates, cmd.roll_rad, cmd.pitch_rad,
                                cmd.yaw_rad, thrust.thrust_n, dt)

@@ -57,6 +57,3 @@ def pack_controller(cfg: ControllerConfig, nominal: VehicleParams) -> np.ndarray
     return cp
 
 
-def fresh_controller_state() -> np.ndarray:
-    """A controller state that initialises itself on its first update (CS_INIT = 0)."""
-    return np.zeros(L.NCS)

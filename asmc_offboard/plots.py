@@ -5,6 +5,7 @@ adaptive gains vs the benchmark's constants. Input: flights with the `SimResult`
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -21,6 +22,16 @@ def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def gain_channels(flights: dict) -> list[int]:
+    """The channels (0-5: x y z roll pitch yaw) whose switching gain has data to draw.
+
+    An attitude-level flight has no inner loop of its own: its roll / pitch / yaw gains are all
+    zero and get no (empty) panel. A benchmark flight has its constant C1 on every channel."""
+    if "benchmark" in flights:
+        return list(range(6))
+    return [j for j in range(6) if any(np.any(f.c_hat[:, j]) for f in flights.values())]
 
 
 def plot_all(flights: dict, out_dir: str | Path, title: str = "") -> list[Path]:
@@ -85,15 +96,28 @@ def plot_all(flights: dict, out_dir: str | Path, title: str = "") -> list[Path]:
     axs[0].set_title(f"{title} control signals")
     paths.append(_save(fig, out / "controls.png"))
 
-    fig, axs = plt.subplots(2, 3, figsize=(11, 6), sharex=True)
-    for j in range(6):
-        a = axs[j // 3, j % 3]
-        for name, f in flights.items():
-            if name != "benchmark" and np.any(f.c_hat[:, j]):
+    channels = gain_channels(flights)
+    if channels:  # no gain data at all (e.g. a PID flight): no figure rather than an empty one
+        paths.append(_gains_figure(flights, channels, out))
+    return paths
+
+
+def _gains_figure(flights: dict, channels: list[int], out: Path) -> Path:
+    first = next(iter(flights.values()))
+    adaptive = {n: f for n, f in flights.items() if n != "benchmark"}
+    ncols = min(3, max(1, len(channels)))
+    nrows = max(1, math.ceil(len(channels) / 3))
+    fig, axs = plt.subplots(nrows, ncols, figsize=(11, 3 * nrows + 0.5), sharex=True,
+                            squeeze=False)
+    for k, j in enumerate(channels):
+        a = axs[k // ncols, k % ncols]
+        for name, f in adaptive.items():
+            if np.any(f.c_hat[:, j]):
                 a.plot(f.t_s, f.c_hat[:, j], lw=1, label=f"{name} Ĉ")
         a.axhline(float(first.c1[j]), color="r", ls="--", lw=1, label="benchmark C1")
         a.set_title(f"switching gain, {CHANNEL_NAMES[j]}")
         a.set_xlabel("t [s]")
+    for k in range(len(channels), nrows * ncols):
+        axs[k // ncols, k % ncols].set_visible(False)
     axs[0, 0].legend(loc="best", fontsize=7)
-    paths.append(_save(fig, out / "gains.png"))
-    return paths
+    return _save(fig, out / "gains.png")

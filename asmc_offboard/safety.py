@@ -1,8 +1,8 @@
-"""In-flight safety checks: geofence, tilt, speed and minimum altitude, plus link health.
+"""In-flight safety checks: geofence, tilt, speed and minimum altitude.
 
-Pure functions of the measured state (no I/O, no clock): the control loop calls ``check_limits``
-every cycle and ``LinkHealth.update`` with wall-clock ``time.monotonic()`` samples it took itself.
-A breach ends offboard into hold (session.py); stale telemetry ends it as a link loss.
+Pure functions of the measured state (no I/O, no clock): the pilot calls ``check_limits`` every
+cycle. A breach ends offboard into hold (session.py); stale telemetry is the session's to judge
+(it ends the flight as a link loss).
 """
 
 from __future__ import annotations
@@ -66,41 +66,3 @@ def check_limits(limits: SafetyLimits, pos_rel_enu_m: np.ndarray, vel_enu_m_s: n
         return Breach(BreachKind.MIN_ALTITUDE, z, limits.min_altitude_m,
                       f"altitude {z:.2f} m below {limits.min_altitude_m:g} m")
     return None
-
-
-class LinkHealth:
-    """Telemetry freshness on the wall clock: stale after stale_after_s without a new sample.
-
-    ``update(now_s, fresh)`` is called every loop turn with time.monotonic(); ``age_s`` is the wall
-    time since the last fresh sample; ``rate_hz`` an exponentially smoothed sample rate.
-    """
-
-    def __init__(self, stale_after_s: float) -> None:
-        if stale_after_s <= 0.0:
-            raise ValueError(f"stale_after_s = {stale_after_s!r}; allowed > 0")
-        self.stale_after_s = float(stale_after_s)
-        self._last_fresh_s: float | None = None
-        self._now_s = 0.0
-        self.rate_hz = 0.0
-
-    def start(self, now_s: float) -> None:
-        self._last_fresh_s = now_s
-        self._now_s = now_s
-
-    def update(self, now_s: float, fresh: bool) -> None:
-        self._now_s = now_s
-        if self._last_fresh_s is None:
-            self._last_fresh_s = now_s
-        if fresh:
-            gap = now_s - self._last_fresh_s
-            if gap > 0.0:
-                self.rate_hz = 0.9 * self.rate_hz + 0.1 / gap
-            self._last_fresh_s = now_s
-
-    @property
-    def age_s(self) -> float:
-        return 0.0 if self._last_fresh_s is None else self._now_s - self._last_fresh_s
-
-    @property
-    def stale(self) -> bool:
-        return self.age_s > self.stale_after_s

@@ -137,6 +137,12 @@ class Setpoint:
     q_enu_flu: tuple[float, float, float, float] | None = None
     rates_flu_rad_s: tuple[float, float, float] | None = None
 
+    def __post_init__(self) -> None:
+        rates = self.level is CommandLevel.RATES
+        if (self.rates_flu_rad_s if rates else self.q_enu_flu) is None:
+            field_name = "rates_flu_rad_s" if rates else "q_enu_flu"
+            raise ValueError(f"a {self.level.value} setpoint needs its {field_name}")
+
 
 @dataclass(frozen=True)
 class PilotOutput:
@@ -344,12 +350,12 @@ class OffboardSession:
         return Setpoint(sp.level, thrust if armed else self.options.idle_thrust_norm, sp.q_enu_flu)
 
     async def _send(self, sp: Setpoint) -> None:
-        if sp.level is CommandLevel.RATES:
-            assert sp.rates_flu_rad_s is not None
+        if sp.level is CommandLevel.RATES and sp.rates_flu_rad_s is not None:
             await self.link.send_rates_target(sp.rates_flu_rad_s, sp.thrust_norm)
-        else:
-            assert sp.q_enu_flu is not None
+        elif sp.level is CommandLevel.ATTITUDE and sp.q_enu_flu is not None:
             await self.link.send_attitude_target(sp.q_enu_flu, sp.thrust_norm)
+        else:  # Setpoint.__post_init__ makes this unreachable; a check, not an assert (-O)
+            raise ValueError(f"a {sp.level.value} setpoint without its {sp.level.value}")
 
     async def _keepalive(self, make: Callable[[Telemetry | None], Setpoint], stop: asyncio.Event,
                          started: asyncio.Event | None = None, duration_s: float = 0.0) -> None:

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.link.modes import AutopilotKind, px4_custom_mode
 from sitl_mock import setpoints as spd
 from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind, command_param
 from sitl_mock.params import (
@@ -87,10 +87,6 @@ _OBL_ACTIONS = {0: (Px4Main.POSCTL, 0), 1: (Px4Main.ALTCTL, 0), 2: (Px4Main.STAB
 _MANUAL_MAINS = (Px4Main.MANUAL, Px4Main.STABILIZED, Px4Main.ACRO)
 _NEEDS_POSITION = {(Px4Main.POSCTL, 0), (Px4Main.AUTO, Px4AutoSub.LOITER),
                    (Px4Main.AUTO, Px4AutoSub.TAKEOFF), (Px4Main.AUTO, Px4AutoSub.RTL)}
-
-
-def px4_custom_mode(main: int, sub: int = 0) -> int:
-    return (int(main) << 16) | (int(sub) << 24)
 
 
 class Px4Autopilot(AutopilotCore):

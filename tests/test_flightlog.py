@@ -116,7 +116,8 @@ def test_that_report_prints_the_simulate_metrics_and_writes_figures(tmp_path, ca
     assert m["axes"]["y"]["rmse_m"] == pytest.approx(0.0)
     assert [s["kind"] for s in doc["segments"]] == ["hold", "trajectory"]
     names = {p.name for p in (tmp_path / "log" / "report").glob("*.png")}
-    assert {"path_3d.png", "position.png", "errors.png", "controls.png", "gains.png"} <= names
+    assert {"path_3d.png", "position.png", "errors.png", "controls.png"} <= names
+    assert "gains.png" not in names  # this log's switching gains are all zero: nothing to draw
 
 
 def test_that_check_validates_previews_and_reports_bad_missions(tmp_path, capsys):

@@ -31,11 +31,6 @@ _INT_CODES: dict[int, str] = {
 _REAL_TYPES = (MAV_PARAM_TYPE_REAL32, MAV_PARAM_TYPE_REAL64)
 
 
-def is_integer_type(param_type: int) -> bool:
-    """True for the integer MAV_PARAM_TYPEs that fit the 4-byte field."""
-    return int(param_type) in _INT_CODES
-
-
 def _check_type(param_type: int) -> int:
     param_type = int(param_type)
     if param_type not in _INT_CODES and param_type not in _REAL_TYPES:

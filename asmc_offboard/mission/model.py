@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from asmc_offboard import trajectories
+from asmc_offboard.frames import wrap_pi
 
 ShapeFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -175,7 +176,8 @@ def _sample_segment(seg: Segment, t: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]:
     """(pos, vel, acc) ENU and (yaw, yaw rate, yaw acceleration) at t_s into the segment."""
     if seg.kind is SegmentKind.TRAJECTORY:
-        assert seg.shape_fn is not None
+        if seg.shape_fn is None:
+            raise ValueError(f"trajectory segment without a shape function: {seg!r}")
         tau, rate, drate = _warp(t, seg.duration_s, seg.ramp_s)
         p, v, a = seg.shape_fn(tau)
         return (seg.start_enu_m + p, v * rate, a * rate * rate + v * drate, seg.yaw_start_rad,
@@ -185,14 +187,10 @@ def _sample_segment(seg: Segment, t: float
     pos = seg.start_enu_m + s * delta
     vel = delta * ds / seg.duration_s
     acc = delta * dds / seg.duration_s**2
-    dyaw = _wrap(seg.yaw_end_rad - seg.yaw_start_rad)
+    dyaw = wrap_pi(seg.yaw_end_rad - seg.yaw_start_rad)
     yaw = seg.yaw_start_rad + s * dyaw
-    return (pos, vel, acc, _wrap(yaw), dyaw * ds / seg.duration_s,
+    return (pos, vel, acc, wrap_pi(yaw), dyaw * ds / seg.duration_s,
             dyaw * dds / seg.duration_s**2)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 # ----------------------------------------------------------------------------- trajectory shapes
