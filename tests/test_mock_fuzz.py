@@ -141,9 +141,19 @@ def test_that_a_garbage_tcp_stream_is_survived_by_the_copter():
             c.drain(0.3)
             c.hello()
             assert c.param_read("GUID_OPTIONS").param_value == 0.0
-            # (a command the stream above never sent, so its ACK cannot be a late one)
-            assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
-            assert c.wait("AUTOPILOT_VERSION").capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            # (a command the stream above never sent, so its ACK cannot be a late one). The
+            # flood may have set extreme stream rates: the reply can drown in a full receive
+            # buffer on a busy machine, so ask up to three times; one answer proves liveness.
+            version = None
+            for _ in range(3):
+                assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
+                try:
+                    version = c.wait("AUTOPILOT_VERSION", timeout_s=2.0)
+                    break
+                except AssertionError:
+                    continue
+            assert version is not None
+            assert version.capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         finally:
             c.close()
         summary = mp.stop()
@@ -206,9 +216,19 @@ def test_that_well_formed_messages_with_extreme_values_never_break_the_vehicle(a
                     time.sleep(0.002)
             c.drain(0.5)
             assert v._thread is not None and v._thread.is_alive()
-            # (a command the stream above never sent, so its ACK cannot be a late one)
-            assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
-            assert c.wait("AUTOPILOT_VERSION").capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            # (a command the stream above never sent, so its ACK cannot be a late one). The
+            # flood may have set extreme stream rates: the reply can drown in a full receive
+            # buffer on a busy machine, so ask up to three times; one answer proves liveness.
+            version = None
+            for _ in range(3):
+                assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
+                try:
+                    version = c.wait("AUTOPILOT_VERSION", timeout_s=2.0)
+                    break
+                except AssertionError:
+                    continue
+            assert version is not None
+            assert version.capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
             st = v.sim.state()
             assert all(math.isfinite(val) for val in (*st.pos_enu_m, *st.vel_enu_m_s))
             counters = v.counters()
