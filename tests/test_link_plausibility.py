@@ -125,25 +125,39 @@ def test_that_limits_must_be_positive():
         PlausibilityLimits(pos_margin_m=0.0)
 
 
-async def test_that_a_streak_of_rejections_raises_after_hold_after_s():
+async def test_that_implausible_samples_that_keep_coming_raise_after_hold_after_s():
+    """Real samples in between do not help: a forger that keeps sending holds the flight."""
+    import asyncio
+
     tel = TelemetryAssembler(PlausibilityLimits(hold_after_s=0.05))
     tel.on_heartbeat(128, 0, time.monotonic())  # armed
     q_ned = (1.0, 0.0, 0.0, 0.0)
-    tel.on_local_position_ned(1000, (0, 0, -1), (0, 0, 0), time.monotonic())
-    tel.on_attitude_quaternion(1000, q_ned, (0, 0, 0), time.monotonic())
-    first = await tel.next(timeout_s=0.1)
-    assert first.sample_index == 1
-    tel.on_local_position_ned(1020, (3, 0, -1), (0, 0, 0), time.monotonic())  # 3 m north jump
-    tel.on_attitude_quaternion(1020, q_ned, (0, 0, 0), time.monotonic())
-    assert tel.implausible == 1 and "position" in tel.last_implausible
-    t0 = time.monotonic()
-    with pytest.raises(ImplausibleTelemetry, match="no plausible telemetry"):
-        await tel.next(timeout_s=5.0)
-    assert time.monotonic() - t0 < 1.0  # raised on the streak, not on the 5 s timeout
-    # a plausible pair ends the streak
-    tel.on_local_position_ned(1040, (0, 0, -1), (0, 0, 0), time.monotonic())
-    tel.on_attitude_quaternion(1040, q_ned, (0, 0, 0), time.monotonic())
+    boot_ms = 1000
+
+    def pair(north_m: float) -> None:
+        tel.on_local_position_ned(boot_ms, (north_m, 0, -1), (0, 0, 0), time.monotonic())
+        tel.on_attitude_quaternion(boot_ms, q_ned, (0, 0, 0), time.monotonic())
+
+    pair(0.0)
+    assert (await tel.next(timeout_s=0.1)).sample_index == 1
+    # one glitch alone: no hold (the run ends 0.1 s after it)
+    boot_ms += 20
+    pair(3.0)
+    await asyncio.sleep(0.15)
+    boot_ms += 20
+    pair(0.0)
     assert (await tel.next(timeout_s=0.1)).sample_index == 2
+    # a forged sample every 10 ms between the real ones: held after 0.05 s
+    t0 = time.monotonic()
+    for _ in range(8):
+        boot_ms += 10
+        pair(0.0)
+        tel.on_local_position_ned(boot_ms, (3.0, 0, -1), (0, 0, 0), time.monotonic())
+        await asyncio.sleep(0.01)
+    with pytest.raises(ImplausibleTelemetry, match="implausible telemetry kept arriving"):
+        while True:
+            await tel.next(timeout_s=1.0)
+    assert time.monotonic() - t0 < 1.0
 
 
 def test_that_the_status_line_shows_security_counters_only_when_they_matter():

@@ -210,7 +210,7 @@ def test_that_a_position_jump_in_flight_is_never_flown_on_and_holds_within_half_
         result, stats, _rmse, _meta = asyncio.run(_fly(f"udpin:127.0.0.1:{udp}", tmp_path / "log"))
         mp.stop()
     assert result.reason is ExitReason.SAFETY_BREACH
-    assert "no plausible telemetry" in result.detail and "position" in result.detail
+    assert "implausible telemetry kept arriving" in result.detail and "position" in result.detail
     assert result.handback_mode.value == "hold" and result.handback_ok
     assert stats.rx_implausible >= 3
     data, _ = read_flight_log(tmp_path / "log")
@@ -267,20 +267,38 @@ async def _fly_forged(udp: int, log_dir: Path, start_when_airborne: bool):
 
 
 @FORGED_SKIP
-def test_that_forged_telemetry_from_the_pinned_address_in_flight_is_rejected_by_the_gate(
+def test_that_forged_telemetry_from_the_pinned_address_in_flight_is_never_flown_on_and_holds(
         tmp_path):
-    """The real samples keep coming, so the flight goes on, on them alone."""
+    """The forger keeps sending beside the real samples: none of its samples is flown on, and
+    because it persists, the flight is handed back in HOLD within 0.5 s."""
     udp = free_port()
     with mock_process(_mock_args("px4", f"udpout:127.0.0.1:{udp}")) as mp:
         result, stats, sent = asyncio.run(_fly_forged(udp, tmp_path / "log", True))
         mp.stop()
     data, _ = read_flight_log(tmp_path / "log")
-    assert result.reason is ExitReason.FINISHED, result.detail
+    assert result.reason is ExitReason.SAFETY_BREACH, result.detail
+    assert "implausible telemetry kept arriving" in result.detail
+    assert result.handback_mode.value == "hold" and result.handback_ok
     assert stats.rx_spoofed == 0  # it came from the pinned address
-    # a forged sample is rejected, or accepted only where it agrees with the real state within
-    # the gate's margins (the forged point lies on the circle's path): nearly all are counted
-    assert stats.rx_implausible >= 0.9 * sent > 200
-    assert position_rmse_m(data, steady_state_mask(data)) < RMSE_BOUND_M
+    assert stats.rx_implausible >= 0.9 * sent > 5
+    err = (data["err_x_m"] ** 2 + data["err_y_m"] ** 2 + data["err_z_m"] ** 2) ** 0.5
+    assert float(err.max()) < 0.2  # no forged sample (2 m away) was flown on
+    assert _hold_latency_after_forgery_s(tmp_path / "log" / TLOG_NAME) <= 0.5
+
+
+def _hold_latency_after_forgery_s(tlog: Path) -> float:
+    """Wall time from the first forged LOCAL_POSITION_NED (east 2.0, down -1.0 exactly) to the
+    mode request that hands back."""
+    f = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+    first = hold = None
+    while (m := f.recv_match()) is not None:
+        if m.get_type() == "LOCAL_POSITION_NED" and first is None and m.y == 2.0 and m.z == -1.0:
+            first = m._timestamp
+        if first is not None and hold is None and m.get_type() == "COMMAND_LONG" and \
+                m.command == ml.MAV_CMD_DO_SET_MODE:
+            hold = m._timestamp
+    assert first is not None and hold is not None, (first, hold)
+    return hold - first
 
 
 @FORGED_SKIP

@@ -11,8 +11,9 @@ ArduPilot (one boot, its SERIAL1 sent to our UDP port with ``--serial1 udpclient
 
 PX4 v1.16 has no signing: the rising circle while one spoofer sends from another address and,
 once airborne, a second forges PX4's own source address (127.0.0.1:14580) through a raw socket.
-The first is dropped by the pinned address, the second by the plausibility gate; the flight
-finishes. Then the forger runs from the start: two streams before arming, so `fly` refuses.
+The first is dropped by the pinned address; the second by the plausibility gate, and because it
+persists the flight is handed back in HOLD within 0.5 s. Then the forger runs from the start:
+two streams before arming, so `fly` refuses.
 
 Run with the other SITL tests (docs/sitl.md): ``.venv/bin/python -m pytest -m sitl -v``.
 """
@@ -25,6 +26,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from sitl_autopilots import ArduPilotSitl, Px4Sitl
 from spoof import Spoofer, raw_sockets_allowed
@@ -139,7 +141,9 @@ def test_that_px4_ignores_a_spoofer_elsewhere_and_forged_packets_from_its_own_ad
                 proc.kill()
             elsewhere.stop()
             forged.stop()
-        # the same forger running before arming: two streams, so no flight at all
+    # the same forger running before arming (a fresh boot: the flight above ended in HOLD, in
+    # the air): two streams, so no flight at all
+    with Px4Sitl(log_path=tmp_path / "px4-early.log"):
         forged_early = Spoofer(14540, offset_east_m=2.0, forged_source=PX4_SOURCE)
         forged_early.start()
         try:
@@ -147,14 +151,39 @@ def test_that_px4_ignores_a_spoofer_elsewhere_and_forged_packets_from_its_own_ad
         finally:
             forged_early.stop()
     data, meta = read_flight_log(log_dir)
-    rmse = position_rmse_m(data, steady_state_mask(data))
     link = meta["link"]
-    print("px4 spoofers:", {"rmse": rmse, "sent_elsewhere": elsewhere.sent,
-                            "sent_forged": forged.sent, **link})
-    assert proc.returncode == 0, out[-3000:]
+    err = np.sqrt(data["err_x_m"] ** 2 + data["err_y_m"] ** 2 + data["err_z_m"] ** 2)
+    latency = _hold_latency_after_forgery_s(log_dir / "flight.tlog")
+    print("px4 spoofers:", {"max_err_m": float(err.max()), "hold_latency_s": latency,
+                            "sent_elsewhere": elsewhere.sent, "sent_forged": forged.sent,
+                            **link})
+    # the forger keeps sending from PX4's own address: never flown on, held within 0.5 s
+    assert proc.returncode == 3, out[-3000:]
+    assert meta["exit_reason"] == "safety_breach" and meta["handback_mode"] == "hold"
+    assert "implausible telemetry kept arriving" in meta["exit_detail"]
+    assert latency <= 0.5
+    assert float(err.max()) < 0.7  # PX4's own error stays below ~0.45 m; a forged sample: 2 m
     assert link["pinned_address"] == f"{PX4_SOURCE[0]}:{PX4_SOURCE[1]}"
-    assert rmse <= PX4_BOUND_M
-    assert link["rx_spoofed"] >= 0.9 * elsewhere.sent > 1000
-    assert link["rx_implausible"] >= 0.9 * forged.sent > 1000
+    # (it also sent while PX4 booted and fly was not listening yet: 88 % counted on 2026-12-15)
+    assert link["rx_spoofed"] >= 0.75 * elsewhere.sent > 500
+    assert link["rx_implausible"] >= 0.5 * forged.sent > 10
     assert elsewhere.received_setpoints == 0
     assert code_early == 2 and "conflicting telemetry" in out_early, out_early[-3000:]
+
+
+def _hold_latency_after_forgery_s(tlog: Path) -> float:
+    """Wall time from the first forged LOCAL_POSITION_NED (east 2.0, down -1.0 exactly) to the
+    mode request that hands back."""
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import ardupilotmega as ml
+
+    f = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+    first = hold = None
+    while (m := f.recv_match()) is not None:
+        if m.get_type() == "LOCAL_POSITION_NED" and first is None and m.y == 2.0 and m.z == -1.0:
+            first = m._timestamp
+        if first is not None and hold is None and m.get_type() == "COMMAND_LONG" and \
+                m.command == ml.MAV_CMD_DO_SET_MODE:
+            hold = m._timestamp
+    assert first is not None and hold is not None, (first, hold)
+    return hold - first

@@ -27,6 +27,10 @@ def _check_finite(*groups: tuple[float, ...], what: str) -> None:
             raise ValueError(f"{what} with non-finite values {group!r} dropped")
 
 
+# rejected samples closer together than this make one run; a run of hold_after_s holds the flight
+PERSIST_GAP_S = 0.1
+
+
 class TelemetryAssembler:
     """Latest vehicle state plus an awaitable stream of position + attitude pairs.
 
@@ -38,7 +42,8 @@ class TelemetryAssembler:
         self.gate = PlausibilityGate(plausibility)
         self.implausible = 0  # samples dropped by the gate
         self.last_implausible = ""
-        self._implausible_since: float | None = None  # wall time of the first of a streak
+        self._implausible_since: float | None = None  # wall time of the first of a run
+        self._last_implausible_rx = -math.inf
         self._pos: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = (
             None
         )
@@ -149,22 +154,29 @@ class TelemetryAssembler:
             return False
         self.implausible += 1
         self.last_implausible = reason
-        if self._implausible_since is None and self.gate.active:  # only a flight holds
-            self._implausible_since = rx_monotonic_s
+        if self.gate.active:  # only a flight holds
+            if self._implausible_since is None or \
+                    rx_monotonic_s - self._last_implausible_rx > PERSIST_GAP_S:
+                self._implausible_since = rx_monotonic_s  # a new run of rejections
+            self._last_implausible_rx = rx_monotonic_s
         self._event.set()  # wake `next`, which decides whether the streak is long enough
         return True
 
     def implausible_for_s(self) -> float:
-        """Wall time since the first sample of the current run of rejected ones (0 if none)."""
+        """How long implausible samples have kept arriving (none more than PERSIST_GAP_S
+        apart), plausible ones in between or not: wall time, 0 when there is no such run."""
         if self._implausible_since is None:
             return 0.0
-        return time.monotonic() - self._implausible_since
+        now = time.monotonic()
+        if now - self._last_implausible_rx > PERSIST_GAP_S:
+            self._implausible_since = None
+            return 0.0
+        return now - self._implausible_since
 
     def _maybe_publish(self) -> None:
         if not (self._pos_new and self._att_new) or self._pos is None or self._att is None:
             return
         self._pos_new = self._att_new = False
-        self._implausible_since = None
         self._samples += 1
         pos_t, pos, vel = self._pos
         att_t, q, euler, rates = self._att
@@ -215,8 +227,8 @@ class TelemetryAssembler:
             streak = self.implausible_for_s()
             if streak >= self.gate.limits.hold_after_s:
                 raise ImplausibleTelemetry(
-                    f"no plausible telemetry for {streak:.2f} s ({self.implausible} samples "
-                    f"rejected; last: {self.last_implausible})")
+                    f"implausible telemetry kept arriving for {streak:.2f} s ({self.implausible}"
+                    f" samples rejected; last: {self.last_implausible})")
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 age = self.age_s()
