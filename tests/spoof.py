@@ -16,7 +16,9 @@ import socket
 import struct
 import threading
 import time
+from pathlib import Path
 
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
 
@@ -105,3 +107,18 @@ class Spoofer:
                         self.received_setpoints += 1
         except BlockingIOError:
             pass
+
+
+def hold_latency_after_forgery_s(tlog: str | Path) -> float:
+    """Wall time in a flight's tlog from the first forged LOCAL_POSITION_NED (a `Spoofer` with
+    offset_east_m=2.0: east 2.0, down -1.0 exactly) to the mode request that hands back."""
+    f = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+    first = hold = None
+    while (m := f.recv_match()) is not None:
+        if m.get_type() == "LOCAL_POSITION_NED" and first is None and m.y == 2.0 and m.z == -1.0:
+            first = m._timestamp
+        if first is not None and hold is None and m.get_type() == "COMMAND_LONG" and \
+                m.command == ml.MAV_CMD_DO_SET_MODE:
+            hold = m._timestamp
+    assert first is not None and hold is not None, (first, hold)
+    return hold - first

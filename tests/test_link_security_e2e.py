@@ -20,7 +20,7 @@ import yaml
 from conftest_mock import free_port, mock_process
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as ml
-from spoof import Spoofer, raw_sockets_allowed
+from spoof import Spoofer, hold_latency_after_forgery_s, raw_sockets_allowed
 
 from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry
@@ -283,22 +283,7 @@ def test_that_forged_telemetry_from_the_pinned_address_in_flight_is_never_flown_
     assert stats.rx_implausible >= 0.9 * sent > 5
     err = (data["err_x_m"] ** 2 + data["err_y_m"] ** 2 + data["err_z_m"] ** 2) ** 0.5
     assert float(err.max()) < 0.2  # no forged sample (2 m away) was flown on
-    assert _hold_latency_after_forgery_s(tmp_path / "log" / TLOG_NAME) <= 0.5
-
-
-def _hold_latency_after_forgery_s(tlog: Path) -> float:
-    """Wall time from the first forged LOCAL_POSITION_NED (east 2.0, down -1.0 exactly) to the
-    mode request that hands back."""
-    f = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
-    first = hold = None
-    while (m := f.recv_match()) is not None:
-        if m.get_type() == "LOCAL_POSITION_NED" and first is None and m.y == 2.0 and m.z == -1.0:
-            first = m._timestamp
-        if first is not None and hold is None and m.get_type() == "COMMAND_LONG" and \
-                m.command == ml.MAV_CMD_DO_SET_MODE:
-            hold = m._timestamp
-    assert first is not None and hold is not None, (first, hold)
-    return hold - first
+    assert hold_latency_after_forgery_s(tmp_path / "log" / TLOG_NAME) <= 0.5
 
 
 @FORGED_SKIP

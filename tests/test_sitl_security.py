@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sitl_autopilots import ArduPilotSitl, Px4Sitl
-from spoof import Spoofer, raw_sockets_allowed
+from spoof import Spoofer, hold_latency_after_forgery_s, raw_sockets_allowed
 
 from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
 
@@ -153,7 +153,7 @@ def test_that_px4_ignores_a_spoofer_elsewhere_and_forged_packets_from_its_own_ad
     data, meta = read_flight_log(log_dir)
     link = meta["link"]
     err = np.sqrt(data["err_x_m"] ** 2 + data["err_y_m"] ** 2 + data["err_z_m"] ** 2)
-    latency = _hold_latency_after_forgery_s(log_dir / "flight.tlog")
+    latency = hold_latency_after_forgery_s(log_dir / "flight.tlog")
     print("px4 spoofers:", {"max_err_m": float(err.max()), "hold_latency_s": latency,
                             "sent_elsewhere": elsewhere.sent, "sent_forged": forged.sent,
                             **link})
@@ -169,21 +169,3 @@ def test_that_px4_ignores_a_spoofer_elsewhere_and_forged_packets_from_its_own_ad
     assert link["rx_implausible"] >= 0.5 * forged.sent > 10
     assert elsewhere.received_setpoints == 0
     assert code_early == 2 and "conflicting telemetry" in out_early, out_early[-3000:]
-
-
-def _hold_latency_after_forgery_s(tlog: Path) -> float:
-    """Wall time from the first forged LOCAL_POSITION_NED (east 2.0, down -1.0 exactly) to the
-    mode request that hands back."""
-    from pymavlink import mavutil
-    from pymavlink.dialects.v20 import ardupilotmega as ml
-
-    f = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
-    first = hold = None
-    while (m := f.recv_match()) is not None:
-        if m.get_type() == "LOCAL_POSITION_NED" and first is None and m.y == 2.0 and m.z == -1.0:
-            first = m._timestamp
-        if first is not None and hold is None and m.get_type() == "COMMAND_LONG" and \
-                m.command == ml.MAV_CMD_DO_SET_MODE:
-            hold = m._timestamp
-    assert first is not None and hold is not None, (first, hold)
-    return hold - first
