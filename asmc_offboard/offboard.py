@@ -34,7 +34,7 @@ from asmc_offboard.config import (
     load_vehicle,
     read_yaml,
 )
-from asmc_offboard.errors import ConfigError, LinkTimeout
+from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout
 from asmc_offboard.flightlog import PHASE_CODES, FlightLog
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
@@ -534,6 +534,11 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
             await session.fly(pilot)
     except SessionInterrupted:
         pass   # Ctrl-C before the flight began: handed back, result.reason says so
+    except AsmcError:
+        # after arming, a lost link or a refused mode change is the flight's outcome (handed
+        # back, result.reason says which); before it, the refusal to fly propagates
+        if not session.armed_by_us:
+            raise
     finally:
         for sig in installed:
             loop.remove_signal_handler(sig)

@@ -229,6 +229,12 @@ class OffboardSession:
 
     # ------------------------------------------------------------------ state
 
+    @property
+    def armed_by_us(self) -> bool:
+        """True once this session armed the vehicle: from then on a failure is a flight's
+        outcome (``result.reason``), no longer a refusal to fly."""
+        return self._armed_by_us
+
     def _enter(self, phase: Phase) -> None:
         self.phase = phase
         self.result.phases.append(phase)
@@ -269,6 +275,8 @@ class OffboardSession:
                 self.result.reason = ExitReason.FINISHED
             elif issubclass(exc_type, (KeyboardInterrupt, asyncio.CancelledError)):
                 self.result.reason = ExitReason.INTERRUPTED
+            elif issubclass(exc_type, ImplausibleTelemetry):
+                self.result.reason = ExitReason.SAFETY_BREACH  # as in flight: never fly on it
             elif issubclass(exc_type, LinkTimeout):
                 self.result.reason = ExitReason.LINK_LOST
             else:

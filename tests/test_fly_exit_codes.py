@@ -8,6 +8,7 @@ test_cli_errors.py and test_offboard_e2e.py.
 
 from __future__ import annotations
 
+import asyncio
 import os
 import signal
 import subprocess
@@ -19,6 +20,7 @@ from fakes import SimLink, replace_state
 
 from asmc_offboard import cli
 from asmc_offboard.cli import fly_cmd
+from asmc_offboard.errors import CommandRejected
 from asmc_offboard.flightlog import read_flight_log
 from asmc_offboard.link.modes import FlightMode
 
@@ -97,6 +99,64 @@ def test_that_ctrl_c_exits_130_after_landing(tmp_path, monkeypatch, capsys):
         signal.signal(signal.SIGINT, old)
     assert code == 130, out
     assert meta["exit_reason"] == "interrupted" and link.modes[-1] is FlightMode.LAND
+    assert not link.armed
+
+
+class _SilentOnceArmed(SimLink):
+    """The link dies the moment the vehicle arms: the failure reaches fly from the arming step
+    (before the flight loop), not from the loop's own stale check."""
+
+    async def arm(self, timeout_s=3.0):
+        self.silent_after_s = self.sim.state().t_s
+        await asyncio.sleep(1.6)  # the ack comes late: the keep-alive sees > 2 x 0.5 s of silence
+        await super().arm(timeout_s)
+
+
+def test_that_a_link_lost_while_arming_exits_4_not_2(tmp_path, monkeypatch, capsys):
+    link = _SilentOnceArmed()
+    code, out, meta = _run(tmp_path, monkeypatch, link, capsys)
+    assert code == 4, out                                   # armed: a flight's outcome
+    assert meta["exit_reason"] == "link_lost" and meta["handback_mode"] == "land"
+    assert link.mode_requests[-1] == (FlightMode.LAND, 0.5, False)
+
+
+class _RefusesAfterArming(SimLink):
+    """The autopilot starts refusing setpoints (a backend raising CommandRejected) in flight."""
+
+    async def send_attitude_target(self, q_enu_flu, thrust_norm):
+        if self.armed and self.n >= 300:
+            raise CommandRejected("setpoint refused by the autopilot")
+        await super().send_attitude_target(q_enu_flu, thrust_norm)
+
+
+def test_that_a_command_refused_in_flight_exits_1_after_landing(tmp_path, monkeypatch, capsys):
+    link = _RefusesAfterArming()
+    code, out, meta = _run(tmp_path, monkeypatch, link, capsys)
+    assert code == 1, out
+    assert meta["exit_reason"] == "error" and "setpoint refused" in meta["exit_detail"]
+    assert meta["handback_mode"] == "land" and link.modes[-1] is FlightMode.LAND
+
+
+class _RefusesToArm(SimLink):
+    async def arm(self, timeout_s=3.0):
+        raise CommandRejected("arming denied", command=400, result=4, result_name="FAILED")
+
+
+def test_that_a_vehicle_refusing_to_arm_exits_2_never_armed(tmp_path, monkeypatch, capsys):
+    link = _RefusesToArm()
+    mission = tmp_path / "m.yaml"
+    mission.write_text(MISSION)
+    offboard = tmp_path / "offboard.yaml"                  # retry the refused arm for 0.3 s
+    offboard.write_text((REPO / "configs" / "offboard.yaml").read_text().replace(
+        "arm_timeout_s: 20.0", "arm_timeout_s: 0.3"))
+
+    async def connect(*_a, **_kw):
+        return link
+    monkeypatch.setattr(fly_cmd, "connect_with_retry", connect)
+    code = cli.main(["fly", str(mission), "--connect", "udpin:127.0.0.1:9", "--quiet",
+                     "--offboard-config", str(offboard), "--log", str(tmp_path / "log")])
+    err = capsys.readouterr().err
+    assert code == 2 and "arming refused" in err and "arming denied" in err
     assert not link.armed
 
 

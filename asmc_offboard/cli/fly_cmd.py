@@ -3,9 +3,9 @@
 With ``--connect URL`` it flies whatever is at URL (PX4 SITL: ``udpin:127.0.0.1:14540``;
 ArduPilot SITL: ``tcp:127.0.0.1:5760``; serial: ``/dev/ttyACM0,921600``). Without it, it starts the
 bundled mock vehicle (``sitl-mock``) in its own process on a free loopback port and flies that.
-Ctrl-C lands. Exit codes: 0 finished, 1 error, 2 refused before flying (bad config, mission,
-key, or an unsigned link to a signing autopilot), 3 safety breach (hold), 4 link lost,
-130 Ctrl-C.
+Ctrl-C lands. Exit codes: 0 finished, 1 error after arming (landed), 2 refused before flying
+(bad config, mission or key; arming refused, an unsigned link to a signing autopilot, a link too
+slow; never armed), 3 safety breach (hold), 4 link lost or telemetry stale, 130 Ctrl-C.
 """
 
 from __future__ import annotations
