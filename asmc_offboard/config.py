@@ -13,12 +13,13 @@ from typing import Any
 
 import yaml
 
+from asmc_offboard.bundled import config_dir, default_config
 from asmc_offboard.errors import ConfigError
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
-DEFAULT_VEHICLE = CONFIG_DIR / "vehicle_os4.yaml"
-DEFAULT_CONTROLLER = CONFIG_DIR / "controller.yaml"
-DEFAULT_SCENARIOS = CONFIG_DIR / "scenarios.yaml"
+CONFIG_DIR = config_dir()  # the bundled defaults (package data, see bundled.py)
+DEFAULT_VEHICLE = default_config("vehicle_os4.yaml")
+DEFAULT_CONTROLLER = default_config("controller.yaml")
+DEFAULT_SCENARIOS = default_config("scenarios.yaml")
 
 INF = math.inf
 

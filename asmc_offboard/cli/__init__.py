@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, str] = {
     "sweep": "asmc_offboard.cli.sweep_cmd",
     "tune": "asmc_offboard.cli.tune_cmd",
     "signing": "asmc_offboard.cli.signing_cmd",
+    "configs": "asmc_offboard.cli.configs_cmd",
 }
 
 

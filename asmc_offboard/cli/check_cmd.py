@@ -15,23 +15,27 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.config import load_controller
+from asmc_offboard.bundled import mission_path
+from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.mission import Mission, load_mission
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("check", help="validate a mission and write a preview plot (no flight)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("mission", type=Path, help="mission YAML")
+    p.add_argument("mission", help="mission YAML file, or the name of a bundled mission")
     p.add_argument("--out", type=Path, default=None,
                    help="preview PNG path (default out/check/<mission>.png)")
     p.add_argument("--no-plot", action="store_true", help="validate only")
-    p.add_argument("--config", type=Path, default=None, help="controller config (for its limits)")
+    p.add_argument("--config", type=Path, default=None,
+                   help="controller config, for its limits (default: the bundled controller.yaml)")
+    p.add_argument("--vehicle", type=Path, default=None,
+                   help="vehicle config, for its g (default: the bundled vehicle_os4.yaml)")
     p.set_defaults(func=run)
 
 
 def feasibility(mission: Mission, acc_xy_max: float, acc_z_min: float, acc_z_max: float,
-                tilt_max_rad: float, g: float = 9.81) -> tuple[dict[str, float], list[str]]:
+                tilt_max_rad: float, g: float) -> tuple[dict[str, float], list[str]]:
     """Peak reference demands and the list of limits they exceed (empty: feasible)."""
     d = mission.sample(0.02)
     acc, vel = d["acc_enu_m_s2"], d["vel_enu_m_s"]
@@ -91,8 +95,10 @@ def preview(mission: Mission, path: Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    mission = load_mission(args.mission)  # MissionError -> exit 2 with file/segment/key
-    lim = load_controller(args.config).asmc.limits
+    # MissionError -> exit 2 with file/segment/key
+    mission = load_mission(mission_path(args.mission))
+    lim = load_controller(args.config or DEFAULT_CONTROLLER).asmc.limits
+    g = load_vehicle(args.vehicle or DEFAULT_VEHICLE).g_m_s2
     s = mission.safety
     print(f"mission '{mission.name}' ({mission.source}): {len(mission.segments)} segments, "
           f"{mission.duration_s:.1f} s")
@@ -104,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{seg.index:>2} {seg.kind.value:<10} {seg.t0_s:7.2f} {seg.duration_s:7.2f}  "
               f"{_v(seg.start_enu_m):<22} {_v(seg.end_enu_m):<22}")
     peaks, problems = feasibility(mission, lim.acc_xy_max_m_s2, lim.acc_z_min_m_s2,
-                                  lim.acc_z_max_m_s2, lim.tilt_max_rad)
+                                  lim.acc_z_max_m_s2, lim.tilt_max_rad, g)
     print(f"peaks: speed {peaks['speed_m_s']:.2f} m/s, horizontal acc "
           f"{peaks['acc_xy_m_s2']:.2f} m/s^2, vertical acc [{peaks['acc_z_min_m_s2']:.2f}, "
           f"{peaks['acc_z_max_m_s2']:.2f}] m/s^2, tilt {math.degrees(peaks['tilt_rad']):.1f} deg")

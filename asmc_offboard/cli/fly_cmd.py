@@ -21,6 +21,7 @@ from datetime import datetime
 from pathlib import Path
 
 from asmc_offboard.asmc import ControllerKind
+from asmc_offboard.bundled import mission_path
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.errors import ConfigError, LinkTimeout, SigningRequired
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
@@ -39,7 +40,8 @@ EXIT_CODES = {ExitReason.FINISHED: 0, ExitReason.ERROR: 1, ExitReason.SAFETY_BRE
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("fly", help="fly a mission (against the bundled mock unless --connect)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("mission", type=Path, help="mission YAML (see configs/missions/)")
+    p.add_argument("mission", help="mission YAML file, or the name of a bundled mission "
+                                   "(hover, rising_circle, tour; asmc-offboard configs list)")
     p.add_argument("--connect", metavar="URL", default=None,
                    help="autopilot connection URL; omitted: start the bundled mock vehicle")
     p.add_argument("--autopilot", choices=[k.value for k in AutopilotKind], default=None,
@@ -179,7 +181,7 @@ def check_signing(link: Link, signing: SigningConfig | None) -> None:
 
 
 async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
-    mission = load_mission(args.mission)
+    mission = load_mission(mission_path(args.mission))
     level = CommandLevel(args.level)
     # the bundled mock starts with GUID_OPTIONS = 0 as ArduPilot does; when fly starts it, the
     # first run should just fly, so fly may set the bit on its own mock
@@ -238,7 +240,7 @@ def _summary(result, log_dir: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    log_dir = args.log or Path("logs") / f"{args.mission.stem}-{stamp}"
+    log_dir = args.log or Path("logs") / f"{Path(args.mission).stem}-{stamp}"
     try:
         return asyncio.run(_fly(args, log_dir))
     finally:
