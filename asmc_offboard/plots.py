@@ -121,3 +121,37 @@ def _gains_figure(flights: dict, channels: list[int], out: Path) -> Path:
         axs[k // ncols, k % ncols].set_visible(False)
     axs[0, 0].legend(loc="best", fontsize=7)
     return _save(fig, out / "gains.png")
+
+
+def plot_mission_preview(mission, path: Path) -> Path:
+    """`asmc-offboard check`'s figure: the mission's 3-D path and its position, velocity and
+    acceleration against time, segment starts marked."""
+    d = mission.sample(0.02)
+    t, p = d["t_s"], d["pos_enu_m"]
+    fig = plt.figure(figsize=(12, 6))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.plot(*p.T, lw=1.2)
+    for seg in mission.segments:
+        ax.scatter(*seg.start_enu_m, s=12)
+        ax.text(*seg.start_enu_m, f"{seg.index}:{seg.kind.value}", fontsize=7)
+    ax.set_xlabel("x east [m]")
+    ax.set_ylabel("y north [m]")
+    ax.set_zlabel("z up [m]")
+    ax.set_title(f"mission '{mission.name}' ({mission.duration_s:.1f} s)")
+    series = ((p, "position [m]"), (d["vel_enu_m_s"], "velocity [m/s]"),
+              (d["acc_enu_m_s2"], "acceleration [m/s²]"))
+    for k, (y, label) in enumerate(series):
+        a = fig.add_subplot(3, 2, 2 * k + 2)
+        for j, axis in enumerate("xyz"):
+            a.plot(t, y[:, j], lw=1, label=axis)
+        for seg in mission.segments:
+            a.axvline(seg.t0_s, color="0.8", lw=0.6)
+        a.set_ylabel(label)
+        if k == 0:
+            a.legend(loc="best", fontsize=7)
+    a.set_xlabel("mission time [s]")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -26,7 +26,9 @@ SUBCOMMANDS: dict[str, str] = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser with every sub-command, or with only the sub-command `only`: a command imports
+    just its own module, so `fly` does not load the analysis side (figures, tuning)."""
     parser = argparse.ArgumentParser(
         prog="asmc-offboard",
         description="Integral adaptive sliding-mode control for quadcopters: simulate, fly, analyse.",
@@ -34,13 +36,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"asmc-offboard {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module_name in SUBCOMMANDS.values():
-        importlib.import_module(module_name).register(sub)
+    for name, module_name in SUBCOMMANDS.items():
+        if only is None or name == only:
+            importlib.import_module(module_name).register(sub)
     return parser
 
 
+def _command(argv: list[str]) -> str | None:
+    """The sub-command named in argv (its first non-option word), if it is one."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first if first in SUBCOMMANDS else None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command(argv))
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.bundled import mission_path
+from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.mission import Mission, load_mission
 
@@ -57,43 +58,6 @@ def feasibility(mission: Mission, acc_xy_max: float, acc_z_min: float, acc_z_max
     return peaks, problems
 
 
-def preview(mission: Mission, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    d = mission.sample(0.02)
-    t, p = d["t_s"], d["pos_enu_m"]
-    fig = plt.figure(figsize=(12, 6))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    ax.plot(*p.T, lw=1.2)
-    for seg in mission.segments:
-        ax.scatter(*seg.start_enu_m, s=12)
-        ax.text(*seg.start_enu_m, f"{seg.index}:{seg.kind.value}", fontsize=7)
-    ax.set_xlabel("x east [m]")
-    ax.set_ylabel("y north [m]")
-    ax.set_zlabel("z up [m]")
-    ax.set_title(f"mission '{mission.name}' ({mission.duration_s:.1f} s)")
-    series = ((p, "position [m]"), (d["vel_enu_m_s"], "velocity [m/s]"),
-              (d["acc_enu_m_s2"], "acceleration [m/s²]"))
-    for k, (y, label) in enumerate(series):
-        a = fig.add_subplot(3, 2, 2 * k + 2)
-        for j, axis in enumerate("xyz"):
-            a.plot(t, y[:, j], lw=1, label=axis)
-        for seg in mission.segments:
-            a.axvline(seg.t0_s, color="0.8", lw=0.6)
-        a.set_ylabel(label)
-        if k == 0:
-            a.legend(loc="best", fontsize=7)
-    a.set_xlabel("mission time [s]")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
-
-
 def run(args: argparse.Namespace) -> int:
     # MissionError -> exit 2 with file/segment/key
     mission = load_mission(mission_path(args.mission))
@@ -116,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
           f"{peaks['acc_z_max_m_s2']:.2f}] m/s^2, tilt {math.degrees(peaks['tilt_rad']):.1f} deg")
     if not args.no_plot:
         out = args.out or Path("out") / "check" / f"{Path(args.mission).stem}.png"
-        print(f"preview: {preview(mission, out)}")
+        plots = optional("asmc_offboard.plots", "the preview figure", "pass --no-plot")
+        print(f"preview: {plots.plot_mission_preview(mission, out)}")
     for prob in problems:
         print(f"INFEASIBLE: {prob}")
     print("OK" if not problems else "mission is valid but infeasible for the controller limits")

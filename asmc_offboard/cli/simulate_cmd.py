@@ -7,10 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
 from asmc_offboard import metrics as M
-from asmc_offboard import plots
+from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.report_data import flight_metrics
 from asmc_offboard.scenarios import SCENARIO_NAMES, load_scenario
@@ -37,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     vehicle = load_vehicle(args.vehicle)
     ctrl = load_controller(args.config)
     scen = load_scenario(args.scenario, args.scenarios_file, nominal_mass_kg=vehicle.mass_kg)
+    from tqdm import tqdm  # only here: a progress bar is no part of flying
+
     results, table_rows = {}, {}
     # The bar appears only if the run takes over a second (e.g. the kernels' first compilation).
     for name in tqdm(args.controller, desc=f"scenario {scen.name}", unit="controller", delay=1.0,
@@ -53,7 +53,9 @@ def run(args: argparse.Namespace) -> int:
                         for n, m in table_rows.items()},
     }
     (args.out / "metrics.json").write_text(json.dumps(doc, indent=2))
-    figures = [] if args.no_plots else plots.plot_all(results, args.out, f"Scenario {scen.name}:")
+    figures = [] if args.no_plots else optional(
+        "asmc_offboard.plots", "the figures", "pass --no-plots"
+    ).plot_all(results, args.out, f"Scenario {scen.name}:")
     if args.json:
         print(json.dumps(doc))
     else:

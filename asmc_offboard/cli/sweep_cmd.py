@@ -10,13 +10,12 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from asmc_offboard import sweep as S
+from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.scenarios import SCENARIO_NAMES, load_scenario
 from asmc_offboard.simulate import ControllerKind
-from asmc_offboard.sweep_plots import plot_sweep
 
 CHUNK = 100   # flights per kernel call: granularity of the progress bar
 
@@ -54,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
     if args.n < 1:
         print("asmc-offboard sweep: --n must be ≥ 1", file=sys.stderr)
         return 2
+    from tqdm import tqdm  # only here: a progress bar is no part of flying
+
     vehicle = load_vehicle(args.vehicle)
     ctrl = load_controller(args.config)
     scen = load_scenario(args.scenario, nominal_mass_kg=vehicle.mass_kg)
@@ -77,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "sweep.json").write_text(json.dumps(doc, indent=2))
     np.savez_compressed(args.out / "per_flight.npz",
                         **{f"{c}_{k}": v for c, f in per_flight.items() for k, v in f.items()})
-    figs = [] if args.no_plots else plot_sweep(per_flight, args.out, f"Sweep, scenario {scen.name}:")
+    figs = [] if args.no_plots else optional(
+        "asmc_offboard.sweep_plots", "the figures", "pass --no-plots"
+    ).plot_sweep(per_flight, args.out, f"Sweep, scenario {scen.name}:")
     if args.json:
         print(json.dumps(doc))
     else:

@@ -8,10 +8,8 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-from tqdm import tqdm
-
 from asmc_offboard import sweep as S
-from asmc_offboard import tune as T
+from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import (
     DEFAULT_CONTROLLER,
     load_controller,
@@ -45,6 +43,9 @@ def run(args: argparse.Namespace) -> int:
     if args.n < 1 or args.budget < 1:
         print("asmc-offboard tune: --n and --budget must be ≥ 1", file=sys.stderr)
         return 2
+    from tqdm import tqdm  # only here: a progress bar is no part of flying
+
+    T = optional("asmc_offboard.tune", "tuning")
     vehicle = load_vehicle()
     base_path = args.config or DEFAULT_CONTROLLER
     base = read_yaml(base_path)

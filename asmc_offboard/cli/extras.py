@@ -1,0 +1,34 @@
+"""Optional parts of the install: figures need matplotlib (extra `plots`), tuning needs scipy
+(extra `tune`); `pip install 'asmc-offboard[analysis]'` brings both. Flying needs neither, so the
+commands import them only when they are used, through `optional`."""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from asmc_offboard.errors import AsmcError
+
+# module -> (the extra that installs it, the third-party package it needs)
+EXTRAS: dict[str, tuple[str, str]] = {
+    "asmc_offboard.plots": ("plots", "matplotlib"),
+    "asmc_offboard.sweep_plots": ("plots", "matplotlib"),
+    "asmc_offboard.tune": ("tune", "scipy"),
+}
+
+
+class MissingExtra(AsmcError):
+    """A command needs a package of an optional extra that is not installed."""
+
+
+def optional(module: str, purpose: str, alternative: str = "") -> ModuleType:
+    """Import one of our modules that needs an extra; MissingExtra says what to install."""
+    extra, package = EXTRAS[module]
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        if exc.name != package and not (exc.name or "").startswith(package + "."):
+            raise
+        hint = f", or {alternative}" if alternative else ""
+        raise MissingExtra(f"{purpose} needs {package}, which is not installed: "
+                           f"pip install 'asmc-offboard[{extra}]'{hint}") from None
