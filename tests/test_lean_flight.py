@@ -61,6 +61,6 @@ from asmc_offboard.cli import main
 raise SystemExit(main(["check", "hover", "--out", {str(tmp_path / "p.png")!r}]))
 """
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
-                         text=True, timeout=120)
+                         text=True, timeout=120, check=False)
     assert out.returncode == 2
     assert "pip install 'asmc-offboard[plots]'" in out.stderr and "--no-plot" in out.stderr

@@ -34,9 +34,8 @@ import logging
 import math
 import struct
 import time
-from collections import deque
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
 
 try:
     from mavsdk.asyncio import Autopilot, Configuration, Mavsdk
@@ -60,22 +59,16 @@ from asmc_offboard.link.base import (
     COMPANION_HEARTBEAT_PERIOD_S,
     DEFAULT_COMMAND_TIMEOUT_S,
     CommandAck,
-    Link,
-    LinkStats,
     check_finite,
     check_thrust_norm,
 )
-from asmc_offboard.link.confirmed import HeartbeatConfirmed
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode, offboard_mode
-from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
+from asmc_offboard.link.params import param_id_str
 from asmc_offboard.link.plausibility import PlausibilityLimits
-from asmc_offboard.link.telemetry import TelemetryAssembler
+from asmc_offboard.link.shared import BackendBase
 from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
     MAV_CMD_DO_SET_MODE,
-    MAV_CMD_SET_MESSAGE_INTERVAL,
-    PARAM_RESEND_S,
-    message_id,
     result_name,
 )
 
@@ -119,7 +112,7 @@ def mavsdk_url(url: str) -> str:
     return url
 
 
-class MavsdkLink(HeartbeatConfirmed, Link):
+class MavsdkLink(BackendBase):
     """`Link` over MAVSDK-Python's native core. Create with `open_link` / `Link.connect`."""
 
     def __init__(
@@ -147,19 +140,13 @@ class MavsdkLink(HeartbeatConfirmed, Link):
         self._tlog = tlog
         self._healthy = bool(healthy)
         self.stall_timeout_s = float(stall_timeout_s)
-        self._tel = TelemetryAssembler(plausibility)
+        self._init_shared(plausibility)
         self._tel.autopilot = autopilot
-        self._rx = 0
-        self._tx = 0
-        self._rx_times: deque[float] = deque(maxlen=4096)
-        self._t0 = time.monotonic()
         self._offboard_started = False
         self._last_setpoint_s = -math.inf
         self.watchdog_trips = 0
         self.tlog_skipped = 0
         self.rx_invalid = 0  # messages dropped for bad content (wire errors are not visible)
-        self._param_waiters: dict[str, asyncio.Future[tuple[bytes, int]]] = {}
-        self._param_types: dict[str, int] = {}
         self._inflight: set[asyncio.Future[Any]] = set()
         self._tlog_mav = mavlink2.MAVLink(None)
         self._tasks: list[asyncio.Task[None]] = []
@@ -213,43 +200,66 @@ class MavsdkLink(HeartbeatConfirmed, Link):
                 log.debug("dropped %s: %s", getattr(msg, "message_name", "?"), exc)
 
     def _on_message(self, msg: Any, rx_s: float) -> None:
-        self._rx += 1
-        self._rx_times.append(rx_s)
+        self._count_rx(rx_s)
         name = msg.message_name
         fields = json.loads(msg.fields_json)
         if self._tlog is not None:
             self._record(name, fields, msg.system_id, msg.component_id)
         if msg.system_id != self.target_system:
             return
-        tel = self._tel
-        if name == "HEARTBEAT":
-            if msg.component_id == self.target_component:
-                tel.on_heartbeat(fields["base_mode"], fields["custom_mode"], rx_s)
-        elif name == "LOCAL_POSITION_NED":
-            tel.on_local_position_ned(
-                fields["time_boot_ms"],
-                (fields["x"], fields["y"], fields["z"]),
-                (fields["vx"], fields["vy"], fields["vz"]),
-                rx_s,
-            )
-        elif name == "ATTITUDE_QUATERNION":
-            tel.on_attitude_quaternion(
-                fields["time_boot_ms"],
-                (fields["q1"], fields["q2"], fields["q3"], fields["q4"]),
-                (fields["rollspeed"], fields["pitchspeed"], fields["yawspeed"]),
-                rx_s,
-            )
-        elif name == "ATTITUDE":
-            tel.on_attitude_euler(
-                fields["time_boot_ms"],
-                (fields["roll"], fields["pitch"], fields["yaw"]),
-                (fields["rollspeed"], fields["pitchspeed"], fields["yawspeed"]),
-                rx_s,
-            )
-        elif name == "EXTENDED_SYS_STATE":
-            tel.on_landed_state(fields["landed_state"])
-        elif name == "PARAM_VALUE":
-            self._on_param_value(fields)
+        handler = self._HANDLERS.get(name)
+        if handler is not None:
+            handler(self, fields, msg.component_id, rx_s)
+
+    def _on_heartbeat(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
+        if component == self.target_component:
+            self._tel.on_heartbeat(fields["base_mode"], fields["custom_mode"], rx_s)
+
+    def _on_local_position(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
+        self._tel.on_local_position_ned(
+            fields["time_boot_ms"],
+            (fields["x"], fields["y"], fields["z"]),
+            (fields["vx"], fields["vy"], fields["vz"]),
+            rx_s,
+        )
+
+    def _on_attitude_quaternion(self, fields: dict[str, Any], component: int,
+                                rx_s: float) -> None:
+        self._tel.on_attitude_quaternion(
+            fields["time_boot_ms"],
+            (fields["q1"], fields["q2"], fields["q3"], fields["q4"]),
+            (fields["rollspeed"], fields["pitchspeed"], fields["yawspeed"]),
+            rx_s,
+        )
+
+    def _on_attitude(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
+        self._tel.on_attitude_euler(
+            fields["time_boot_ms"],
+            (fields["roll"], fields["pitch"], fields["yaw"]),
+            (fields["rollspeed"], fields["pitchspeed"], fields["yawspeed"]),
+            rx_s,
+        )
+
+    def _on_extended_sys_state(self, fields: dict[str, Any], component: int,
+                               rx_s: float) -> None:
+        self._tel.on_landed_state(fields["landed_state"])
+
+    def _on_param_value(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
+        # JSON carries the float32 as a double; re-packing restores its bytes (except for
+        # signalling-NaN patterns, which no PX4 parameter uses)
+        self._on_param_bytes(param_id_str(fields["param_id"]),
+                             struct.pack("<f", float(fields["param_value"])),
+                             int(fields["param_type"]))
+
+    # message name -> handler(self, fields, source component, receive time); as pymavlink's
+    _HANDLERS: ClassVar[dict[str, Callable[..., None]]] = {
+        "HEARTBEAT": _on_heartbeat,
+        "LOCAL_POSITION_NED": _on_local_position,
+        "ATTITUDE_QUATERNION": _on_attitude_quaternion,
+        "ATTITUDE": _on_attitude,
+        "EXTENDED_SYS_STATE": _on_extended_sys_state,
+        "PARAM_VALUE": _on_param_value,
+    }
 
     def _record(self, name: str, fields: dict[str, Any], sysid: int, compid: int) -> None:
         cls = getattr(mavlink2, f"MAVLink_{name.lower()}_message", None)
@@ -320,36 +330,10 @@ class MavsdkLink(HeartbeatConfirmed, Link):
         self._healthy = bool(healthy)
 
     # --- telemetry ----------------------------------------------------------------------------
-    def stats(self) -> LinkStats:
-        now = time.monotonic()
-        while self._rx_times and self._rx_times[0] < now - 1.0:
-            self._rx_times.popleft()
-        window = min(1.0, max(now - self._t0, 1e-3))
-        return LinkStats(
-            rx_messages=self._rx,
-            rx_bad=-1,
-            rx_lost=-1,
-            tx_messages=self._tx,
-            rx_rate_hz=len(self._rx_times) / window,
-            heartbeat_age_s=self._tel.heartbeat_age_s(),
-            telemetry_age_s=self._tel.age_s(),
-            telemetry_samples=self._tel.samples,
-            rx_rejected=-1,
-            rx_spoofed=-1,
-            rx_implausible=self._tel.implausible,
-        )
-
-    async def request_message_interval(
-        self, message: str | int, rate_hz: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
-    ) -> None:
-        rate = float(rate_hz)
-        if not math.isfinite(rate):
-            raise ValueError(f"rate_hz must be finite, got {rate_hz!r}")
-        await self.command_long(
-            MAV_CMD_SET_MESSAGE_INTERVAL,
-            (message_id(message), -1.0 if rate <= 0 else 1e6 / rate),
-            timeout_s,
-        )
+    def _backend_counters(self) -> dict[str, Any]:
+        # MAVSDK exposes no parse errors, sequence gaps or signing (LinkStats: -1 = not seen)
+        return {"rx_bad": -1, "rx_lost": -1, "rx_rejected": -1, "rx_spoofed": -1,
+                "signed": False}
 
     # --- commands -----------------------------------------------------------------------------
     async def command_long(
@@ -358,10 +342,7 @@ class MavsdkLink(HeartbeatConfirmed, Link):
         params: Sequence[float] = (),
         timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
     ) -> CommandAck:
-        values = list(check_finite(params, len(params), "command params")) if params else []
-        if len(values) > 7:
-            raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(values)}")
-        values += [0.0] * (7 - len(values))
+        values = self._command_params(params)
         fields = {
             "target_system": self.target_system,
             "target_component": self.target_component,
@@ -389,10 +370,7 @@ class MavsdkLink(HeartbeatConfirmed, Link):
         if not ack.fields_json:
             raise LinkTimeout(f"no COMMAND_ACK for command {command} (MAVSDK gave up)")
         result = int(json.loads(ack.fields_json)["result"])
-        if result != mavlink2.MAV_RESULT_ACCEPTED:
-            raise CommandRejected(f"command {command} rejected: {result_name(result)} ({result})",
-                                  command, result, result_name(result))
-        return CommandAck(int(command), result, result_name(result))
+        return self._accepted(CommandAck(int(command), result, result_name(result)))
 
     async def set_mode(
         self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, confirm: bool = True
@@ -425,86 +403,25 @@ class MavsdkLink(HeartbeatConfirmed, Link):
         if confirm:
             await self._confirm_mode(mode, deadline, timeout_s)
 
-    # --- parameters ---------------------------------------------------------------------------
-    async def _fetch_param(
-        self, name: str, timeout_s: float, fields: dict[str, Any], message: str
-    ) -> tuple[bytes, int]:
-        """Send PARAM_REQUEST_READ / PARAM_SET (re-sent every PARAM_RESEND_S) and wait for the
-        PARAM_VALUE naming ``name``. Our own protocol code rather than MAVSDK's Param plugin:
-        its blocking C calls cannot be cancelled and outlive a timeout."""
-        if not name or len(name) > 16:
-            raise ValueError(f"parameter name must be 1-16 characters, got {name!r}")
-        deadline = time.monotonic() + float(timeout_s)
-        loop = asyncio.get_running_loop()
-        try:
-            while True:
-                fut: asyncio.Future[tuple[bytes, int]] = loop.create_future()
-                self._param_waiters[name] = fut
-                await self._send_direct(message, fields)
-                until = min(time.monotonic() + PARAM_RESEND_S, deadline)
-                try:
-                    return await asyncio.wait_for(fut, max(0.0, until - time.monotonic()))
-                except TimeoutError:
-                    if time.monotonic() >= deadline:
-                        raise LinkTimeout(
-                            f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
-                            "(does the vehicle have this parameter?)"
-                        ) from None
-        finally:
-            self._param_waiters.pop(name, None)
+    # --- parameters (the protocol is BackendBase's) --------------------------------------------
+    # Our own protocol code rather than MAVSDK's Param plugin: its blocking C calls cannot be
+    # cancelled and outlive a timeout.
+    async def _send_param_request(self, name: str) -> None:
+        await self._send_direct("PARAM_REQUEST_READ", {
+            "target_system": self.target_system,
+            "target_component": self.target_component,
+            "param_id": name,
+            "param_index": -1,
+        })
 
-    def _on_param_value(self, fields: dict[str, Any]) -> None:
-        name = param_id_str(fields["param_id"])
-        self._param_types[name] = int(fields["param_type"])
-        fut = self._param_waiters.get(name)
-        if fut is not None and not fut.done():
-            # JSON carries the float32 as a double; re-packing restores its bytes (except for
-            # signalling-NaN patterns, which no PX4 parameter uses)
-            fut.set_result(
-                (struct.pack("<f", float(fields["param_value"])), int(fields["param_type"]))
-            )
-
-    async def get_param(
-        self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
-    ) -> int | float:
-        raw, ptype = await self._fetch_param(
-            name,
-            timeout_s,
-            {
-                "target_system": self.target_system,
-                "target_component": self.target_component,
-                "param_id": name,
-                "param_index": -1,
-            },
-            "PARAM_REQUEST_READ",
-        )
-        return decode_param_value(raw, ptype, self.autopilot)
-
-    async def set_param(
-        self, name: str, value: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
-    ) -> int | float:
-        deadline = time.monotonic() + float(timeout_s)
-        if name not in self._param_types:
-            await self.get_param(name, timeout_s)
-        ptype = self._param_types[name]
-        wire = encode_param_value(value, ptype, self.autopilot)
-        raw, ptype = await self._fetch_param(
-            name,
-            max(0.0, deadline - time.monotonic()),
-            {
-                "target_system": self.target_system,
-                "target_component": self.target_component,
-                "param_id": name,
-                "param_value": wire,
-                "param_type": ptype,
-            },
-            "PARAM_SET",
-        )
-        echoed = decode_param_value(raw, ptype, self.autopilot)
-        wanted = decode_param_value(struct.pack("<f", wire), ptype, self.autopilot)
-        if echoed != wanted:
-            raise CommandRejected(f"parameter {name}: asked for {value!r}, vehicle kept {echoed!r}")
-        return echoed
+    async def _send_param_set(self, name: str, wire_value: float, param_type: int) -> None:
+        await self._send_direct("PARAM_SET", {
+            "target_system": self.target_system,
+            "target_component": self.target_component,
+            "param_id": name,
+            "param_value": wire_value,
+            "param_type": param_type,
+        })
 
     # --- setpoints ----------------------------------------------------------------------------
     async def send_attitude_target(self, q_enu_flu: Sequence[float], thrust_norm: float) -> None:

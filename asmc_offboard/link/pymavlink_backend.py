@@ -34,31 +34,27 @@ Wire protocol, as this driver speaks it:
 from __future__ import annotations
 
 import asyncio
-import math
 import threading
 import time
 from collections import deque
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from asmc_offboard import frames
-from asmc_offboard.errors import CommandRejected, LinkTimeout
+from asmc_offboard.errors import LinkTimeout
 from asmc_offboard.link.base import (
     COMPANION_COMPONENT_ID,
     COMPANION_HEARTBEAT_PERIOD_S,
     DEFAULT_COMMAND_TIMEOUT_S,
     CommandAck,
-    Link,
-    LinkStats,
     check_finite,
     check_thrust_norm,
 )
-from asmc_offboard.link.confirmed import HeartbeatConfirmed
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
-from asmc_offboard.link.params import decode_param_value, encode_param_value, param_id_str
+from asmc_offboard.link.params import param_id_str
 from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.pymavlink_transport import (
     open_transport,
@@ -66,6 +62,7 @@ from asmc_offboard.link.pymavlink_transport import (
     reset_tcpin,
 )
 from asmc_offboard.link.sequence import SequenceTracker
+from asmc_offboard.link.shared import BackendBase
 from asmc_offboard.link.signing import (
     TIMESTAMP_SAVE_PERIOD_S,
     SignatureVerifier,
@@ -77,22 +74,18 @@ from asmc_offboard.link.signing import (
     start_timestamp,
     timestamp_from_unix,
 )
-from asmc_offboard.link.telemetry import TelemetryAssembler
 from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
     ATTITUDE_TYPE_MASK,
     COMMAND_RESEND_S,
     MAV_CMD_DO_SET_MODE,
-    MAV_CMD_SET_MESSAGE_INTERVAL,
     NOT_A_VEHICLE_TYPES,
-    PARAM_RESEND_S,
     RATES_TYPE_MASK,
-    message_id,
     result_name,
 )
 
 
-class PymavlinkLink(HeartbeatConfirmed, Link):
+class PymavlinkLink(BackendBase):
     """`Link` over a pymavlink transport. Create with `open_link` / `Link.connect`."""
 
     def __init__(
@@ -117,15 +110,12 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self.target_component = 0
         self._detected: asyncio.Future[None] = loop.create_future()
         self._expected: AutopilotKind | None = None
-        self._tel = TelemetryAssembler(plausibility)
+        self._init_shared(plausibility)
         self._ack_waiters: dict[int, asyncio.Future[CommandAck]] = {}
-        self._param_waiters: dict[str, asyncio.Future[tuple[bytes, int]]] = {}
-        self._param_types: dict[str, int] = {}
         self.statustexts: deque[tuple[int, str]] = deque(maxlen=20)
         self.duplicate_acks = 0
         self.reader_errors = 0
         self.transport_eof = False
-        self._rx = 0
         self._rx_bad = 0
         self._rx_spoofed = 0
         self.vehicle_signs = False  # a signed HEARTBEAT came from the vehicle
@@ -137,9 +127,6 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self._verifier: SignatureVerifier | None = None
         self._timestamp_saved_at = time.monotonic()
         self._seq = SequenceTracker()
-        self._tx = 0
-        self._rx_times: deque[float] = deque(maxlen=4096)
-        self._t0 = time.monotonic()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._hb_task: asyncio.Task[None] | None = None
@@ -370,8 +357,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
             if self._pinned is not None and addr != self._pinned and src == self.target_system:
                 self._rx_spoofed += 1  # the autopilot's ids from somewhere else
                 continue
-            self._rx += 1
-            self._rx_times.append(rx_s)
+            self._count_rx(rx_s)
             self._seq.observe(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
             if self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf())
@@ -470,16 +456,12 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         fut.set_result(CommandAck(msg.command, msg.result, result_name(msg.result)))
 
     def _on_param_value(self, msg: Any, rx_s: float) -> None:
-        name = param_id_str(msg.param_id)
-        self._param_types[name] = int(msg.param_type)
-        fut = self._param_waiters.get(name)
-        if fut is not None and not fut.done():
-            fut.set_result((param_value_bytes(msg), int(msg.param_type)))
+        self._on_param_bytes(param_id_str(msg.param_id), param_value_bytes(msg), msg.param_type)
 
     def _on_statustext(self, msg: Any, rx_s: float) -> None:
         self.statustexts.append((int(msg.severity), param_id_str(msg.text)))
 
-    _HANDLERS = {
+    _HANDLERS: ClassVar[dict[str, Callable[..., None]]] = {
         "LOCAL_POSITION_NED": _on_local_position,
         "ATTITUDE_QUATERNION": _on_attitude_quaternion,
         "ATTITUDE": _on_attitude,
@@ -517,35 +499,14 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         self._healthy = bool(healthy)
 
     # --- telemetry ----------------------------------------------------------------------------
-    def stats(self) -> LinkStats:
-        now = time.monotonic()
-        while self._rx_times and self._rx_times[0] < now - 1.0:
-            self._rx_times.popleft()
-        window = min(1.0, max(now - self._t0, 1e-3))
-        return LinkStats(
-            rx_messages=self._rx,
-            rx_bad=self._rx_bad,
-            rx_lost=self._seq.lost,
-            tx_messages=self._tx,
-            rx_rate_hz=len(self._rx_times) / window,
-            heartbeat_age_s=self._tel.heartbeat_age_s(),
-            telemetry_age_s=self._tel.age_s(),
-            telemetry_samples=self._tel.samples,
-            rx_rejected=self._verifier.rejected if self._verifier is not None else 0,
-            rx_spoofed=self._rx_spoofed,
-            rx_implausible=self._tel.implausible,
-            signed=self._signing is not None,
-        )
-
-    async def request_message_interval(
-        self, message: str | int, rate_hz: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
-    ) -> None:
-        msg_id = message_id(message)
-        rate = float(rate_hz)
-        if not math.isfinite(rate):
-            raise ValueError(f"rate_hz must be finite, got {rate_hz!r}")
-        interval_us = -1.0 if rate <= 0 else 1e6 / rate
-        await self.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us), timeout_s)
+    def _backend_counters(self) -> dict[str, Any]:
+        return {
+            "rx_bad": self._rx_bad,
+            "rx_lost": self._seq.lost,
+            "rx_rejected": self._verifier.rejected if self._verifier is not None else 0,
+            "rx_spoofed": self._rx_spoofed,
+            "signed": self._signing is not None,
+        }
 
     # --- commands -----------------------------------------------------------------------------
     async def command_long(
@@ -554,10 +515,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         params: Sequence[float] = (),
         timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
     ) -> CommandAck:
-        values = check_finite(params, len(params), "command params") if params else ()
-        if len(values) > 7:
-            raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(values)}")
-        p = list(values) + [0.0] * (7 - len(values))
+        p = self._command_params(params)
         previous = self._ack_waiters.get(command)
         if previous is not None and not previous.done():
             raise RuntimeError(f"command {command} is already waiting for its ack")
@@ -587,10 +545,7 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
                 confirmation = min(confirmation + 1, 255)
         finally:
             self._ack_waiters.pop(command, None)
-        if ack.result != mavlink2.MAV_RESULT_ACCEPTED:
-            raise CommandRejected(f"command {command} rejected: {ack.result_name} ({ack.result})",
-                                  command, ack.result, ack.result_name)
-        return ack
+        return self._accepted(ack)
 
     async def _await_ack(
         self, fut: asyncio.Future[CommandAck], until_s: float
@@ -613,63 +568,19 @@ class PymavlinkLink(HeartbeatConfirmed, Link):
         if confirm:
             await self._confirm_mode(mode, deadline, timeout_s)
 
-    # --- parameters ---------------------------------------------------------------------------
-    async def _fetch_param(self, name: str, timeout_s: float, send: Any) -> tuple[bytes, int]:
-        if not name or len(name) > 16:
-            raise ValueError(f"parameter name must be 1-16 characters, got {name!r}")
-        deadline = time.monotonic() + float(timeout_s)
-        try:
-            while True:
-                fut = self._loop.create_future()
-                self._param_waiters[name] = fut
-                send()
-                self._tx += 1
-                until = min(time.monotonic() + PARAM_RESEND_S, deadline)
-                try:
-                    return await asyncio.wait_for(fut, max(0.0, until - time.monotonic()))
-                except TimeoutError:
-                    if time.monotonic() >= deadline:
-                        raise LinkTimeout(
-                            f"no PARAM_VALUE for {name} within {timeout_s:.2f} s "
-                            "(does the vehicle have this parameter?)"
-                        ) from None
-        finally:
-            self._param_waiters.pop(name, None)
+    # --- parameters (the protocol is BackendBase's) --------------------------------------------
+    async def _send_param_request(self, name: str) -> None:
+        self._conn.mav.param_request_read_send(
+            self.target_system, self.target_component, name.encode("ascii"), -1
+        )
+        self._tx += 1
 
-    async def get_param(
-        self, name: str, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
-    ) -> int | float:
-        raw, ptype = await self._fetch_param(
-            name,
-            timeout_s,
-            lambda: self._conn.mav.param_request_read_send(
-                self.target_system, self.target_component, name.encode("ascii"), -1
-            ),
+    async def _send_param_set(self, name: str, wire_value: float, param_type: int) -> None:
+        self._conn.mav.param_set_send(
+            self.target_system, self.target_component, name.encode("ascii"), wire_value,
+            param_type,
         )
-        return decode_param_value(raw, ptype, self.autopilot)
-
-    async def set_param(
-        self, name: str, value: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
-    ) -> int | float:
-        deadline = time.monotonic() + float(timeout_s)
-        if name not in self._param_types:
-            await self.get_param(name, timeout_s)
-        ptype = self._param_types[name]
-        wire = encode_param_value(value, ptype, self.autopilot)
-        raw, ptype = await self._fetch_param(
-            name,
-            max(0.0, deadline - time.monotonic()),
-            lambda: self._conn.mav.param_set_send(
-                self.target_system, self.target_component, name.encode("ascii"), wire, ptype
-            ),
-        )
-        echoed = decode_param_value(raw, ptype, self.autopilot)
-        wanted = decode_param_value(
-            encode_param_value(value, ptype, self.autopilot), ptype, self.autopilot
-        )
-        if echoed != wanted:
-            raise CommandRejected(f"parameter {name}: asked for {value!r}, vehicle kept {echoed!r}")
-        return echoed
+        self._tx += 1
 
     # --- setpoints ----------------------------------------------------------------------------
     def _time_boot_ms(self) -> int:
