@@ -24,19 +24,26 @@ DEFAULT_SCENARIOS = default_config("scenarios.yaml")
 INF = math.inf
 
 
-def read_yaml(path: str | Path) -> dict[str, Any]:
-    """Parse a YAML mapping; a missing file or bad syntax becomes a ConfigError naming the file."""
+def parse_yaml_file(path: str | Path) -> Any:
+    """The one YAML file reader (configs and missions): the parsed document; a missing file,
+    a binary file or bad syntax becomes a ConfigError naming the file (key '<file>')."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(str(path), "<file>", f"cannot be read ({exc.strerror})") from exc
     except UnicodeDecodeError:
-        raise ConfigError(str(path), "<file>", "is not UTF-8 text (a config is YAML)") from None
+        raise ConfigError(str(path), "<file>", "is not UTF-8 text (configs and missions are "
+                                               "YAML)") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(str(path), "<file>", f"is not valid YAML: {exc}") from exc
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Parse a YAML mapping (`parse_yaml_file`); anything but a mapping is a ConfigError."""
+    data = parse_yaml_file(path)
     if not isinstance(data, dict):
         raise ConfigError(str(path), "<root>", "must be a mapping of keys to values")
     return data

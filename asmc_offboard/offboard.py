@@ -30,8 +30,6 @@ from asmc_offboard.config import (
     ControllerConfig,
     Section,
     VehicleParams,
-    load_controller,
-    load_vehicle,
     read_yaml,
 )
 from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout
@@ -114,7 +112,7 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
         streams_off=_names(sec, "streams_off"),
     )
     if session_overrides:
-        session = SessionOptions(**{**session.__dict__, **session_overrides})
+        session = dataclasses.replace(session, **session_overrides)
     lo = thr.number("min_norm", 0.0, 0.5)
     return OffboardConfig(
         session=session,
@@ -298,12 +296,11 @@ class AsmcPilot:
     """One mission flown by the ASMC; see the module docstring. Implements session.Pilot."""
 
     def __init__(self, mission: Mission, level: CommandLevel, offboard: OffboardConfig,
-                 controller: ControllerConfig | None = None,
-                 vehicle: VehicleParams | None = None, log: FlightLog | None = None,
+                 controller: ControllerConfig, vehicle: VehicleParams,
+                 log: FlightLog | None = None,
                  kind: ControllerKind = ControllerKind.ASMC) -> None:
         self.mission, self.level, self.cfg, self.log = mission, level, offboard, log
-        self.vehicle = vehicle or load_vehicle()
-        controller = controller or load_controller()
+        self.vehicle = vehicle
         self.kind = ControllerKind(kind)
         self.outer = OuterAsmc(controller, self.vehicle, self.kind)
         self.inner = (InnerAsmc(rates_level_controller(controller, offboard.rates_inner_gains,
@@ -467,9 +464,8 @@ class AsmcPilot:
 
 async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboard: OffboardConfig,
                       log_dir: str | Path | None = None,
-                      status: Callable[[str], None] | None = None,
-                      controller: ControllerConfig | None = None,
-                      vehicle: VehicleParams | None = None,
+                      status: Callable[[str], None] | None = None, *,
+                      controller: ControllerConfig, vehicle: VehicleParams,
                       handle_signals: bool = True,
                       kind: ControllerKind = ControllerKind.ASMC,
                       ) -> tuple[SessionResult, AsmcPilot]:
@@ -486,7 +482,6 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
     meta = {"mission": mission.name, "mission_file": mission.source, "level": level.value,
             "autopilot": link.autopilot.value, "url": link.url,
             "offboard_config": offboard.source, "controller": ControllerKind(kind).value}
-    controller = controller or load_controller()
     need = min_control_rate_hz(controller, level, offboard, kind)
     meta["min_control_rate_hz"] = round(need.min_rate_hz, 2)
     telemetry_rate_hz = offboard.session.telemetry_rate_hz

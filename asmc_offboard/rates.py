@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from asmc_offboard.core.vehicle_kernel import body_to_euler_rates, euler_to_body_rates
+from asmc_offboard.core.kinematics import body_to_euler_rates, euler_to_body_rates
 
 
 @dataclass(frozen=True)

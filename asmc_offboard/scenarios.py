@@ -73,9 +73,10 @@ def _profile(sec: Section, nominal_mass_kg: float) -> PlantProfile:
                         disturbance=dist)
 
 
-def load_scenario(name: str, path: str | Path | None = None,
-                  nominal_mass_kg: float = 0.65) -> Scenario:
-    """Scenario A, B or C. nominal_mass_kg is the plant mass where the file gives no schedule."""
+def load_scenario(name: str, path: str | Path | None = None, *,
+                  nominal_mass_kg: float) -> Scenario:
+    """Scenario A, B or C. nominal_mass_kg (the vehicle config's mass: the caller resolves it) is
+    the plant mass where the file gives no schedule."""
     path = Path(path) if path else DEFAULT_SCENARIOS
     root = Section(read_yaml(path), path, "")
     root.reject_unknown({"physics_dt_s", "steady_state_from_s", "scenarios"})

@@ -17,6 +17,7 @@ import numpy as np
 from asmc_offboard.config import ControllerConfig, VehicleParams, load_controller
 from asmc_offboard.core import layout as L
 from asmc_offboard.core import vehicle_kernel as K
+from asmc_offboard.core.kinematics import euler_to_body_rates
 from asmc_offboard.packing import pack_channels, pack_controller, pack_vehicle
 from asmc_offboard.profiles import PlantProfile
 
@@ -77,13 +78,13 @@ class VehicleSim:
     def reset(self, pos_enu_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> None:
         """Put the vehicle at rest at pos_enu_m with the given yaw, motors off, t = 0."""
         self._x = np.zeros(L.NX)
-        self._x[0:3] = pos_enu_m
-        self._x[8] = yaw_rad
+        self._x[L.X_POS:L.X_POS + 3] = pos_enu_m
+        self._x[L.X_EUL + 2] = yaw_rad
         self._cs = np.zeros(L.NCS)
         self._cmd_kind = K.CMD_OFF
         self._cmd = np.zeros(10)
         self._out[:] = 0.0
-        self._out[9] = 1.0 if self._x[2] <= 0.0 else 0.0
+        self._out[9] = 1.0 if self._x[L.X_POS + 2] <= 0.0 else 0.0
         self._steps = 0
         self._rng = np.random.default_rng(self._seed)
 
@@ -143,13 +144,15 @@ class VehicleSim:
         t = self.t_s
         K.acceleration(x, self._out[0:4].copy(), float(self._out[8]), self._vp, self._pr, t, dx, mu)
         on_ground = bool(self._out[9] > 0.5)
-        acc = np.zeros(3) if on_ground else dx[3:6].copy()
+        acc = np.zeros(3) if on_ground else dx[L.X_VEL:L.X_VEL + 3].copy()
         if noisy:
             x = self._noisy(x)
-        body = np.array(K.euler_to_body_rates(x[6:9], x[9], x[10], x[11]))
+        rates = x[L.X_EUL_RATE:L.X_EUL_RATE + 3]
+        body = np.array(euler_to_body_rates(x[L.X_EUL:L.X_EUL + 3], rates[0], rates[1], rates[2]))
         return VehicleState(
-            t_s=t, pos_enu_m=x[0:3], vel_enu_m_s=x[3:6], acc_enu_m_s2=acc, euler_rad=x[6:9],
-            euler_rates_rad_s=x[9:12], body_rates_flu_rad_s=body,
+            t_s=t, pos_enu_m=x[L.X_POS:L.X_POS + 3], vel_enu_m_s=x[L.X_VEL:L.X_VEL + 3],
+            acc_enu_m_s2=acc, euler_rad=x[L.X_EUL:L.X_EUL + 3], euler_rates_rad_s=rates,
+            body_rates_flu_rad_s=body,
             rotor_speed_rad_s=self._out[4:8].copy(), thrust_n=float(self._out[0]),
             mass_kg=self.profile.mass_kg(t), on_ground=on_ground)
 

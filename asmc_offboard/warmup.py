@@ -25,7 +25,7 @@ def warm_up() -> float:
     from asmc_offboard.vehicle_sim import InnerLoopKind, VehicleSim
 
     vehicle, ctrl = load_vehicle(), load_controller()
-    scen = dataclasses.replace(load_scenario("C"), duration_s=0.01)
+    scen = dataclasses.replace(load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg), duration_s=0.01)
     for kind in ControllerKind:
         run_scenario(scen, kind, vehicle, ctrl)
     fly("asmc", sample_flights(load_sweep_config(), scen, vehicle, 2, 0), ctrl, vehicle, scen)

@@ -30,7 +30,7 @@ CONTROLLERS = ("asmc", "benchmark", "pid")
 def _setup():
     from asmc_offboard.config import load_controller, load_vehicle
     from asmc_offboard.scenarios import load_scenario
-    return load_vehicle(), load_controller(), load_scenario("C")
+    return load_vehicle(), load_controller(), load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
 
 
 def time_scenario(seconds: float | None, repeat: int) -> dict:

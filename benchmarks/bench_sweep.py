@@ -29,7 +29,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    vehicle, ctrl, scen = load_vehicle(), load_controller(), load_scenario("C")
+    vehicle, ctrl, scen = load_vehicle(), load_controller(), load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
     ranges = S.load_sweep_config()
     steps = int(round(scen.duration_s / scen.dt_s))
     flights = S.sample_flights(ranges, scen, vehicle, max(args.sizes + [args.single_flights]), args.seed)

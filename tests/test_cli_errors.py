@@ -23,6 +23,6 @@ def test_that_binary_mission_and_config_files_are_refused_by_name(tmp_path, caps
     bad = tmp_path / "bad.yaml"
     bad.write_bytes(b"\xff\xfe\x00bad")
     assert main(["fly", str(bad)]) == 2
-    assert f"{bad}: is not a UTF-8 text file" in capsys.readouterr().err
+    assert f"{bad}: is not UTF-8 text" in capsys.readouterr().err
     assert main(["simulate", "--scenario", "A", "--vehicle", str(bad), "--out", str(tmp_path)]) == 2
     assert "is not UTF-8 text" in capsys.readouterr().err

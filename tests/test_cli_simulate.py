@@ -45,7 +45,7 @@ def test_that_simulate_table_prints_the_values_the_library_computes(tmp_path):
         if len(parts) >= 3 and parts[0] in ("asmc", "pid") and parts[1] in ("x", "y", "z", "3d"):
             rows[parts[0], parts[1]] = parts[2:]
     assert set(rows) == {(c, a) for c in ("asmc", "pid") for a in ("x", "y", "z", "3d")}
-    scen, vehicle, ctrl = load_scenario("C"), load_vehicle(), load_controller()
+    scen, vehicle, ctrl = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg), load_vehicle(), load_controller()
     for name in ("asmc", "pid"):
         m = flight_metrics(run_scenario(scen, name, vehicle, ctrl), scen.steady_state_from_s)
         # the 3-D row: full-flight RMSE, then the steady-state RMSE (4 decimals as printed)

@@ -87,4 +87,4 @@ def test_that_unreadable_and_invalid_files_are_reported(tmp_path):
 
 def test_that_unknown_scenario_lists_the_defined_ones():
     with pytest.raises(ConfigError, match="defined: A, B, C"):
-        load_scenario("D")
+        load_scenario("D", nominal_mass_kg=load_vehicle().mass_kg)

@@ -84,7 +84,7 @@ def test_that_derivative_has_the_gyroscopic_and_coupling_terms():
 
 def test_that_mass_and_disturbance_profiles_follow_scenario_c():
     from asmc_offboard.scenarios import load_scenario
-    prof = load_scenario("C").profile
+    prof = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg).profile
     pr = prof.pack()
     assert D.plant_mass(pr, 0.0) == pytest.approx(0.83)
     assert D.plant_mass(pr, 15.0) == pytest.approx(0.74)

@@ -24,12 +24,15 @@ from spoof import Spoofer, hold_latency_after_forgery_s, raw_sockets_allowed
 
 from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry
+from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.errors import ImplausibleTelemetry
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.signing import SigningConfig, write_new_key
 from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
 from asmc_offboard.session import CommandLevel, ExitReason
+
+CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(180)]
 
@@ -61,7 +64,7 @@ async def _fly(url: str, log_dir: Path, signing: SigningConfig | None = None,
             spoofer.start()
         try:
             result, _ = await fly_mission(link, mission, CommandLevel.ATTITUDE, OFFBOARD,
-                                          log_dir, handle_signals=False)
+                                          log_dir, handle_signals=False, controller=CONTROLLER, vehicle=VEHICLE)
         finally:
             if spoofer is not None:
                 spoofer.stop()
@@ -257,7 +260,7 @@ async def _fly_forged(udp: int, log_dir: Path, start_when_airborne: bool):
     starter = asyncio.create_task(start_later())
     try:
         result, _ = await fly_mission(link, mission, CommandLevel.ATTITUDE, OFFBOARD, log_dir,
-                                      handle_signals=False)
+                                      handle_signals=False, controller=CONTROLLER, vehicle=VEHICLE)
     finally:
         starter.cancel()
         if spoofer._thread.is_alive():

@@ -94,11 +94,11 @@ def test_that_a_bad_mission_names_file_segment_key_and_allowed_values(tmp_path, 
 
 
 def test_that_unreadable_and_non_yaml_files_are_named(tmp_path):
-    with pytest.raises(MissionError, match="nope.yaml: cannot read"):
+    with pytest.raises(MissionError, match="nope.yaml: cannot be read"):
         load_mission(tmp_path / "nope.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("segments: [\n")
-    with pytest.raises(MissionError, match="bad.yaml: not valid YAML"):
+    with pytest.raises(MissionError, match="bad.yaml: is not valid YAML"):
         load_mission(bad)
 
 

@@ -385,7 +385,7 @@ def test_that_telemetry_converts_enu_flu_state_to_ned_frd_messages():
 def test_that_scenario_c_payload_is_an_uncertainty_the_hover_thrust_does_not_know():
     from asmc_offboard.scenarios import load_scenario
 
-    profile = load_scenario("C").profile  # 0.83 kg until 5 s; the autopilot assumes 0.65 kg
+    profile = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg).profile  # 0.83 kg until 5 s; the autopilot assumes 0.65 kg
     results = {}
     for thrust in (0.5, 0.5 * 0.83 / 0.65 * 1.02):
         ap, sim = _autopilot(Px4Autopilot, profile=profile)

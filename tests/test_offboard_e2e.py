@@ -27,12 +27,15 @@ import yaml
 from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry, mock_command
+from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.base import COMPANION_COMPONENT_ID
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
 from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
 from asmc_offboard.session import CommandLevel, ExitReason
+
+CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 
 # generous bounds: on a fresh clone the mock's first start may still compile numba kernels
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
@@ -134,7 +137,7 @@ async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=
     side = asyncio.create_task(during(link)) if during else None
     try:
         result, _ = await fly_mission(link, mission, level, OFFBOARD, log_dir,
-                                      handle_signals=False, kind=kind)
+                                      handle_signals=False, kind=kind, controller=CONTROLLER, vehicle=VEHICLE)
         after = (link.latest_telemetry(), link.current_mode())
     finally:
         if side is not None:

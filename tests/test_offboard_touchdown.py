@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import time
 
+from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import AsmcPilot, load_offboard
 from asmc_offboard.session import CommandLevel
+
+CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 
 MISSION = compile_mission({"segments": [{"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 1.0},
                                         {"kind": "hold", "duration_s": 1.0},
@@ -28,7 +31,7 @@ def _tel(t, z, vz, landed=LandedState.IN_AIR):
 
 
 def _pilot_in_land():
-    pilot = AsmcPilot(MISSION, CommandLevel.ATTITUDE, OFFBOARD)
+    pilot = AsmcPilot(MISSION, CommandLevel.ATTITUDE, OFFBOARD, CONTROLLER, VEHICLE)
     pilot.begin(_tel(10.0, 0.0, 0.0), 0.5)
     land = MISSION.segments[-1]
     t_land = land.t0_s + 0.6 * land.duration_s                     # well inside the descent

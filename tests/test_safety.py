@@ -22,6 +22,7 @@ from fakes import SimLink, replace_state
 from hypothesis import given
 from hypothesis import strategies as st
 
+from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.flightlog import read_flight_log
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
@@ -29,6 +30,8 @@ from asmc_offboard.mission import SafetyLimits, SegmentKind, compile_mission
 from asmc_offboard.offboard import AsmcPilot, fly_mission, load_offboard
 from asmc_offboard.safety import BreachKind, check_limits, tilt_rad
 from asmc_offboard.session import CommandLevel, ExitReason
+
+CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 
 LIM = SafetyLimits(geofence_x_m=(-2.0, 3.0), geofence_y_m=(-4.0, 1.5), geofence_z_m=(-0.5, 6.0),
                    max_tilt_rad=math.radians(30.0), max_speed_m_s=2.5, min_altitude_m=0.4)
@@ -204,7 +207,7 @@ def _segment_times(mission):
 
 def _pilot():
     mission = compile_mission(HOVER_DOC, "inline")
-    pilot = AsmcPilot(mission, CommandLevel.ATTITUDE, OFFBOARD)
+    pilot = AsmcPilot(mission, CommandLevel.ATTITUDE, OFFBOARD, CONTROLLER, VEHICLE)
     pilot.begin(_tel(10.0, ORIGIN), 0.5)   # armed at vehicle time 10 s
     return pilot, mission
 
@@ -291,7 +294,7 @@ async def test_that_a_breach_of_each_limit_mid_flight_ends_offboard_into_hold(tm
     link = SimLink(frame_offset=ORIGIN, tamper=tamper)
     mission = compile_mission(HOVER_DOC, "inline")
     result, _ = await fly_mission(link, mission, CommandLevel.ATTITUDE, OFFBOARD,
-                                  tmp_path / "log", handle_signals=False)
+                                  tmp_path / "log", handle_signals=False, controller=CONTROLLER, vehicle=VEHICLE)
     data, meta = read_flight_log(tmp_path / "log")
     assert result.reason is ExitReason.SAFETY_BREACH
     assert result.detail.startswith(message), result.detail
@@ -309,7 +312,7 @@ async def test_that_a_flight_without_a_fault_at_an_offset_origin_finishes_withou
     link = SimLink(frame_offset=ORIGIN)
     mission = compile_mission(HOVER_DOC, "inline")
     result, pilot = await fly_mission(link, mission, CommandLevel.ATTITUDE, OFFBOARD,
-                                      tmp_path / "log", handle_signals=False)
+                                      tmp_path / "log", handle_signals=False, controller=CONTROLLER, vehicle=VEHICLE)
     data, _ = read_flight_log(tmp_path / "log")
     assert result.reason is ExitReason.FINISHED, result.detail
     assert link.modes == [FlightMode.OFFBOARD, FlightMode.LAND]

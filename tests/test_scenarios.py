@@ -20,7 +20,7 @@ C = load_controller()
 def flights():
     out = {}
     for name in "ABC":
-        scen = load_scenario(name)
+        scen = load_scenario(name, nominal_mass_kg=load_vehicle().mass_kg)
         for ctrl in ("asmc", "benchmark", "pid"):
             res = run_scenario(scen, ctrl, V, C)
             out[name, ctrl] = (res, flight_metrics(res, scen.steady_state_from_s,
@@ -78,7 +78,7 @@ def test_that_hover_at_the_reference_stays_exactly_there():
 def test_that_q_minus_one_raises_the_switching_gain_where_the_surface_is_below_alpha():
     import dataclasses
     c_neg = dataclasses.replace(C, asmc=dataclasses.replace(C.asmc, q_sign=-1))
-    scen = load_scenario("C")
+    scen = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
     pos = run_scenario(scen, "asmc", V, C)
     neg = run_scenario(scen, "asmc", V, c_neg)
     # On C the x and y surfaces stay below α = 1, where (σ/α)^(qδ) is larger for q = −1: Ĉ rises

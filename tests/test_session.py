@@ -264,7 +264,7 @@ async def test_that_ardupilot_without_guid_options_bit_3_is_refused_with_a_clear
 
 async def test_that_ardupilot_guid_options_is_set_when_allowed_and_guided_is_used():
     link = FakeLink(AutopilotKind.ARDUPILOT, params={"MOT_THST_HOVER": 0.39, "GUID_OPTIONS": 1})
-    opts = SessionOptions(**{**OPTS.__dict__, "set_guid_options": True})
+    opts = dataclasses.replace(OPTS, set_guid_options=True)
     s = await fly(link, ScriptedPilot(steps=3), opts)
     assert ("set_param", "GUID_OPTIONS", 9) == next(c for c in link.calls if c[0] == "set_param")[:3]
     assert next(c for c in link.calls if c[0] == "set_mode")[1] is FlightMode.GUIDED

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from fakes import SimLink
 
+from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
@@ -20,6 +21,8 @@ from asmc_offboard.mission import compile_mission
 from asmc_offboard.offboard import fly_mission, load_offboard
 from asmc_offboard.profiles import AxisDisturbance, PlantProfile
 from asmc_offboard.session import CommandLevel, ExitReason
+
+CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 
 CIRCLE = {"safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 6]}},
           "segments": [
@@ -47,7 +50,7 @@ async def test_that_the_rising_circle_is_tracked_in_closed_loop(tmp_path, level)
     link = SimLink(hover=0.5)
     mission = compile_mission(CIRCLE, "inline")
     result, _ = await fly_mission(link, mission, level, OFFBOARD, tmp_path / "log",
-                                      handle_signals=False)
+                                      handle_signals=False, controller=CONTROLLER, vehicle=VEHICLE)
     data, meta = read_flight_log(tmp_path / "log")
     rmse = steady_rmse(data)
     print(f"{level.value}: steady-state RMSE {rmse:.5f} m over {len(data['t_boot_s'])} cycles")
@@ -68,7 +71,7 @@ async def test_that_a_payload_and_wrong_hover_parameter_are_absorbed(tmp_path):
     link = SimLink(hover=0.5, profile=prof)
     result, _ = await fly_mission(link, compile_mission(CIRCLE, "inline"),
                                   CommandLevel.ATTITUDE, OFFBOARD, tmp_path / "log",
-                                  handle_signals=False)
+                                  handle_signals=False, controller=CONTROLLER, vehicle=VEHICLE)
     data, _ = read_flight_log(tmp_path / "log")
     rmse = steady_rmse(data)
     print(f"payload: steady-state RMSE {rmse:.5f} m")
@@ -84,7 +87,7 @@ async def test_that_a_geofence_breach_ends_in_hold(tmp_path):
     mission = compile_mission(doc, "inline", check_fence=False)
     link = SimLink()
     result, _ = await fly_mission(link, mission, CommandLevel.ATTITUDE, OFFBOARD,
-                                  tmp_path / "log", handle_signals=False)
+                                  tmp_path / "log", handle_signals=False, controller=CONTROLLER, vehicle=VEHICLE)
     data, meta = read_flight_log(tmp_path / "log")
     assert result.reason is ExitReason.SAFETY_BREACH and "geofence: x" in result.detail
     assert link.modes[-1] is FlightMode.HOLD and meta["handback_mode"] == "hold"
@@ -98,7 +101,7 @@ async def test_that_a_vehicle_facing_north_tracks_a_mission_flown_facing_east(tm
     link = SimLink(hover=0.5)
     link.sim.reset(yaw_rad=np.pi / 2)
     result, _ = await fly_mission(link, compile_mission(CIRCLE, "inline"), level, OFFBOARD,
-                                  tmp_path / "log", handle_signals=False)
+                                  tmp_path / "log", handle_signals=False, controller=CONTROLLER, vehicle=VEHICLE)
     data, _ = read_flight_log(tmp_path / "log")
     rmse = steady_rmse(data)
     print(f"{level.value}, initial yaw 90°: steady-state RMSE {rmse:.5f} m")
@@ -114,7 +117,7 @@ def test_that_the_attitude_setpoint_tilts_towards_the_position_error_at_any_head
     from asmc_offboard.offboard import AsmcPilot
     hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
                           {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
-    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD)
+    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD, CONTROLLER, VEHICLE)
     q_north = (np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4))
 
     def tel(t, pos):
@@ -132,7 +135,7 @@ def test_that_a_stopped_vehicle_clock_ends_the_flight_instead_of_repeating_forev
     from asmc_offboard.offboard import MAX_CLOCK_REPEATS, AsmcPilot
     hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
                           {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
-    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD)
+    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD, CONTROLLER, VEHICLE)
 
     def tel(t):
         return Telemetry(t, t, t, time.monotonic(), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
@@ -156,7 +159,7 @@ def _hover_pilot(thrust_max_norm: float):
     hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
                           {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
     cfg = dataclasses.replace(OFFBOARD, thrust_max_norm=thrust_max_norm)
-    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, cfg)
+    pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, cfg, CONTROLLER, VEHICLE)
 
     def tel(t, z):
         return Telemetry(t, t, t, time.monotonic(), (0.0, 0.0, z), (0.0, 0.0, 0.0),
@@ -228,7 +231,7 @@ async def test_that_sigterm_in_flight_lands_and_waits_for_the_disarm(tmp_path):
     guard = _SignalGuard(signal.SIGTERM)
     try:
         result, _ = await fly_mission(link, compile_mission(HOVER_SHORT, "inline"),
-                                      CommandLevel.ATTITUDE, OFFBOARD, tmp_path / "log")
+                                      CommandLevel.ATTITUDE, OFFBOARD, tmp_path / "log", controller=CONTROLLER, vehicle=VEHICLE)
     finally:
         guard.restore()
     _, meta = read_flight_log(tmp_path / "log")
@@ -249,7 +252,7 @@ async def test_that_a_second_sigint_stops_waiting_for_a_landing_that_never_disar
     t0 = time.monotonic()
     try:
         result, _ = await fly_mission(link, compile_mission(HOVER_SHORT, "inline"),
-                                      CommandLevel.ATTITUDE, opts, tmp_path / "log")
+                                      CommandLevel.ATTITUDE, opts, tmp_path / "log", controller=CONTROLLER, vehicle=VEHICLE)
     finally:
         guard.restore()
     assert holder["sent"] == [600, 650] and guard.caught == 0

@@ -20,7 +20,7 @@ from asmc_offboard.simulate import run_scenario
 
 V = load_vehicle()
 C = load_controller()
-SC = load_scenario("C")
+SC = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
 R = S.load_sweep_config()
 
 
@@ -43,7 +43,7 @@ def test_that_a_zero_range_sweep_flight_equals_the_scenario_path():
                                                    "noise_pos_m", "noise_vel_m_s", "noise_att_rad",
                                                    "noise_rate_rad_s", "control_jitter")},
                    inertia_scale=(1.0, 1.0), control_period_s=(0.001, 0.001))
-    scen_b = load_scenario("B")
+    scen_b = load_scenario("B", nominal_mass_kg=load_vehicle().mass_kg)
     flights = S.sample_flights(zero, scen_b, V, 1, seed=0)
     flights.pr[0, L.PR_M0] = V.mass_kg
     _, logs = S.fly("asmc", flights, C, V, scen_b, log_every=1, duration_s=5.0)

@@ -33,7 +33,7 @@ def test_that_a_vehicle_with_motors_off_rests_on_the_ground():
 
 def test_that_a_payload_makes_nominal_thrust_sink():
     # Scenario C's 0.83 kg plant with thrust for the nominal 0.65 kg: it cannot leave the ground.
-    sim = VehicleSim(V, profile=load_scenario("C").profile)
+    sim = VehicleSim(V, profile=load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg).profile)
     sim.command_attitude(0.0, 0.0, 0.0, V.mass_kg * V.g_m_s2 * 1.1)
     sim.advance(1.0)
     assert sim.state().on_ground and sim.state().mass_kg == pytest.approx(0.83)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.bundled import mission_path
-from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.errors import ConfigError, LinkTimeout, SigningRequired
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.base import Link
@@ -73,8 +73,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "embedded mock, whose first start may compile its numba kernels)")
     p.add_argument("--offboard-config", type=Path, default=None,
                    help="session settings (default configs/offboard.yaml)")
-    p.add_argument("--config", type=Path, default=None, help="controller config")
-    p.add_argument("--vehicle", type=Path, default=None, help="vehicle config (nominal model)")
+    p.add_argument("--config", type=Path, default=None,
+                   help="controller config (default: the bundled controller.yaml)")
+    p.add_argument("--vehicle", type=Path, default=None,
+                   help="vehicle config, the nominal model (default: the bundled vehicle_os4.yaml)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     p.set_defaults(func=run)
 
@@ -188,7 +190,9 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
     offboard = load_offboard(args.offboard_config,
                              set_guid_options=args.set_guid_options or args.connect is None,
                              **({"status_period_s": 0.0} if args.quiet else {}))
-    controller, vehicle = load_controller(args.config), load_vehicle(args.vehicle)
+    # the defaults are resolved here, at the command line, and nowhere below it
+    controller = load_controller(args.config or DEFAULT_CONTROLLER)
+    vehicle = load_vehicle(args.vehicle or DEFAULT_VEHICLE)
     expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None
     signing = load_signing(args.signing_key)
     # only now, with the mission and every config valid, is there a flight to log

@@ -35,6 +35,7 @@ from asmc_offboard.core.layout import (
     NCS,
     NLOG,
     NSUM,
+    R_POS,
     ROTOR_SAT_FAIL_S,
     S_FAIL_T,
     S_FAILED,
@@ -56,6 +57,8 @@ from asmc_offboard.core.layout import (
     SO_TCTRL,
     TILT_FAIL_RAD,
     VP_G,
+    X_EUL,
+    X_POS,
 )
 from asmc_offboard.core.loops import controller_step
 from asmc_offboard.core.noise import gaussian, uniform01
@@ -129,8 +132,9 @@ def run_vehicle(i, kind, x, cs, cp, chp, vp, pr, so, rp, n_steps, dt, ss_step, l
             t_next = next_control_time(t, so, 0, k)
         omega_d = actuate(u, vp, w, u_act)
         # --- summaries at full rate ---
-        err = math.sqrt((x[0] - ref[0]) ** 2 + (x[1] - ref[1]) ** 2 + (x[2] - ref[2]) ** 2)
-        tilt = math.acos(min(1.0, math.cos(x[6]) * math.cos(x[7])))
+        err = math.sqrt((x[X_POS] - ref[R_POS]) ** 2 + (x[X_POS + 1] - ref[R_POS + 1]) ** 2
+                        + (x[X_POS + 2] - ref[R_POS + 2]) ** 2)
+        tilt = math.acos(min(1.0, math.cos(x[X_EUL]) * math.cos(x[X_EUL + 1])))
         summary[S_MAX_ERR] = max(summary[S_MAX_ERR], err)
         summary[S_MAX_TILT] = max(summary[S_MAX_TILT], tilt)
         if k > 0:

@@ -28,6 +28,10 @@ from asmc_offboard.core.layout import (
     VP_L,
     VP_LIMITS,
     VP_WMAX,
+    X_EUL,
+    X_EUL_RATE,
+    X_POS,
+    X_VEL,
 )
 
 
@@ -131,25 +135,25 @@ def disturbance(pr, t, out):
 @njit(cache=True)
 def derivative(x, u, omega_d, mass, mu, vp, dx):
     """Eq. 8: time derivative of the state x for inputs u, true mass and disturbance μ."""
-    phi, theta, psi = x[6], x[7], x[8]
-    dphi, dtheta, dpsi = x[9], x[10], x[11]
+    phi, theta, psi = x[X_EUL], x[X_EUL + 1], x[X_EUL + 2]
+    dphi, dtheta, dpsi = x[X_EUL_RATE], x[X_EUL_RATE + 1], x[X_EUL_RATE + 2]
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cpsi, spsi = math.cos(psi), math.sin(psi)
     ix, iy, iz, jr = vp[VP_IX], vp[VP_IY], vp[VP_IZ], vp[VP_JR]
     a_t = u[0] / mass
-    dx[0] = x[3]
-    dx[1] = x[4]
-    dx[2] = x[5]
-    dx[3] = (cphi * sth * cpsi + sphi * spsi) * a_t + mu[0]
-    dx[4] = (cphi * sth * spsi - sphi * cpsi) * a_t + mu[1]
-    dx[5] = -vp[VP_G] + cphi * cth * a_t + mu[2]
-    dx[6] = dphi
-    dx[7] = dtheta
-    dx[8] = dpsi
-    dx[9] = (iy - iz) / ix * dtheta * dpsi + jr / ix * dtheta * omega_d + u[1] / ix + mu[3]
-    dx[10] = (iz - ix) / iy * dphi * dpsi + jr / iy * dphi * omega_d + u[2] / iy + mu[4]
-    dx[11] = (ix - iy) / iz * dphi * dtheta + u[3] / iz + mu[5]
+    dx[X_POS] = x[X_VEL]
+    dx[X_POS + 1] = x[X_VEL + 1]
+    dx[X_POS + 2] = x[X_VEL + 2]
+    dx[X_VEL] = (cphi * sth * cpsi + sphi * spsi) * a_t + mu[0]
+    dx[X_VEL + 1] = (cphi * sth * spsi - sphi * cpsi) * a_t + mu[1]
+    dx[X_VEL + 2] = -vp[VP_G] + cphi * cth * a_t + mu[2]
+    dx[X_EUL] = dphi
+    dx[X_EUL + 1] = dtheta
+    dx[X_EUL + 2] = dpsi
+    dx[X_EUL_RATE] = (iy - iz) / ix * dtheta * dpsi + jr / ix * dtheta * omega_d + u[1] / ix + mu[3]
+    dx[X_EUL_RATE + 1] = (iz - ix) / iy * dphi * dpsi + jr / iy * dphi * omega_d + u[2] / iy + mu[4]
+    dx[X_EUL_RATE + 2] = (ix - iy) / iz * dphi * dtheta + u[3] / iz + mu[5]
 
 
 @njit(cache=True)
@@ -185,21 +189,21 @@ def ground_contact(x, u_act, mass, g):
     Not part of Eq. 8: the mock vehicle needs to sit, take off and land. Resting means the
     thrust's vertical share cannot carry the weight; the ground then holds the vehicle level.
     """
-    if x[2] > 0.0:
+    if x[X_POS + 2] > 0.0:
         return False
-    lift = math.cos(x[6]) * math.cos(x[7]) * u_act[0] / mass
-    x[2] = 0.0
-    if x[5] < 0.0:
-        x[5] = 0.0
+    lift = math.cos(x[X_EUL]) * math.cos(x[X_EUL + 1]) * u_act[0] / mass
+    x[X_POS + 2] = 0.0
+    if x[X_VEL + 2] < 0.0:
+        x[X_VEL + 2] = 0.0
     if lift <= g:
-        x[3] = 0.0
-        x[4] = 0.0
-        x[5] = 0.0
-        x[6] = 0.0
-        x[7] = 0.0
-        x[9] = 0.0
-        x[10] = 0.0
-        x[11] = 0.0
+        x[X_VEL] = 0.0
+        x[X_VEL + 1] = 0.0
+        x[X_VEL + 2] = 0.0
+        x[X_EUL] = 0.0
+        x[X_EUL + 1] = 0.0
+        x[X_EUL_RATE] = 0.0
+        x[X_EUL_RATE + 1] = 0.0
+        x[X_EUL_RATE + 2] = 0.0
         return True
     return False
 

@@ -74,6 +74,9 @@ from asmc_offboard.core.layout import (
     CS_VEL_I,
     KIND_BENCHMARK,
     KIND_PID,
+    R_YAW,
+    X_EUL,
+    X_EUL_RATE,
 )
 from asmc_offboard.core.sliding import channel_step, init_channel
 
@@ -152,7 +155,7 @@ def asmc_inner(cs, cp, chp, xm, att, benchmark, first, dt):
     a3 = (iz - ix) / iy
     a4 = jr / iy
     a5 = (ix - iy) / iz
-    dphi, dtheta, dpsi = xm[9], xm[10], xm[11]
+    dphi, dtheta, dpsi = xm[X_EUL_RATE], xm[X_EUL_RATE + 1], xm[X_EUL_RATE + 2]
     omega_d = cs[CS_OMEGA_D]
     zero_surface = cp[CP_ZEROSURF] > 0.5
     freeze = cs[CS_INNER_SAT] > 0.5
@@ -245,7 +248,7 @@ def rate_loop(cs, cp, xm, rate_sp, first, dt):
 @njit(cache=True)
 def pid_attitude(cs, cp, xm, phi_d, theta_d, psi_d, first, dt):
     """PX4-style attitude P → rate PID: torques (u2, u3, u4) [N m]."""
-    errs = (phi_d - xm[6], theta_d - xm[7], wrap_pi(psi_d - xm[8]))
+    errs = (phi_d - xm[X_EUL], theta_d - xm[X_EUL + 1], wrap_pi(psi_d - xm[X_EUL + 2]))
     rate_sp = [0.0, 0.0, 0.0]
     for j in range(3):
         r = cp[CP_AP + j] * errs[j]
@@ -295,9 +298,10 @@ def controller_step(kind, cs, cp, chp, xm, ref, dt, u_out, w, att):
     cs[CS_UACC] = ux
     cs[CS_UACC + 1] = uy
     cs[CS_UACC + 2] = uz
-    u1, phi_d, theta_d, tilt_sat = convert(ux, uy, uz, xm[8], cp[CP_M0], cp[CP_G], cp[CP_TILT])
+    u1, phi_d, theta_d, tilt_sat = convert(ux, uy, uz, xm[X_EUL + 2], cp[CP_M0], cp[CP_G],
+                                           cp[CP_TILT])
     if tilt_sat:
         cs[CS_SAT] = 1.0
     u2, u3, u4 = attitude_loop(cs, cp, chp, kind == KIND_PID, benchmark, xm, phi_d, theta_d,
-                               ref[9], first, dt, att)
+                               ref[R_YAW], first, dt, att)
     finish_command(cs, cp, u1, u2, u3, u4, w, u_out)

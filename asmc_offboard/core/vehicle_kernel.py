@@ -23,32 +23,11 @@ from asmc_offboard.core.dynamics import (
     plant_mass,
     rk4_step,
 )
-from asmc_offboard.core.layout import CP_G, CP_M0, CP_TILT, CS_INIT, CS_UACC, VP_G
+from asmc_offboard.core.kinematics import body_to_euler_rates
+from asmc_offboard.core.layout import CP_G, CP_M0, CP_TILT, CS_INIT, CS_UACC, VP_G, X_EUL
 from asmc_offboard.core.loops import attitude_loop, finish_command, pid_outer, rate_loop
 
 CMD_OFF, CMD_ATTITUDE, CMD_RATES, CMD_POSITION, CMD_TORQUE = 0, 1, 2, 3, 4
-
-
-@njit(cache=True)
-def body_to_euler_rates(eul, p, q, r):
-    """Z-Y-X Euler-angle rates (φ̇, θ̇, ψ̇) from body rates (p, q, r), FLU."""
-    phi, theta = eul[0], eul[1]
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth = math.cos(theta)
-    if abs(cth) < 1e-6:
-        cth = math.copysign(1e-6, cth)
-    tth = math.sin(theta) / cth
-    return (p + (q * sphi + r * cphi) * tth, q * cphi - r * sphi, (q * sphi + r * cphi) / cth)
-
-
-@njit(cache=True)
-def euler_to_body_rates(eul, dphi, dtheta, dpsi):
-    """Body rates (p, q, r), FLU, from Z-Y-X Euler-angle rates."""
-    phi, theta = eul[0], eul[1]
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    return (dphi - dpsi * sth, dtheta * cphi + dpsi * cth * sphi,
-            -dtheta * sphi + dpsi * cth * cphi)
 
 
 @njit(cache=True)
@@ -64,14 +43,15 @@ def vehicle_command(cmd_kind, cmd, inner_pid, x, cs, cp, chp, dt, u, w_ctrl, att
         return
     first = cs[CS_INIT] < 0.5
     if cmd_kind == CMD_RATES:
-        rate_sp = body_to_euler_rates(x[6:9], cmd[0], cmd[1], cmd[2])
+        rate_sp = body_to_euler_rates(x[X_EUL:X_EUL + 3], cmd[0], cmd[1], cmd[2])
         u2, u3, u4 = rate_loop(cs, cp, x, rate_sp, first, dt)
         finish_command(cs, cp, cmd[3], u2, u3, u4, w_ctrl, u)
         return
     if cmd_kind == CMD_POSITION:
         ux, uy, uz = pid_outer(cs, cp, x, cmd, dt)
         cs[CS_UACC], cs[CS_UACC + 1], cs[CS_UACC + 2] = ux, uy, uz
-        u1, phi_d, theta_d, _ = convert(ux, uy, uz, x[8], cp[CP_M0], cp[CP_G], cp[CP_TILT])
+        u1, phi_d, theta_d, _ = convert(ux, uy, uz, x[X_EUL + 2], cp[CP_M0], cp[CP_G],
+                                        cp[CP_TILT])
         psi_d = cmd[9]
     else:
         phi_d, theta_d, psi_d, u1 = cmd[0], cmd[1], cmd[2], cmd[3]

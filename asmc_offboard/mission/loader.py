@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from asmc_offboard.errors import MissionError
+from asmc_offboard.config import parse_yaml_file
+from asmc_offboard.errors import ConfigError, MissionError
 from asmc_offboard.mission.model import (
     MIN_JERK_PEAK_SPEED,
     Mission,
@@ -335,13 +335,7 @@ def load_mission(path: str | Path) -> Mission:
     """Read and compile a mission YAML file; errors name the file, segment and key."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise MissionError(f"{p}: cannot read mission file: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise MissionError(f"{p}: is not a UTF-8 text file (a mission is YAML)") from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise MissionError(f"{p}: not valid YAML: {exc}") from None
+        raw = parse_yaml_file(p)
+    except ConfigError as exc:  # the file itself: unreadable, not text, not YAML
+        raise MissionError(f"{p}: {exc.problem}") from None
     return compile_mission(raw, str(p))
