@@ -17,7 +17,7 @@ import math
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Self
 
@@ -32,35 +32,100 @@ TLOG_NAME = "flight.tlog"
 
 _XYZ = ("x", "y", "z")
 _RPY = ("roll", "pitch", "yaw")
+Vec3 = tuple[float, float, float]
 
-COLUMNS: tuple[str, ...] = (
-    ("t_boot_s", "t_mission_s", "dt_s", "segment", "phase")
-    + tuple(f"ref_{a}_m" for a in _XYZ)
-    + tuple(f"ref_v{a}_m_s" for a in _XYZ)
-    + tuple(f"ref_a{a}_m_s2" for a in _XYZ)
-    + ("ref_yaw_rad",)
-    + tuple(f"pos_{a}_m" for a in _XYZ)
-    + tuple(f"vel_{a}_m_s" for a in _XYZ)
-    + tuple(f"{a}_rad" for a in _RPY)
-    + tuple(f"rate_{a}_rad_s" for a in _RPY)
-    + tuple(f"err_{a}_m" for a in _XYZ)
-    + tuple(f"s_{a}" for a in _XYZ)
-    + tuple(f"gamma_hat_{a}" for a in _XYZ)
-    + tuple(f"c_hat_{a}" for a in _XYZ)
-    + tuple(f"acc_cmd_{a}_m_s2" for a in _XYZ)
-    + ("thrust_n", "thrust_norm", "thrust_saturation")
-    + tuple(f"{a}_cmd_rad" for a in _RPY)
-    + tuple(f"rate_cmd_{a}_rad_s" for a in _RPY)
-    + tuple(f"torque_{a}_n_m" for a in _RPY)
-    + tuple(f"s_{a}" for a in _RPY)
-    + tuple(f"gamma_hat_{a}" for a in _RPY)
-    + tuple(f"c_hat_{a}" for a in _RPY)
-    + ("link_age_s",)
-    + ("roll_sp_rad", "pitch_sp_rad")   # attitude level: what was sent (after the lead)
-)
+
+def _col(*names: str) -> Any:
+    """A LogRow field and the CSV columns it fills (one per element of a vector field)."""
+    return field(metadata={"columns": names})
+
+
+def _xyz(pattern: str) -> Any:
+    return _col(*(pattern.format(a) for a in _XYZ))
+
+
+def _rpy(pattern: str) -> Any:
+    return _col(*(pattern.format(a) for a in _RPY))
+
+
+@dataclass(frozen=True)
+class InnerLoopRecord:
+    """The companion's own inner loop (rates level) in one cycle; NaN where it does not run."""
+
+    rate_cmd_rad_s: Vec3 = _rpy("rate_cmd_{}_rad_s")
+    torque_n_m: Vec3 = _rpy("torque_{}_n_m")
+    s: Vec3 = _rpy("s_{}")
+    gamma_hat: Vec3 = _rpy("gamma_hat_{}")
+    c_hat: Vec3 = _rpy("c_hat_{}")
+
+
+NAN3 = (math.nan, math.nan, math.nan)
+INNER_NOT_RUN = InnerLoopRecord(NAN3, NAN3, NAN3, NAN3, NAN3)
+
+
+@dataclass(frozen=True)
+class LogRow:
+    """One control cycle of the flight log, every value by name. `COLUMNS` (the CSV header) is
+    this class's fields in order, each spelled out into its columns."""
+
+    t_boot_s: float = _col("t_boot_s")
+    t_mission_s: float = _col("t_mission_s")
+    dt_s: float = _col("dt_s")
+    segment: int = _col("segment")                # index of the mission segment being flown
+    segment_kind: int = _col("segment_kind")      # its kind: SEGMENT_KIND_CODES
+    ref_pos_enu_m: Vec3 = _xyz("ref_{}_m")
+    ref_vel_enu_m_s: Vec3 = _xyz("ref_v{}_m_s")
+    ref_acc_enu_m_s2: Vec3 = _xyz("ref_a{}_m_s2")
+    ref_yaw_rad: float = _col("ref_yaw_rad")
+    pos_enu_m: Vec3 = _xyz("pos_{}_m")
+    vel_enu_m_s: Vec3 = _xyz("vel_{}_m_s")
+    euler_rad: Vec3 = _rpy("{}_rad")
+    body_rates_flu_rad_s: Vec3 = _rpy("rate_{}_rad_s")
+    err_enu_m: Vec3 = _xyz("err_{}_m")
+    s: Vec3 = _xyz("s_{}")                        # the outer loop's
+    gamma_hat: Vec3 = _xyz("gamma_hat_{}")
+    c_hat: Vec3 = _xyz("c_hat_{}")
+    acc_cmd_enu_m_s2: Vec3 = _xyz("acc_cmd_{}_m_s2")
+    thrust_n: float = _col("thrust_n")
+    thrust_norm: float = _col("thrust_norm")
+    thrust_saturation: int = _col("thrust_saturation")
+    att_cmd_rad: Vec3 = _rpy("{}_cmd_rad")         # the outer loop's attitude command
+    inner: InnerLoopRecord = field(metadata={"record": InnerLoopRecord})
+    link_age_s: float = _col("link_age_s")
+    # attitude level: the roll and pitch sent (after the lead); NaN at the rates level
+    att_sent_rad: tuple[float, float] = _col("roll_sp_rad", "pitch_sp_rad")
+
+    def values(self) -> list[float]:
+        """The row in COLUMNS order; ValueError if a vector field has the wrong length."""
+        return _flatten(self)
+
+
+def _columns(cls: type) -> tuple[str, ...]:
+    out: list[str] = []
+    for f in fields(cls):
+        out += _columns(f.metadata["record"]) if "record" in f.metadata else f.metadata["columns"]
+    return tuple(out)
+
+
+def _flatten(record: Any) -> list[float]:
+    out: list[float] = []
+    for f in fields(record):
+        value = getattr(record, f.name)
+        if "record" in f.metadata:
+            out += _flatten(value)
+            continue
+        names = f.metadata["columns"]
+        vals = [value] if len(names) == 1 else list(value)
+        if len(vals) != len(names):
+            raise ValueError(f"log field {f.name} has {len(vals)} values, expected {len(names)}")
+        out += vals
+    return out
+
+
+COLUMNS: tuple[str, ...] = _columns(LogRow)
 COLUMN_INDEX = {name: i for i, name in enumerate(COLUMNS)}
-# the "phase" column: the kind of mission segment being flown
-PHASE_CODES: dict[SegmentKind, int] = {k: i for i, k in enumerate(SegmentKind)}
+SEGMENT_KIND_CODES: dict[SegmentKind, int] = {k: i for i, k in enumerate(SegmentKind)}
+LEGACY_COLUMNS = {"phase": "segment_kind"}  # logs written before the rename read the same
 
 
 @dataclass(frozen=True)
@@ -83,7 +148,8 @@ class LogPaths:
 class FlightLog:
     """Append-only writer of ``flight.csv``; use as a context manager so it always closes.
 
-    ``write(values)`` takes one value per column of ``COLUMNS`` (NaN where not applicable).
+    ``write(row)`` takes a `LogRow`; ``write_values(values)`` one value per column of ``COLUMNS``
+    (NaN where not applicable), for tools that build rows themselves.
     Rows are flushed to the OS at most every ``flush_every_s`` of wall time and on close.
     """
 
@@ -112,7 +178,10 @@ class FlightLog:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def write(self, values: Sequence[float]) -> None:
+    def write(self, row: LogRow) -> None:
+        self.write_values(row.values())
+
+    def write_values(self, values: Sequence[float]) -> None:
         if self._fh is None:
             raise AsmcError("FlightLog.write() before open()")
         if len(values) != len(COLUMNS):
@@ -165,7 +234,7 @@ def read_flight_log(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, 
     lines = csv.read_text(encoding="ascii").splitlines()
     if not lines:
         raise AsmcError(f"{csv}: empty file, expected a header line")
-    header = lines[0].split(",")
+    header = [LEGACY_COLUMNS.get(c, c) for c in lines[0].split(",")]
     missing = [c for c in ("t_boot_s", "pos_x_m", "ref_x_m") if c not in header]
     if missing:
         raise AsmcError(f"{csv}: not an asmc-offboard flight log (missing columns {missing})")
@@ -183,9 +252,9 @@ def steady_state_mask(data: dict[str, np.ndarray], settle_s: float = 4.0,
                       trim_end_s: float = 2.0) -> np.ndarray:
     """Rows inside trajectory segments, from settle_s after each one starts to trim_end_s before
     it ends (its speed ramps and the transient after them excluded)."""
-    t, seg, phase = data["t_mission_s"], data["segment"], data["phase"]
+    t, seg, kind = data["t_mission_s"], data["segment"], data["segment_kind"]
     mask = np.zeros(t.shape, dtype=bool)
-    traj = phase == PHASE_CODES[SegmentKind.TRAJECTORY]
+    traj = kind == SEGMENT_KIND_CODES[SegmentKind.TRAJECTORY]
     for index in np.unique(seg[traj]):
         rows = traj & (seg == index)
         t0, t1 = t[rows][0], t[rows][-1]

@@ -33,7 +33,13 @@ from asmc_offboard.config import (
     read_yaml,
 )
 from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout
-from asmc_offboard.flightlog import PHASE_CODES, FlightLog
+from asmc_offboard.flightlog import (
+    INNER_NOT_RUN,
+    SEGMENT_KIND_CODES,
+    FlightLog,
+    InnerLoopRecord,
+    LogRow,
+)
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
 from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_baud
@@ -42,6 +48,7 @@ from asmc_offboard.mission import Mission, SegmentKind
 from asmc_offboard.rates import RateModel, euler_rates_from_body, torque_to_body_rates
 from asmc_offboard.safety import check_limits
 from asmc_offboard.session import (
+    AttitudeTarget,
     CommandLevel,
     OffboardSession,
     Phase,
@@ -49,13 +56,11 @@ from asmc_offboard.session import (
     SessionInterrupted,
     SessionOptions,
     SessionResult,
-    Setpoint,
 )
 from asmc_offboard.thrust import Saturation, ThrustCommand, ThrustMap, map_thrust
 from asmc_offboard.trajectories import RefSample
 
 DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
-NAN3 = (math.nan, math.nan, math.nan)
 TOUCHDOWN_ERR_M = 0.08   # land segment: this far above the reference and no longer descending...
 TOUCHDOWN_VZ_M_S = 0.05  # ...(vertical speed above -this): the ground holds it, hand over to LAND
 GROUND_HOLD_M = 0.15     # rates level: inner loop held at rest below this height in the takeoff
@@ -418,9 +423,9 @@ class AsmcPilot:
             if self.lead is not None:
                 roll_sp, pitch_sp = self.lead.update(roll_sp, pitch_sp, dt)
             q = euler_to_quat((roll_sp, pitch_sp, cmd.yaw_rad))
-            sp = Setpoint(CommandLevel.ATTITUDE, thrust.thrust_norm,
+            sp = AttitudeTarget(CommandLevel.ATTITUDE, thrust.thrust_norm,
                           q_enu_flu=tuple(float(v) for v in q))
-            inner = NAN3 * 5  # rate command, torque, s, Γ̂, Ĉ of the inner loop: not run
+            inner = INNER_NOT_RUN
             sent = (roll_sp, pitch_sp)
 
         # touchdown before the land segment's end: hand over to the autopilot's LAND at once.
@@ -436,19 +441,24 @@ class AsmcPilot:
                           land_handover=finished and self.mission.ends_with_land)
         self._last = out
         if self.log is not None:
-            self.log.write((
-                tel.time_boot_s, t_m, dt, ref.segment_index, PHASE_CODES[seg.kind],
-                *ref_pos, *ref.vel_enu_m_s, *ref.acc_enu_m_s2, ref.yaw_rad,
-                *pos, *vel, roll, pitch, yaw, *tel.body_rates_flu_rad_s,
-                *err, *cmd.s, *cmd.gamma_hat, *cmd.c_hat, *cmd.acc_cmd_enu_m_s2,
-                thrust.thrust_n, thrust.thrust_norm, thrust.saturation.value,
-                cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, *inner, link_age_s, *sent))
+            self.log.write(LogRow(
+                t_boot_s=tel.time_boot_s, t_mission_s=t_m, dt_s=dt,
+                segment=ref.segment_index, segment_kind=SEGMENT_KIND_CODES[seg.kind],
+                ref_pos_enu_m=ref_pos, ref_vel_enu_m_s=ref.vel_enu_m_s,
+                ref_acc_enu_m_s2=ref.acc_enu_m_s2, ref_yaw_rad=ref.yaw_rad,
+                pos_enu_m=pos, vel_enu_m_s=vel, euler_rad=(roll, pitch, yaw),
+                body_rates_flu_rad_s=tel.body_rates_flu_rad_s, err_enu_m=err,
+                s=cmd.s, gamma_hat=cmd.gamma_hat, c_hat=cmd.c_hat,
+                acc_cmd_enu_m_s2=cmd.acc_cmd_enu_m_s2, thrust_n=thrust.thrust_n,
+                thrust_norm=thrust.thrust_norm, thrust_saturation=thrust.saturation.value,
+                att_cmd_rad=(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad), inner=inner,
+                link_age_s=link_age_s, att_sent_rad=sent))
         return out
 
     def _rates_setpoint(self, tel: Telemetry, cmd: OuterCommand, thrust: ThrustCommand,
-                        dt: float) -> tuple[Setpoint, tuple[float, ...]]:
-        """The `rates` level: inner ASMC torque -> body-rate setpoint (rates.py), plus the 15
-        inner-loop log values (rate command, torque, s, Γ̂, Ĉ; roll, pitch, yaw each)."""
+                        dt: float) -> tuple[AttitudeTarget, InnerLoopRecord]:
+        """The `rates` level: inner ASMC torque -> body-rate setpoint (rates.py), and the inner
+        loop's record for the log."""
         if self.inner is None:
             raise RuntimeError("the rates level needs the inner loop (level 'rates' at creation)")
         eul_rates = euler_rates_from_body(tel.euler_rad, tel.body_rates_flu_rad_s)
@@ -458,8 +468,10 @@ class AsmcPilot:
         if np.any(np.abs(rates) >= np.asarray(self.rate_model.rate_max_rad_s) - 1e-9):
             self.inner.hold_integrators()  # anti-windup: the rate setpoint is clipped
         rates_sp = tuple(float(r) for r in rates)
-        logged = (*rates_sp, *ic.torque_nm, *ic.s, *ic.gamma_hat, *ic.c_hat)
-        return Setpoint(CommandLevel.RATES, thrust.thrust_norm, rates_flu_rad_s=rates_sp), logged
+        logged = InnerLoopRecord(rate_cmd_rad_s=rates_sp, torque_n_m=tuple(ic.torque_nm),
+                                 s=tuple(ic.s), gamma_hat=tuple(ic.gamma_hat),
+                                 c_hat=tuple(ic.c_hat))
+        return AttitudeTarget(CommandLevel.RATES, thrust.thrust_norm, rates_flu_rad_s=rates_sp), logged
 
 
 async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboard: OffboardConfig,

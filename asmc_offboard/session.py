@@ -129,7 +129,7 @@ HANDBACK: dict[ExitReason, FlightMode] = {
 
 
 @dataclass(frozen=True)
-class Setpoint:
+class AttitudeTarget:
     """One SET_ATTITUDE_TARGET: attitude (w, x, y, z of FLU in ENU) or FLU body rates, + thrust."""
 
     level: CommandLevel
@@ -148,7 +148,7 @@ class Setpoint:
 class PilotOutput:
     """What the pilot returns each cycle: the setpoint and how the flight stands."""
 
-    setpoint: Setpoint
+    setpoint: AttitudeTarget
     finished: bool = False
     breach: str | None = None  # a safety-limit message: ends offboard into hold
     pos_err_m: float = math.nan  # for the status line
@@ -346,26 +346,26 @@ class OffboardSession:
         await self.link.set_param("GUID_OPTIONS", value | GUID_OPTIONS_THRUST_BIT,
                                   opt.command_timeout_s)
 
-    def _idle_setpoint(self, tel: Telemetry | None) -> Setpoint:
+    def _idle_setpoint(self, tel: Telemetry | None) -> AttitudeTarget:
         yaw = tel.yaw_rad if tel is not None else 0.0
         q = tuple(float(v) for v in euler_to_quat((0.0, 0.0, yaw)))
-        return Setpoint(CommandLevel.ATTITUDE, self.options.idle_thrust_norm, q_enu_flu=q)
+        return AttitudeTarget(CommandLevel.ATTITUDE, self.options.idle_thrust_norm, q_enu_flu=q)
 
-    def _hover_setpoint(self, tel: Telemetry | None) -> Setpoint:
+    def _hover_setpoint(self, tel: Telemetry | None) -> AttitudeTarget:
         sp = self._idle_setpoint(tel)
         thrust = self.hover_thrust_norm if math.isfinite(self.hover_thrust_norm) else 0.5
         armed = tel is not None and tel.armed
-        return Setpoint(sp.level, thrust if armed else self.options.idle_thrust_norm, sp.q_enu_flu)
+        return AttitudeTarget(sp.level, thrust if armed else self.options.idle_thrust_norm, sp.q_enu_flu)
 
-    async def _send(self, sp: Setpoint) -> None:
+    async def _send(self, sp: AttitudeTarget) -> None:
         if sp.level is CommandLevel.RATES and sp.rates_flu_rad_s is not None:
             await self.link.send_rates_target(sp.rates_flu_rad_s, sp.thrust_norm)
         elif sp.level is CommandLevel.ATTITUDE and sp.q_enu_flu is not None:
             await self.link.send_attitude_target(sp.q_enu_flu, sp.thrust_norm)
-        else:  # Setpoint.__post_init__ makes this unreachable; a check, not an assert (-O)
+        else:  # AttitudeTarget.__post_init__ makes this unreachable; a check, not an assert (-O)
             raise ValueError(f"a {sp.level.value} setpoint without its {sp.level.value}")
 
-    async def _keepalive(self, make: Callable[[Telemetry | None], Setpoint], stop: asyncio.Event,
+    async def _keepalive(self, make: Callable[[Telemetry | None], AttitudeTarget], stop: asyncio.Event,
                          started: asyncio.Event | None = None, duration_s: float = 0.0) -> None:
         """Send make(sample) on every fresh sample until `stop` is set; set `started` once
         ``duration_s`` of vehicle time has been streamed."""
@@ -421,7 +421,7 @@ class OffboardSession:
         samples: list[tuple[float, float]] = []
         bad_before = link.stats().rx_bad
 
-        def idle(tel: Telemetry | None) -> Setpoint:
+        def idle(tel: Telemetry | None) -> AttitudeTarget:
             if tel is not None and (not samples or tel.time_boot_s > samples[-1][0]):
                 samples.append((tel.time_boot_s, tel.received_monotonic_s))  # not a re-send
             return self._idle_setpoint(tel)

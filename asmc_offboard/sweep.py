@@ -143,9 +143,9 @@ def sample_flights(ranges: SweepRanges, scenario: Scenario, nominal: VehiclePara
     return FlightSet(x0, vp, pr, so, rp, payload)
 
 
-def fly(kind: ControllerKind | str, flights: FlightSet, ctrl: ControllerConfig,
-        nominal: VehicleParams, scenario: Scenario, log_every: int = 0,
-        duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def fly_batch(kind: ControllerKind | str, flights: FlightSet, ctrl: ControllerConfig,
+              nominal: VehicleParams, scenario: Scenario, log_every: int = 0,
+              duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Fly every flight with one controller. Returns (summary (N, NSUM), logs (N, n_log, NLOG))."""
     kind = ControllerKind(kind)
     n = flights.n

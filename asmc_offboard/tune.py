@@ -119,7 +119,7 @@ class Score:
 
 def score(ctrl: ControllerConfig, tune: TuneConfig, flights: S.FlightSet, nominal: VehicleParams,
           scen: Scenario, duration_s: float | None) -> Score:
-    summary, _ = S.fly("asmc", flights, ctrl, nominal, scen, duration_s=duration_s)
+    summary, _ = S.fly_batch("asmc", flights, ctrl, nominal, scen, duration_s=duration_s)
     f = S.per_flight(summary)
     ok = f["failed"] == 0
     dur = duration_s if duration_s is not None else scen.duration_s

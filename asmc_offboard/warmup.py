@@ -20,7 +20,7 @@ def warm_up() -> float:
     from asmc_offboard.config import load_controller, load_vehicle
     from asmc_offboard.scenarios import load_scenario
     from asmc_offboard.simulate import ControllerKind, run_scenario
-    from asmc_offboard.sweep import fly, load_sweep_config, sample_flights
+    from asmc_offboard.sweep import fly_batch, load_sweep_config, sample_flights
     from asmc_offboard.trajectories import rising_circle
     from asmc_offboard.vehicle_sim import InnerLoopKind, VehicleSim
 
@@ -28,7 +28,7 @@ def warm_up() -> float:
     scen = dataclasses.replace(load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg), duration_s=0.01)
     for kind in ControllerKind:
         run_scenario(scen, kind, vehicle, ctrl)
-    fly("asmc", sample_flights(load_sweep_config(), scen, vehicle, 2, 0), ctrl, vehicle, scen)
+    fly_batch("asmc", sample_flights(load_sweep_config(), scen, vehicle, 2, 0), ctrl, vehicle, scen)
     for inner in InnerLoopKind:
         sim = VehicleSim(vehicle, inner=inner)
         for command in (lambda: sim.command_position((0, 0, 1)),

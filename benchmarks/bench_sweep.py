@@ -33,11 +33,11 @@ def main() -> int:
     ranges = S.load_sweep_config()
     steps = int(round(scen.duration_s / scen.dt_s))
     flights = S.sample_flights(ranges, scen, vehicle, max(args.sizes + [args.single_flights]), args.seed)
-    S.fly(args.controller, flights.subset([0]), ctrl, vehicle, scen, duration_s=0.01)  # compile
+    S.fly_batch(args.controller, flights.subset([0]), ctrl, vehicle, scen, duration_s=0.01)  # compile
 
     t0 = time.perf_counter()
     for i in range(args.single_flights):
-        S.fly(args.controller, flights.subset([i]), ctrl, vehicle, scen)
+        S.fly_batch(args.controller, flights.subset([i]), ctrl, vehicle, scen)
     single_wall = time.perf_counter() - t0
     single_rate = args.single_flights * steps / single_wall
     rows = [{"what": f"single path, {args.single_flights} flights one by one",
@@ -45,7 +45,7 @@ def main() -> int:
              "vehicle_steps_per_s": single_rate, "ratio_vs_single": 1.0}]
     for n in args.sizes:
         t0 = time.perf_counter()
-        S.fly(args.controller, flights.subset(slice(0, n)), ctrl, vehicle, scen)
+        S.fly_batch(args.controller, flights.subset(slice(0, n)), ctrl, vehicle, scen)
         wall = time.perf_counter() - t0
         rate = n * steps / wall
         rows.append({"what": f"batch N = {n}", "flights": n, "wall_s": wall,

@@ -19,15 +19,10 @@ from pathlib import Path
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
+from asmc_offboard.link.loopback import free_port, stop_process  # noqa: F401 - tests import free_port from here
+
 REPO = Path(__file__).resolve().parent.parent
 GCS_SYSID, GCS_COMPID = 245, 190
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    """A port on 127.0.0.1 that was free a moment ago (bind to port 0 and release it)."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class MockProcess:
@@ -40,13 +35,7 @@ class MockProcess:
         self.summary: dict | None = None
 
     def stop(self, timeout_s: float = 10.0) -> dict:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-        try:
-            out, err = self.proc.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            out, err = self.proc.communicate(timeout=5)
+        out, err = stop_process(self.proc, timeout_s)
         lines = [ln for ln in out.decode().splitlines() if ln.startswith("{")]
         self.summary = json.loads(lines[-1]) if lines else {}
         self.stderr = err.decode()

@@ -13,7 +13,7 @@ from asmc_offboard.errors import AsmcError
 from asmc_offboard.flightlog import (
     COLUMN_INDEX,
     COLUMNS,
-    PHASE_CODES,
+    SEGMENT_KIND_CODES,
     FlightLog,
     position_rmse_m,
     read_flight_log,
@@ -29,7 +29,7 @@ def synthetic_rows(n: int = 500, dt: float = 0.02, err_x: float = 0.03):
         t = k * dt
         row = [math.nan] * len(COLUMNS)
         row[:5] = [100.0 + t, t, dt, 0 if t < 2.0 else 1,
-                   PHASE_CODES[SegmentKind.HOLD if t < 2.0 else SegmentKind.TRAJECTORY]]
+                   SEGMENT_KIND_CODES[SegmentKind.HOLD if t < 2.0 else SegmentKind.TRAJECTORY]]
         ref = np.array([math.sin(0.5 * t), 1 - math.cos(0.5 * t), 1.0])
         for j, a in enumerate("xyz"):
             row[COLUMN_INDEX[f"ref_{a}_m"]] = ref[j]
@@ -54,7 +54,7 @@ def synthetic_rows(n: int = 500, dt: float = 0.02, err_x: float = 0.03):
 def write_log(directory, rows, **meta):
     with FlightLog(directory, {"mission": "synthetic", "level": "attitude", **meta}) as log:
         for r in rows:
-            log.write(r)
+            log.write_values(r)
     return directory
 
 
@@ -62,7 +62,7 @@ def test_that_a_log_round_trips_with_nans_and_meta(tmp_path):
     rows = synthetic_rows(50)
     log = FlightLog(tmp_path / "l", {"mission": "m"}).open()
     for r in rows:
-        log.write(r)
+        log.write_values(r)
     log.close(exit_reason="finished")
     data, meta = read_flight_log(tmp_path / "l")
     assert meta["rows"] == 50 and meta["exit_reason"] == "finished" and meta["mission"] == "m"
@@ -73,13 +73,13 @@ def test_that_a_log_round_trips_with_nans_and_meta(tmp_path):
 
 def test_that_a_row_of_the_wrong_length_is_refused(tmp_path):
     with FlightLog(tmp_path / "l") as log, pytest.raises(ValueError, match="expected"):
-        log.write([1.0, 2.0])
+        log.write_values([1.0, 2.0])
 
 
 def test_that_rows_reach_the_disk_before_close_and_a_torn_last_line_is_dropped(tmp_path):
     log = FlightLog(tmp_path / "l", flush_every_s=0.0).open()
     for r in synthetic_rows(20):
-        log.write(r)
+        log.write_values(r)
     # not closed (as after SIGKILL): the flushed rows are readable
     text = (tmp_path / "l" / "flight.csv").read_text()
     assert text.count("\n") == 21
@@ -136,3 +136,37 @@ def test_that_check_validates_previews_and_reports_bad_missions(tmp_path, capsys
                      " {x: [-9, 9], y: [-9, 9]}}\n")
     assert main(["check", str(steep), "--no-plot"]) == 1
     assert "INFEASIBLE: horizontal acceleration" in capsys.readouterr().out
+
+
+def test_that_a_named_row_fills_its_columns_by_name_and_checks_vector_lengths(tmp_path):
+    from asmc_offboard.flightlog import INNER_NOT_RUN, LogRow
+    nan3 = (math.nan,) * 3
+    row = dict(t_boot_s=1.0, t_mission_s=0.5, dt_s=0.02, segment=1,
+               segment_kind=SEGMENT_KIND_CODES[SegmentKind.TRAJECTORY],
+               ref_pos_enu_m=(1.0, 2.0, 3.0), ref_vel_enu_m_s=nan3, ref_acc_enu_m_s2=nan3,
+               ref_yaw_rad=0.1, pos_enu_m=(1.5, 2.0, 3.0), vel_enu_m_s=nan3, euler_rad=nan3,
+               body_rates_flu_rad_s=nan3, err_enu_m=(0.5, 0.0, 0.0), s=nan3, gamma_hat=nan3,
+               c_hat=nan3, acc_cmd_enu_m_s2=nan3, thrust_n=6.4, thrust_norm=0.5,
+               thrust_saturation=0, att_cmd_rad=nan3, inner=INNER_NOT_RUN, link_age_s=0.01,
+               att_sent_rad=(0.01, -0.02))
+    with FlightLog(tmp_path) as log:
+        log.write(LogRow(**row))
+    data, _ = read_flight_log(tmp_path)
+    assert data["ref_z_m"][0] == 3.0 and data["err_x_m"][0] == 0.5
+    assert data["pitch_sp_rad"][0] == -0.02 and data["thrust_n"][0] == 6.4
+    assert data["segment_kind"][0] == SEGMENT_KIND_CODES[SegmentKind.TRAJECTORY]
+    assert math.isnan(data["torque_yaw_n_m"][0])
+    with pytest.raises(ValueError, match="pos_enu_m has 2 values, expected 3"):
+        LogRow(**{**row, "pos_enu_m": (1.0, 2.0)}).values()
+
+
+def test_that_a_log_written_before_the_segment_kind_rename_reads_the_same(tmp_path):
+    rows = synthetic_rows()
+    with FlightLog(tmp_path) as log:
+        for r in rows:
+            log.write_values(r)
+    csv = tmp_path / "flight.csv"
+    text = csv.read_text()
+    csv.write_text(text.replace(",segment_kind,", ",phase,", 1))
+    data, _ = read_flight_log(tmp_path)
+    assert position_rmse_m(data, steady_state_mask(data)) == pytest.approx(0.03)

@@ -8,7 +8,6 @@ import asyncio
 import json
 import logging
 import math
-import socket
 import subprocess
 import sys
 import time
@@ -17,23 +16,9 @@ import pytest
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.link import AutopilotKind, FlightMode, Link, offboard_mode
+from asmc_offboard.link.loopback import loopback_urls, stop_process
 
 pytestmark = [pytest.mark.timeout(45), pytest.mark.e2e]
-
-
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def endpoints(transport: str) -> tuple[str, str]:
-    """(the vehicle's pymavlink URL, our URL) on a fresh loopback port."""
-    if transport == "udp":
-        port = free_port(socket.SOCK_DGRAM)
-        return f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
-    port = free_port(socket.SOCK_STREAM)
-    return f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
 
 
 class Proc:
@@ -41,14 +26,7 @@ class Proc:
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def stop(self) -> str:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-        try:
-            out, _ = self.proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            out, _ = self.proc.communicate(timeout=5)
-        return out
+        return stop_process(self.proc)[0]
 
 
 async def keep_streaming(link: Link, awaitable, rate_hz: float = 50.0):  # type: ignore[no-untyped-def]
@@ -72,7 +50,7 @@ CASES = [
 async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autopilot, transport):
     if backend == "mavsdk":
         pytest.importorskip("mavsdk", reason="the MAVSDK backend is an optional extra")
-    peer, url = endpoints(transport)
+    peer, url = loopback_urls(transport)
     mock = Proc(
         [
             sys.executable,
@@ -127,7 +105,7 @@ async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autop
 async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls_or_is_unhealthy(
         tmp_path, caplog):
     pytest.importorskip("mavsdk", reason="the MAVSDK backend is an optional extra")
-    peer, url = endpoints("udp")
+    peer, url = loopback_urls("udp")
     echo = Proc(
         [
             sys.executable,

@@ -7,7 +7,6 @@ import asyncio
 import contextlib
 import json
 import math
-import socket
 import subprocess
 import sys
 import time
@@ -17,26 +16,16 @@ from pymavlink import mavutil
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.link import AutopilotKind, FlightMode, LandedState, Link
+from asmc_offboard.link.loopback import free_port, loopback_urls
 
 pytestmark = [pytest.mark.timeout(60), pytest.mark.e2e]
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Vehicle:
     """An echo vehicle subprocess; `stop()` returns its JSON report."""
 
     def __init__(self, autopilot: str, transport: str, *extra: str) -> None:
-        if transport == "udp":
-            port = free_port(socket.SOCK_DGRAM)
-            peer, self.url = f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
-        else:
-            port = free_port(socket.SOCK_STREAM)
-            peer, self.url = f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
+        peer, self.url = loopback_urls(transport)
         self.proc = subprocess.Popen(
             [
                 sys.executable,
@@ -325,12 +314,8 @@ async def test_that_a_serial_device_url_connects_through_pyserial():
 async def test_that_the_link_can_also_be_the_side_that_dials_or_listens(direction):
     # udpout: we send first (the companion heartbeat at start tells the vehicle where we are);
     # tcpin: the vehicle connects to us.
-    if direction == "udpout":
-        port = free_port(socket.SOCK_DGRAM)
-        ours, theirs = f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
-    else:
-        port = free_port(socket.SOCK_STREAM)
-        ours, theirs = f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
+    # the vehicle's usual side of each pair is ours here
+    ours, theirs = loopback_urls("udp" if direction == "udpout" else "tcp")
     connect = asyncio.ensure_future(Link.connect(ours, timeout_s=8.0))
     await asyncio.sleep(0.2)  # our socket is bound / listening before the vehicle starts
     proc = subprocess.Popen(

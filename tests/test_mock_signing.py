@@ -9,7 +9,6 @@ import pytest
 from conftest_mock import Client, free_port, mock_process
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
-
 pytestmark = pytest.mark.e2e
 
 

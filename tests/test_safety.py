@@ -318,7 +318,7 @@ async def test_that_a_flight_without_a_fault_at_an_offset_origin_finishes_withou
     assert link.modes == [FlightMode.OFFBOARD, FlightMode.LAND]
     # the reference is the mission's, moved to where the vehicle armed
     np.testing.assert_allclose([data["ref_x_m"][0], data["ref_y_m"][0]], ORIGIN[:2], atol=1e-9)
-    hold = data["phase"] == data["phase"][len(data["phase"]) // 2]
+    hold = data["segment_kind"] == data["segment_kind"][len(data["segment_kind"]) // 2]
     assert np.median(data["ref_z_m"][hold]) == pytest.approx(ORIGIN[2] + 1.0, abs=1e-6)
     # and the vehicle got there: max error in the hold (measured 0.0009 m; bound 3x that)
     assert max(pilot.errors_m[len(pilot.errors_m) // 3: len(pilot.errors_m) // 2]) < 0.003

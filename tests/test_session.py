@@ -14,6 +14,7 @@ from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout
 from asmc_offboard.flightlog import COLUMNS, FlightLog, read_flight_log
 from asmc_offboard.link.modes import AutopilotKind, FlightMode
 from asmc_offboard.session import (
+    AttitudeTarget,
     CommandLevel,
     ExitReason,
     OffboardSession,
@@ -21,7 +22,6 @@ from asmc_offboard.session import (
     PilotOutput,
     SessionInterrupted,
     SessionOptions,
-    Setpoint,
 )
 
 OPTS = SessionOptions(stream_before_s=1.0, stale_after_s=0.2, status_period_s=0.0,
@@ -48,7 +48,7 @@ class ScriptedPilot:
         if self.raise_at == self.n:
             raise RuntimeError("controller blew up")
         breach = "geofence: x = 6.00 m outside [-5, 5] m" if self.breach_at == self.n else None
-        return PilotOutput(Setpoint(CommandLevel.ATTITUDE, 0.42, q_enu_flu=Q_LEVEL),
+        return PilotOutput(AttitudeTarget(CommandLevel.ATTITUDE, 0.42, q_enu_flu=Q_LEVEL),
                            finished=self.n >= self.steps, breach=breach, pos_err_m=0.01)
 
 

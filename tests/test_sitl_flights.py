@@ -26,7 +26,7 @@ import pytest
 from sitl_autopilots import ArduPilotSitl, Autopilot, Px4Sitl, fly_argv
 
 from asmc_offboard.flightlog import (
-    PHASE_CODES,
+    SEGMENT_KIND_CODES,
     position_rmse_m,
     read_flight_log,
     steady_state_mask,
@@ -129,7 +129,7 @@ def test_that_a_five_minute_hover_on_px4_keeps_the_switching_gain_low(tmp_path):
         proc = subprocess.run(argv, check=False, cwd=ROOT, capture_output=True, text=True, timeout=900,
                               stdin=subprocess.DEVNULL)
     data, _ = read_flight_log(log)
-    hold = data["phase"] == PHASE_CODES[SegmentKind.HOLD]
+    hold = data["segment_kind"] == SEGMENT_KIND_CODES[SegmentKind.HOLD]
     err = np.linalg.norm(np.stack([data[f"err_{a}_m"] for a in "xyz"], axis=1), axis=1)
     c_end = {a: float(data[f"c_hat_{a}"][-1]) for a in "xyz"}
     print(f"\npx4 hover 300 s: exit {proc.returncode}, max |e| in hold {err[hold].max():.3f} m, "

@@ -27,9 +27,9 @@ R = S.load_sweep_config()
 @pytest.mark.parametrize("kind", ["asmc", "benchmark", "pid"])
 def test_that_batch_and_single_paths_fly_identical_trajectories(kind):
     flights = S.sample_flights(R, SC, V, 6, seed=11)
-    summary, logs = S.fly(kind, flights, C, V, SC, log_every=1, duration_s=3.0)
+    summary, logs = S.fly_batch(kind, flights, C, V, SC, log_every=1, duration_s=3.0)
     for i in (0, 3, 5):
-        s1, l1 = S.fly(kind, flights.subset([i]), C, V, SC, log_every=1, duration_s=3.0)
+        s1, l1 = S.fly_batch(kind, flights.subset([i]), C, V, SC, log_every=1, duration_s=3.0)
         np.testing.assert_allclose(l1[0], logs[i], rtol=0, atol=1e-9)
         np.testing.assert_allclose(s1[0], summary[i], rtol=0, atol=1e-9)
     # flights differ from each other (the randomisation is real)
@@ -46,7 +46,7 @@ def test_that_a_zero_range_sweep_flight_equals_the_scenario_path():
     scen_b = load_scenario("B", nominal_mass_kg=load_vehicle().mass_kg)
     flights = S.sample_flights(zero, scen_b, V, 1, seed=0)
     flights.pr[0, L.PR_M0] = V.mass_kg
-    _, logs = S.fly("asmc", flights, C, V, scen_b, log_every=1, duration_s=5.0)
+    _, logs = S.fly_batch("asmc", flights, C, V, scen_b, log_every=1, duration_s=5.0)
     ref = run_scenario(replace(scen_b, duration_s=5.0), "asmc", V, C)
     np.testing.assert_allclose(logs[0, :, L.L_X:L.L_X + 12], ref.state, rtol=0, atol=1e-9)
 
@@ -66,7 +66,7 @@ def test_that_divergent_flights_are_counted_as_failures():
     flights = S.sample_flights(R, SC, V, 4, seed=1)
     flights.pr[1, L.PR_DIST] = 60.0                  # 60 m/s² sinusoid on x: no controller holds it
     flights.pr[1, L.PR_DIST + 1] = 1.0
-    summary, _ = S.fly("asmc", flights, C, V, SC, duration_s=12.0)
+    summary, _ = S.fly_batch("asmc", flights, C, V, SC, duration_s=12.0)
     st = S.statistics(summary)
     assert summary[1, L.S_FAILED] != 0 and st.failure_rate == pytest.approx(0.25)
     assert sum(st.failures.values()) == 1
@@ -113,7 +113,7 @@ def test_that_sweep_cli_writes_json_figures_and_table(tmp_path):
     # the CLI reports what the library computes for the same seeded flights
     flights = S.sample_flights(R, SC, V, 20, seed=2)
     for kind in ("asmc", "pid"):
-        summary, _ = S.fly(kind, flights, C, V, SC, duration_s=12.0)
+        summary, _ = S.fly_batch(kind, flights, C, V, SC, duration_s=12.0)
         st = S.statistics(summary)
         c = doc["controllers"][kind]
         assert c["n"] == 20 and c["failure_rate"] == st.failure_rate == 0.0

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import socket
 import subprocess
 import sys
 import time
@@ -26,6 +25,7 @@ from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_contr
 from asmc_offboard.errors import ConfigError, LinkTimeout, SigningRequired
 from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.link.base import Link
+from asmc_offboard.link.loopback import loopback_urls, stop_process
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.link.signing import SigningConfig
 from asmc_offboard.mission import load_mission
@@ -81,13 +81,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def free_port(kind: int) -> int:
-    """A port on 127.0.0.1 that is free right now (UDP: SOCK_DGRAM, TCP: SOCK_STREAM)."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @dataclass
 class MockProcess:
     """The bundled mock vehicle in its own process and the URL to reach it."""
@@ -96,24 +89,14 @@ class MockProcess:
     url: str
 
     def stop(self, timeout_s: float = 3.0) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=timeout_s)
+        stop_process(self.proc, timeout_s)
 
 
 def mock_command(autopilot: AutopilotKind, speedup: float, scenario: str | None,
                  extra: list[str]) -> tuple[list[str], str]:
     """(argv of the mock process, the URL this computer connects to) on a free loopback port."""
-    if autopilot is AutopilotKind.PX4:  # PX4 SITL sends to the offboard port (SPEC §6)
-        port = free_port(socket.SOCK_DGRAM)
-        mock_conn, url = f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
-    else:  # ArduPilot SITL serves TCP
-        port = free_port(socket.SOCK_STREAM)
-        mock_conn, url = f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
+    # PX4 SITL sends to the offboard port; ArduPilot SITL serves TCP (docs/mock.md)
+    mock_conn, url = loopback_urls("udp" if autopilot is AutopilotKind.PX4 else "tcp")
     argv = [sys.executable, "-c", "import sys; from sitl_mock.cli import main; sys.exit(main())",
             "--autopilot", autopilot.value, "--connect", mock_conn, "--speedup", f"{speedup:g}"]
     if scenario:

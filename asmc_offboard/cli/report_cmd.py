@@ -24,7 +24,7 @@ from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import load_controller
 from asmc_offboard.errors import AsmcError
 from asmc_offboard.flightlog import (
-    PHASE_CODES,
+    SEGMENT_KIND_CODES,
     position_rmse_m,
     read_flight_log,
     steady_state_mask,
@@ -97,19 +97,19 @@ def logged_flight(data: dict[str, np.ndarray], c1: np.ndarray) -> LoggedFlight:
 
 
 def default_steady_start(data: dict[str, np.ndarray]) -> float:
-    traj = data["phase"] == PHASE_CODES[SegmentKind.TRAJECTORY]
+    traj = data["segment_kind"] == SEGMENT_KIND_CODES[SegmentKind.TRAJECTORY]
     return float(data["t_mission_s"][traj][0] + 4.0) if traj.any() else 10.0
 
 
 def segment_table(data: dict[str, np.ndarray]) -> list[dict]:
     """Per mission segment: kind, duration, RMSE over the whole segment, max |e|."""
     rows = []
-    kinds = {v: k.value for k, v in PHASE_CODES.items()}
+    kinds = {v: k.value for k, v in SEGMENT_KIND_CODES.items()}
     for index in np.unique(data["segment"]):
         m = data["segment"] == index
         e = np.sqrt(data["err_x_m"][m] ** 2 + data["err_y_m"][m] ** 2 + data["err_z_m"][m] ** 2)
         t = data["t_mission_s"][m]
-        rows.append({"segment": int(index), "kind": kinds[int(data["phase"][m][0])],
+        rows.append({"segment": int(index), "kind": kinds[int(data["segment_kind"][m][0])],
                      "duration_s": float(t[-1] - t[0]), "rmse_m": position_rmse_m(data, m),
                      "max_err_m": float(e.max())})
     return rows

@@ -43,7 +43,7 @@ def fly_chunked(kind: str, flights: S.FlightSet, ctrl, vehicle, scen, duration, 
     parts = []
     for start in range(0, flights.n, CHUNK):
         sub = flights.subset(slice(start, min(start + CHUNK, flights.n)))
-        summary, _ = S.fly(kind, sub, ctrl, vehicle, scen, duration_s=duration)
+        summary, _ = S.fly_batch(kind, sub, ctrl, vehicle, scen, duration_s=duration)
         parts.append(summary)
         bar.update(sub.n)
     return np.concatenate(parts)
