@@ -180,7 +180,7 @@ async def test_that_a_mode_confirmed_late_while_engaging_still_arms_after_it():
 async def test_that_an_exception_in_the_controller_lands_and_closes_the_log(tmp_path):
     link = FakeLink(AutopilotKind.PX4)
     log = FlightLog(tmp_path / "log").open()
-    log.write([0.0] * len(COLUMNS))
+    log.write_values([0.0] * len(COLUMNS))
     with pytest.raises(RuntimeError, match="blew up"):
         await fly(link, ScriptedPilot(steps=100, raise_at=5), log=log)
     data, meta = read_flight_log(tmp_path / "log")
