@@ -16,13 +16,13 @@ import time
 def warm_up() -> float:
     """Exercise every compiled entry point once; returns the seconds it took."""
     t0 = time.perf_counter()
-    from asmc_offboard.asmc import InnerAsmc, OuterAsmc
     from asmc_offboard.config import load_controller, load_vehicle
-    from asmc_offboard.scenarios import load_scenario
-    from asmc_offboard.simulate import ControllerKind, run_scenario
-    from asmc_offboard.sweep import fly_batch, load_sweep_config, sample_flights
-    from asmc_offboard.trajectories import rising_circle
-    from asmc_offboard.vehicle_sim import InnerLoopKind, VehicleSim
+    from asmc_offboard.control.asmc import InnerAsmc, OuterAsmc
+    from asmc_offboard.control.trajectories import rising_circle
+    from asmc_offboard.sim.scenarios import load_scenario
+    from asmc_offboard.sim.simulate import ControllerKind, run_scenario
+    from asmc_offboard.sim.sweep import fly_batch, load_sweep_config, sample_flights
+    from asmc_offboard.sim.vehicle_sim import InnerLoopKind, VehicleSim
 
     vehicle, ctrl = load_vehicle(), load_controller()
     scen = dataclasses.replace(load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg), duration_s=0.01)

@@ -29,7 +29,7 @@ CONTROLLERS = ("asmc", "benchmark", "pid")
 
 def _setup():
     from asmc_offboard.config import load_controller, load_vehicle
-    from asmc_offboard.scenarios import load_scenario
+    from asmc_offboard.sim.scenarios import load_scenario
     return load_vehicle(), load_controller(), load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
 
 
@@ -37,7 +37,7 @@ def time_scenario(seconds: float | None, repeat: int) -> dict:
     """Wall time per controller of scenario C (optionally truncated to `seconds`)."""
     import dataclasses
 
-    from asmc_offboard.simulate import run_scenario
+    from asmc_offboard.sim.simulate import run_scenario
     vehicle, ctrl, scen = _setup()
     if seconds is not None:
         scen = dataclasses.replace(scen, duration_s=seconds)
@@ -62,10 +62,10 @@ def _controller_loop(kind, cs, cp, chp, xm, refs, u, w, att):
 
 def time_controller_step(n: int) -> dict:
     """Controller step cost: the kernel alone, and the Python-facing OuterAsmc.update."""
-    from asmc_offboard.asmc import OuterAsmc
+    from asmc_offboard.config.packing import pack_channels, pack_controller
+    from asmc_offboard.control.asmc import OuterAsmc
+    from asmc_offboard.control.trajectories import rising_circle
     from asmc_offboard.core import layout as L
-    from asmc_offboard.packing import pack_channels, pack_controller
-    from asmc_offboard.trajectories import rising_circle
     vehicle, ctrl, _ = _setup()
     cp, chp = pack_controller(ctrl, vehicle), pack_channels(ctrl)
     ref = rising_circle()

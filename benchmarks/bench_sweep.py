@@ -15,9 +15,9 @@ import time
 
 import numba
 
-from asmc_offboard import sweep as S
 from asmc_offboard.config import load_controller, load_vehicle
-from asmc_offboard.scenarios import load_scenario
+from asmc_offboard.sim import sweep as S
+from asmc_offboard.sim.scenarios import load_scenario
 
 
 def main() -> int:

@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from sitl_autopilots import AUTOPILOTS, fly_argv
 
-from asmc_offboard.flightlog import read_flight_log
+from asmc_offboard.flight.log import read_flight_log
 
 
 def fly_once(ap_name: str, mission: Path, level: str, controller: str, backend: str,

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Mutation check of the safety code: does a test fail when a safety decision is broken?
 
-Each mutation flips one comparison (or drops one call) in asmc_offboard/safety.py, the pilot's use
+Each mutation flips one comparison (or drops one call) in asmc_offboard/flight/safety.py, the pilot's use
 of it (offboard.py) or the session's hand-back / stale-telemetry / link-loss decisions
 (session.py), one at a time, and runs the tests that cover that code. A mutation is *killed* when
 at least one of them fails (or times out). Every mutation must be killed.
@@ -54,12 +54,12 @@ class Mutation:
 
 
 def _m(id_, file, find, replace, what, tests=None):
-    default = {"asmc_offboard/safety.py": SAFETY_TESTS, "asmc_offboard/session.py": SESSION_TESTS,
-               "asmc_offboard/offboard.py": PILOT_TESTS}[file]
+    default = {"asmc_offboard/flight/safety.py": SAFETY_TESTS, "asmc_offboard/flight/session.py": SESSION_TESTS,
+               "asmc_offboard/flight/pilot.py": PILOT_TESTS}[file]
     return Mutation(id_, file, find, replace, what, tuple(tests or default))
 
 
-S, SE, OB = "asmc_offboard/safety.py", "asmc_offboard/session.py", "asmc_offboard/offboard.py"
+S, SE, OB = "asmc_offboard/flight/safety.py", "asmc_offboard/flight/session.py", "asmc_offboard/flight/pilot.py"
 MUTATIONS: list[Mutation] = [
     # ---- safety.py: the limits themselves
     _m("fence-lo-inclusive", S, "if p < lo or p > hi:", "if p <= lo or p > hi:",

@@ -1,6 +1,6 @@
 """sitl_mock: a pure-Python MAVLink vehicle that stands in for PX4 or ArduPilot SITL.
 
-It flies the control core's Eq. 8 model (`asmc_offboard.vehicle_sim`) and speaks MAVLink 2 over
+It flies the control core's Eq. 8 model (`asmc_offboard.sim.vehicle_sim`) and speaks MAVLink 2 over
 real sockets with pymavlink. See docs/mock.md for what it emulates and what it does not.
 """
 

@@ -1,5 +1,5 @@
 """The autopilot logic shared by both personalities: arming, landed state and the vehicle's own
-flight behaviours, on top of `asmc_offboard.vehicle_sim.VehicleSim` (the physics and inner loops).
+flight behaviours, on top of `asmc_offboard.sim.vehicle_sim.VehicleSim` (the physics and inner loops).
 
 Each autopilot tick (default 2 ms of simulated time) the personality first checks its failsafes,
 then `AutopilotCore.update` turns the current `Nav` behaviour into one held command for the sim:
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from asmc_offboard.config import VehicleParams
-from asmc_offboard.vehicle_sim import VehicleSim, VehicleState
+from asmc_offboard.sim.vehicle_sim import VehicleSim, VehicleState
 from sitl_mock.params import ParamTable
 
 LANDED_DEBOUNCE_S = 0.2  # on the ground this long before the motors are cut in LAND

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from asmc_offboard.link.modes import AutopilotKind
-from asmc_offboard.vehicle_sim import InnerLoopKind
+from asmc_offboard.sim.vehicle_sim import InnerLoopKind
 from sitl_mock.options import NOISE_KEYS, SCENARIOS, MockOptions
 from sitl_mock.signing import load_key
 from sitl_mock.telemetry import Home

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from asmc_offboard.link.modes import AutopilotKind
-from asmc_offboard.vehicle_sim import InnerLoopKind
+from asmc_offboard.sim.vehicle_sim import InnerLoopKind
 from sitl_mock.protocol import validate_connection_string
 from sitl_mock.telemetry import ARDUPILOT_HOME, PX4_HOME, Home
 

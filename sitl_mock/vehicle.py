@@ -33,7 +33,7 @@ from typing import Self
 
 from asmc_offboard.config import load_vehicle
 from asmc_offboard.link.modes import AutopilotKind
-from asmc_offboard.vehicle_sim import VehicleSim
+from asmc_offboard.sim.vehicle_sim import VehicleSim
 from sitl_mock.ardupilot import CopterAutopilot
 from sitl_mock.autopilot import AutopilotCore, AutopilotEvent
 from sitl_mock.handlers import MessageHandlers
@@ -53,7 +53,7 @@ def _make_sim(opts: MockOptions) -> VehicleSim:
     vehicle = load_vehicle()
     profile = None
     if opts.scenario != "none":
-        from asmc_offboard.scenarios import load_scenario
+        from asmc_offboard.sim.scenarios import load_scenario
         profile = load_scenario(opts.scenario, nominal_mass_kg=vehicle.mass_kg).profile
     sim = VehicleSim(vehicle, inner=opts.inner, profile=profile, dt_s=opts.physics_dt_s,
                      seed=opts.seed, noise_std=dict(opts.noise_std) or None)

@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import ardupilotmega as ml
 from asmc_offboard.link.loopback import free_port, stop_process  # noqa: F401 - tests import free_port from here
 
 REPO = Path(__file__).resolve().parent.parent
+ECHO_VEHICLE = Path(__file__).resolve().with_name("echo_vehicle.py")  # the scripted vehicle
 GCS_SYSID, GCS_COMPID = 245, 190
 
 

@@ -24,8 +24,8 @@ from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.frames import euler_to_quat, quat_to_euler
 from asmc_offboard.link.base import CommandAck, Link, LinkStats, Telemetry
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
-from asmc_offboard.profiles import PlantProfile
-from asmc_offboard.vehicle_sim import VehicleSim
+from asmc_offboard.sim.profiles import PlantProfile
+from asmc_offboard.sim.vehicle_sim import VehicleSim
 
 
 class FakeLink(Link):

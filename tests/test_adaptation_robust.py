@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from asmc_offboard.asmc import OuterAsmc
 from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config.packing import pack_channels
+from asmc_offboard.control.asmc import OuterAsmc
+from asmc_offboard.control.trajectories import RefSample
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.sliding import adapt_c_hat, adapt_c_hat_robust, channel_step
-from asmc_offboard.packing import pack_channels
-from asmc_offboard.trajectories import RefSample
 
 ROOT_CFG = load_controller()
 PAPER = pack_channels(load_controller("configs/controller_paper.yaml"))[L.CH_X]

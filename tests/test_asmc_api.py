@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from asmc_offboard.asmc import InnerAsmc, OuterAsmc
 from asmc_offboard.config import load_controller, load_vehicle
-from asmc_offboard.trajectories import rising_circle, setpoint
-from asmc_offboard.vehicle_sim import InnerLoopKind, VehicleSim
+from asmc_offboard.control.asmc import InnerAsmc, OuterAsmc
+from asmc_offboard.control.trajectories import rising_circle, setpoint
+from asmc_offboard.sim.vehicle_sim import InnerLoopKind, VehicleSim
 
 V = load_vehicle()
 C = load_controller()
@@ -99,7 +99,7 @@ def test_that_a_held_inner_loop_keeps_its_integral_and_disturbance_estimate_for_
 
 @pytest.mark.parametrize("kind", ["asmc", "benchmark", "pid"])
 def test_that_every_controller_kind_holds_a_hover(kind):
-    from asmc_offboard.asmc import ControllerKind
+    from asmc_offboard.control.asmc import ControllerKind
     outer = OuterAsmc(C, V, ControllerKind(kind))
     cmd = outer.update((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), setpoint((0.0, 0.0, 1.0))(0.0), 0.0, 0.02)
     assert cmd.thrust_n == pytest.approx(V.mass_kg * V.g_m_s2, rel=0.05)

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from asmc_offboard.attitude_lead import AttitudeLead
 from asmc_offboard.config import load_controller
 from asmc_offboard.errors import ConfigError
+from asmc_offboard.flight.attitude_lead import AttitudeLead
+from asmc_offboard.flight.pilot import lead_time_constants, load_offboard, rates_level_controller
 from asmc_offboard.link.modes import AutopilotKind
-from asmc_offboard.offboard import lead_time_constants, load_offboard, rates_level_controller
 
 
 def _first_order_plant(tau, commands, dt, sub=20):

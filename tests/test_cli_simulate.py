@@ -33,9 +33,9 @@ def test_that_simulate_prints_json_and_writes_metrics_and_figures(tmp_path):
 
 def test_that_simulate_table_prints_the_values_the_library_computes(tmp_path):
     from asmc_offboard.config import load_controller, load_vehicle
-    from asmc_offboard.report_data import flight_metrics
-    from asmc_offboard.scenarios import load_scenario
-    from asmc_offboard.simulate import run_scenario
+    from asmc_offboard.sim.report_data import flight_metrics
+    from asmc_offboard.sim.scenarios import load_scenario
+    from asmc_offboard.sim.simulate import run_scenario
     proc = run_cli("simulate", "--scenario", "C", "--controller", "asmc", "pid", "--out",
                    str(tmp_path), "--no-plots")
     assert proc.returncode == 0, proc.stderr

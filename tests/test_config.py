@@ -9,7 +9,7 @@ import yaml
 
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.errors import ConfigError
-from asmc_offboard.scenarios import load_scenario
+from asmc_offboard.sim.scenarios import load_scenario
 
 
 def write(tmp_path: Path, data, name="cfg.yaml") -> Path:

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from asmc_offboard.config import load_vehicle
+from asmc_offboard.config.packing import pack_vehicle
 from asmc_offboard.core import dynamics as D
 from asmc_offboard.core.converter import clip_acceleration, convert
-from asmc_offboard.packing import pack_vehicle
 
 V = load_vehicle()
 VP = pack_vehicle(V)

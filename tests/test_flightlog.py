@@ -10,7 +10,7 @@ import pytest
 
 from asmc_offboard.cli import main
 from asmc_offboard.errors import AsmcError
-from asmc_offboard.flightlog import (
+from asmc_offboard.flight.log import (
     COLUMN_INDEX,
     COLUMNS,
     SEGMENT_KIND_CODES,
@@ -139,7 +139,7 @@ def test_that_check_validates_previews_and_reports_bad_missions(tmp_path, capsys
 
 
 def test_that_a_named_row_fills_its_columns_by_name_and_checks_vector_lengths(tmp_path):
-    from asmc_offboard.flightlog import INNER_NOT_RUN, LogRow
+    from asmc_offboard.flight.log import INNER_NOT_RUN, LogRow
     nan3 = (math.nan,) * 3
     row = dict(t_boot_s=1.0, t_mission_s=0.5, dt_s=0.02, segment=1,
                segment_kind=SEGMENT_KIND_CODES[SegmentKind.TRAJECTORY],

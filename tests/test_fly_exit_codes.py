@@ -21,7 +21,7 @@ from fakes import SimLink, replace_state
 from asmc_offboard import cli
 from asmc_offboard.cli import fly_cmd
 from asmc_offboard.errors import CommandRejected
-from asmc_offboard.flightlog import read_flight_log
+from asmc_offboard.flight.log import read_flight_log
 from asmc_offboard.link.modes import FlightMode
 
 REPO = Path(__file__).resolve().parents[1]

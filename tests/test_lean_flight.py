@@ -13,7 +13,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # the modules `asmc-offboard fly` runs on, and the fly command's own parser
 FLIGHT_IMPORTS = """
-import asmc_offboard.offboard, asmc_offboard.session, asmc_offboard.link.pymavlink_backend
+import asmc_offboard.flight.pilot, asmc_offboard.flight.session, asmc_offboard.link.pymavlink_backend
 import asmc_offboard.cli.fly_cmd
 from asmc_offboard.cli import _command, build_parser
 build_parser(_command(["fly", "hover"]))

@@ -9,8 +9,14 @@ import pytest
 from fakes import FakeLink
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.config import load_controller
+from asmc_offboard.control.asmc import ControllerKind
+from asmc_offboard.flight.pilot import (
+    load_offboard,
+    min_control_rate_hz,
+    plan_serial_link,
+)
+from asmc_offboard.flight.session import CommandLevel, OffboardSession, Phase, SessionOptions
 from asmc_offboard.link import budget
 from asmc_offboard.link.budget import (
     LinkTooSlow,
@@ -22,12 +28,6 @@ from asmc_offboard.link.budget import (
     setpoint_bytes,
 )
 from asmc_offboard.link.modes import AutopilotKind
-from asmc_offboard.offboard import (
-    load_offboard,
-    min_control_rate_hz,
-    plan_serial_link,
-)
-from asmc_offboard.session import CommandLevel, OffboardSession, Phase, SessionOptions
 
 # ----------------------------------------------------------------------------- wire sizes
 

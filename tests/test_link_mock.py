@@ -13,6 +13,7 @@ import sys
 import time
 
 import pytest
+from conftest_mock import ECHO_VEHICLE
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.link import AutopilotKind, FlightMode, Link, offboard_mode
@@ -109,8 +110,7 @@ async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls_or_i
     echo = Proc(
         [
             sys.executable,
-            "-m",
-            "asmc_offboard.link.echo_vehicle",
+            str(ECHO_VEHICLE),
             "--autopilot",
             "px4",
             "--connect",

@@ -161,8 +161,8 @@ async def test_that_implausible_samples_that_keep_coming_raise_after_hold_after_
 
 
 def test_that_the_status_line_shows_security_counters_only_when_they_matter():
+    from asmc_offboard.flight.session import _security_status
     from asmc_offboard.link.base import LinkStats
-    from asmc_offboard.session import _security_status
 
     quiet = LinkStats(10, 0, 0, 5, 50.0, 0.1, 0.02, 10)
     assert _security_status(quiet) == ""

@@ -1,5 +1,5 @@
 """pymavlink backend over real UDP and TCP sockets on 127.0.0.1, against a scripted vehicle
-(`asmc_offboard.link.echo_vehicle`) running in its own process."""
+(`tests/echo_vehicle.py`) running in its own process."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import sys
 import time
 
 import pytest
+from conftest_mock import ECHO_VEHICLE
 from pymavlink import mavutil
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
@@ -29,8 +30,7 @@ class Vehicle:
         self.proc = subprocess.Popen(
             [
                 sys.executable,
-                "-m",
-                "asmc_offboard.link.echo_vehicle",
+                str(ECHO_VEHICLE),
                 "--autopilot",
                 autopilot,
                 "--connect",
@@ -321,8 +321,7 @@ async def test_that_the_link_can_also_be_the_side_that_dials_or_listens(directio
     proc = subprocess.Popen(
         [
             sys.executable,
-            "-m",
-            "asmc_offboard.link.echo_vehicle",
+            str(ECHO_VEHICLE),
             "--autopilot",
             "ardupilot",
             "--connect",

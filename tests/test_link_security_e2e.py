@@ -26,11 +26,11 @@ from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.errors import ImplausibleTelemetry
-from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.pilot import fly_mission, load_offboard
+from asmc_offboard.flight.session import CommandLevel, ExitReason
 from asmc_offboard.link.signing import SigningConfig, write_new_key
 from asmc_offboard.mission import compile_mission
-from asmc_offboard.offboard import fly_mission, load_offboard
-from asmc_offboard.session import CommandLevel, ExitReason
 
 CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from asmc_offboard import metrics
+from asmc_offboard.sim import metrics
 
 
 def test_that_step_response_finds_overshoot_and_settling():

@@ -16,7 +16,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
 from asmc_offboard.config import load_vehicle
-from asmc_offboard.vehicle_sim import VehicleSim
+from asmc_offboard.sim.vehicle_sim import VehicleSim
 from sitl_mock import cli
 from sitl_mock.ardupilot import CopterAutopilot, CopterMode
 from sitl_mock.autopilot import Nav
@@ -383,7 +383,7 @@ def test_that_telemetry_converts_enu_flu_state_to_ned_frd_messages():
 
 
 def test_that_scenario_c_payload_is_an_uncertainty_the_hover_thrust_does_not_know():
-    from asmc_offboard.scenarios import load_scenario
+    from asmc_offboard.sim.scenarios import load_scenario
 
     profile = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg).profile  # 0.83 kg until 5 s; the autopilot assumes 0.65 kg
     results = {}

@@ -10,11 +10,11 @@ from __future__ import annotations
 import time
 
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
+from asmc_offboard.flight.pilot import AsmcPilot, load_offboard
+from asmc_offboard.flight.session import CommandLevel
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import compile_mission
-from asmc_offboard.offboard import AsmcPilot, load_offboard
-from asmc_offboard.session import CommandLevel
 
 CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 

@@ -11,15 +11,15 @@ from pathlib import Path
 import pytest
 from setuptools import find_packages
 
-from asmc_offboard.bundled import (
+from asmc_offboard.cli import main
+from asmc_offboard.config import DEFAULT_CONTROLLER, load_controller
+from asmc_offboard.config.bundled import (
     DEFAULTS_PACKAGE,
     bundled_missions,
     config_dir,
     export_defaults,
     mission_path,
 )
-from asmc_offboard.cli import main
-from asmc_offboard.config import DEFAULT_CONTROLLER, load_controller
 from asmc_offboard.errors import ConfigError, MissionError
 from asmc_offboard.mission import load_mission
 

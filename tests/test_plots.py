@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from asmc_offboard.plots import gain_channels, plot_all
+from asmc_offboard.sim.plots import gain_channels, plot_all
 
 
 def _flight(c_hat_channels: list[int], n: int = 50) -> SimpleNamespace:

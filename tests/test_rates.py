@@ -1,4 +1,4 @@
-"""The `rates` level's torque → body-rate conversion (asmc_offboard/rates.py) against known answers."""
+"""The `rates` level's torque → body-rate conversion (asmc_offboard/flight/rates.py) against known answers."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from asmc_offboard import rates as R
 from asmc_offboard.core.kinematics import body_to_euler_rates, euler_to_body_rates
+from asmc_offboard.flight import rates as R
 
 MODEL = R.RateModel((7.5e-3, 7.5e-3, 1.3e-2), (0.03, 0.03, 0.06), (3.8, 3.8, 3.5))
 RNG = np.random.default_rng(7)

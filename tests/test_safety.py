@@ -1,4 +1,4 @@
-"""The in-flight safety limits (asmc_offboard/safety.py), each on its own and through the real path.
+"""The in-flight safety limits (asmc_offboard/flight/safety.py), each on its own and through the real path.
 
 Three levels, each of which a broken comparison must fail:
 - `check_limits` itself: every geofence axis at both bounds (on the bound: inside; 1 cm beyond:
@@ -23,13 +23,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
-from asmc_offboard.flightlog import read_flight_log
+from asmc_offboard.flight.log import read_flight_log
+from asmc_offboard.flight.pilot import AsmcPilot, fly_mission, load_offboard
+from asmc_offboard.flight.safety import BreachKind, check_limits, tilt_rad
+from asmc_offboard.flight.session import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import SafetyLimits, SegmentKind, compile_mission
-from asmc_offboard.offboard import AsmcPilot, fly_mission, load_offboard
-from asmc_offboard.safety import BreachKind, check_limits, tilt_rad
-from asmc_offboard.session import CommandLevel, ExitReason
 
 CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from asmc_offboard import trajectories as tr
 from asmc_offboard.config import load_controller, load_vehicle
-from asmc_offboard.profiles import PlantProfile
-from asmc_offboard.report_data import flight_metrics
-from asmc_offboard.scenarios import Scenario, load_scenario
-from asmc_offboard.simulate import ControllerKind, run_scenario
+from asmc_offboard.control import trajectories as tr
+from asmc_offboard.sim.profiles import PlantProfile
+from asmc_offboard.sim.report_data import flight_metrics
+from asmc_offboard.sim.scenarios import Scenario, load_scenario
+from asmc_offboard.sim.simulate import ControllerKind, run_scenario
 
 V = load_vehicle()
 C = load_controller()

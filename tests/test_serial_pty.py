@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from asmc_offboard.flightlog import TLOG_NAME, read_flight_log
+from asmc_offboard.flight.log import TLOG_NAME, read_flight_log
 from sitl_mock.pty_relay import PtyRelay
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(240)]

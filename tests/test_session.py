@@ -11,9 +11,8 @@ import pytest
 from fakes import FakeLink
 
 from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout
-from asmc_offboard.flightlog import COLUMNS, FlightLog, read_flight_log
-from asmc_offboard.link.modes import AutopilotKind, FlightMode
-from asmc_offboard.session import (
+from asmc_offboard.flight.log import COLUMNS, FlightLog, read_flight_log
+from asmc_offboard.flight.session import (
     AttitudeTarget,
     CommandLevel,
     ExitReason,
@@ -23,6 +22,7 @@ from asmc_offboard.session import (
     SessionInterrupted,
     SessionOptions,
 )
+from asmc_offboard.link.modes import AutopilotKind, FlightMode
 
 OPTS = SessionOptions(stream_before_s=1.0, stale_after_s=0.2, status_period_s=0.0,
                       arm_timeout_s=2.0, land_timeout_s=1.0)

@@ -14,13 +14,13 @@ import pytest
 from fakes import SimLink
 
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
-from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.pilot import fly_mission, load_offboard
+from asmc_offboard.flight.session import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import compile_mission
-from asmc_offboard.offboard import fly_mission, load_offboard
-from asmc_offboard.profiles import AxisDisturbance, PlantProfile
-from asmc_offboard.session import CommandLevel, ExitReason
+from asmc_offboard.sim.profiles import AxisDisturbance, PlantProfile
 
 CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
 
@@ -113,8 +113,8 @@ async def test_that_a_vehicle_facing_north_tracks_a_mission_flown_facing_east(tm
 def test_that_the_attitude_setpoint_tilts_towards_the_position_error_at_any_heading():
     # Vehicle 1 m west of a hovering reference whose yaw is 0 (east), while it still faces
     # north: the thrust axis of the quaternion sent must lean east (+x), whatever the heading.
+    from asmc_offboard.flight.pilot import AsmcPilot
     from asmc_offboard.frames import quat_to_dcm
-    from asmc_offboard.offboard import AsmcPilot
     hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
                           {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
     pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD, CONTROLLER, VEHICLE)
@@ -132,7 +132,7 @@ def test_that_the_attitude_setpoint_tilts_towards_the_position_error_at_any_head
 
 def test_that_a_stopped_vehicle_clock_ends_the_flight_instead_of_repeating_forever():
     from asmc_offboard.errors import LinkTimeout
-    from asmc_offboard.offboard import MAX_CLOCK_REPEATS, AsmcPilot
+    from asmc_offboard.flight.pilot import MAX_CLOCK_REPEATS, AsmcPilot
     hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
                           {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
     pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD, CONTROLLER, VEHICLE)
@@ -155,7 +155,7 @@ def _hover_pilot(thrust_max_norm: float):
     import dataclasses
 
     from asmc_offboard.core import layout as L
-    from asmc_offboard.offboard import AsmcPilot
+    from asmc_offboard.flight.pilot import AsmcPilot
     hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
                           {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
     cfg = dataclasses.replace(OFFBOARD, thrust_max_norm=thrust_max_norm)

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from sitl_autopilots import ArduPilotSitl, Autopilot, Px4Sitl, fly_argv
 
-from asmc_offboard.flightlog import (
+from asmc_offboard.flight.log import (
     SEGMENT_KIND_CODES,
     position_rmse_m,
     read_flight_log,

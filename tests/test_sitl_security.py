@@ -31,7 +31,7 @@ import pytest
 from sitl_autopilots import ArduPilotSitl, Px4Sitl
 from spoof import Spoofer, hold_latency_after_forgery_s, raw_sockets_allowed
 
-from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
 
 pytestmark = [pytest.mark.sitl, pytest.mark.e2e, pytest.mark.timeout(1500)]
 

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from sitl_autopilots import ArduPilotSitl, fly_argv
 
-from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
 from sitl_mock.pty_relay import PtyRelay
 
 pytestmark = [pytest.mark.sitl, pytest.mark.e2e, pytest.mark.timeout(900)]

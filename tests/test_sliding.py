@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from asmc_offboard.config import load_controller
+from asmc_offboard.config.packing import pack_channels
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.sliding import adapt_c_hat, channel_step, init_channel
-from asmc_offboard.packing import pack_channels
 
 CHP = pack_channels(load_controller())
 GX = CHP[L.CH_X]          # k1 = 2, k2 = 1, C2 = 2, γ = 0.5, Γmax = 3, Ĉmax = 5

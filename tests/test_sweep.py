@@ -10,13 +10,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from asmc_offboard import sweep as S
-from asmc_offboard import tune as T
 from asmc_offboard.config import DEFAULT_CONTROLLER, load_controller, load_vehicle, read_yaml
 from asmc_offboard.core import layout as L
 from asmc_offboard.errors import ConfigError
-from asmc_offboard.scenarios import load_scenario
-from asmc_offboard.simulate import run_scenario
+from asmc_offboard.sim import sweep as S
+from asmc_offboard.sim import tune as T
+from asmc_offboard.sim.scenarios import load_scenario
+from asmc_offboard.sim.simulate import run_scenario
 
 V = load_vehicle()
 C = load_controller()

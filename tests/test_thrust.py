@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from asmc_offboard.thrust import Saturation, ThrustMap, map_thrust, tilt_compensated_force_n
+from asmc_offboard.flight.thrust import Saturation, ThrustMap, map_thrust, tilt_compensated_force_n
 
 TM = ThrustMap(hover_thrust_norm=0.5, mass_nominal_kg=0.65, g_m_s2=9.81,
                thrust_min_norm=0.05, thrust_max_norm=0.95, tilt_comp_max_rad=1.0)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from asmc_offboard.config import load_vehicle
-from asmc_offboard.scenarios import load_scenario
-from asmc_offboard.vehicle_sim import InnerLoopKind, VehicleSim
+from asmc_offboard.sim.scenarios import load_scenario
+from asmc_offboard.sim.vehicle_sim import InnerLoopKind, VehicleSim
 
 V = load_vehicle()
 

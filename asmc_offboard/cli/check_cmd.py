@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.bundled import mission_path
 from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
+from asmc_offboard.config.bundled import mission_path
 from asmc_offboard.mission import Mission, load_mission
 
 
@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
           f"{peaks['acc_z_max_m_s2']:.2f}] m/s^2, tilt {math.degrees(peaks['tilt_rad']):.1f} deg")
     if not args.no_plot:
         out = args.out or Path("out") / "check" / f"{Path(args.mission).stem}.png"
-        plots = optional("asmc_offboard.plots", "the preview figure", "pass --no-plot")
+        plots = optional("asmc_offboard.sim.plots", "the preview figure", "pass --no-plot")
         print(f"preview: {plots.plot_mission_preview(mission, out)}")
     for prob in problems:
         print(f"INFEASIBLE: {prob}")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from asmc_offboard.bundled import bundled_missions, config_dir, export_defaults
+from asmc_offboard.config.bundled import bundled_missions, config_dir, export_defaults
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -11,9 +11,9 @@ from asmc_offboard.errors import AsmcError
 
 # module -> (the extra that installs it, the third-party package it needs)
 EXTRAS: dict[str, tuple[str, str]] = {
-    "asmc_offboard.plots": ("plots", "matplotlib"),
-    "asmc_offboard.sweep_plots": ("plots", "matplotlib"),
-    "asmc_offboard.tune": ("tune", "scipy"),
+    "asmc_offboard.sim.plots": ("plots", "matplotlib"),
+    "asmc_offboard.sim.sweep_plots": ("plots", "matplotlib"),
+    "asmc_offboard.sim.tune": ("tune", "scipy"),
 }
 
 

@@ -19,18 +19,18 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
-from asmc_offboard.asmc import ControllerKind
-from asmc_offboard.bundled import mission_path
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
+from asmc_offboard.config.bundled import mission_path
+from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.errors import ConfigError, LinkTimeout, SigningRequired
-from asmc_offboard.flightlog import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.pilot import fly_mission, load_offboard
+from asmc_offboard.flight.session import CommandLevel, ExitReason
 from asmc_offboard.link.base import Link
 from asmc_offboard.link.loopback import loopback_urls, stop_process
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.link.signing import SigningConfig
 from asmc_offboard.mission import load_mission
-from asmc_offboard.offboard import fly_mission, load_offboard
-from asmc_offboard.session import CommandLevel, ExitReason
 
 EXIT_CODES = {ExitReason.FINISHED: 0, ExitReason.ERROR: 1, ExitReason.SAFETY_BREACH: 3,
               ExitReason.LINK_LOST: 4, ExitReason.STALE_TELEMETRY: 4,

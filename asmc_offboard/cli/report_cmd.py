@@ -19,19 +19,19 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard import metrics as M
 from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import load_controller
 from asmc_offboard.errors import AsmcError
-from asmc_offboard.flightlog import (
+from asmc_offboard.flight.log import (
     SEGMENT_KIND_CODES,
     position_rmse_m,
     read_flight_log,
     steady_state_mask,
 )
+from asmc_offboard.flight.rates import euler_rates_from_body
 from asmc_offboard.mission import SegmentKind
-from asmc_offboard.rates import euler_rates_from_body
-from asmc_offboard.report_data import flight_metrics
+from asmc_offboard.sim import metrics as M
+from asmc_offboard.sim.report_data import flight_metrics
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
            "controllers": {label: metrics.to_dict()}}
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=str))
     figures = [] if args.no_plots else optional(
-        "asmc_offboard.plots", "the figures", "pass --no-plots"
+        "asmc_offboard.sim.plots", "the figures", "pass --no-plots"
     ).plot_all({label: flight}, out, f"Flight '{meta.get('mission', '?')}':")
     if args.json:
         print(json.dumps(doc, default=str))

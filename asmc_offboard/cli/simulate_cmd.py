@@ -7,12 +7,12 @@ import json
 import sys
 from pathlib import Path
 
-from asmc_offboard import metrics as M
 from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import load_controller, load_vehicle
-from asmc_offboard.report_data import flight_metrics
-from asmc_offboard.scenarios import SCENARIO_NAMES, load_scenario
-from asmc_offboard.simulate import ControllerKind, run_scenario
+from asmc_offboard.sim import metrics as M
+from asmc_offboard.sim.report_data import flight_metrics
+from asmc_offboard.sim.scenarios import SCENARIO_NAMES, load_scenario
+from asmc_offboard.sim.simulate import ControllerKind, run_scenario
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     }
     (args.out / "metrics.json").write_text(json.dumps(doc, indent=2))
     figures = [] if args.no_plots else optional(
-        "asmc_offboard.plots", "the figures", "pass --no-plots"
+        "asmc_offboard.sim.plots", "the figures", "pass --no-plots"
     ).plot_all(results, args.out, f"Scenario {scen.name}:")
     if args.json:
         print(json.dumps(doc))

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard import sweep as S
 from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import load_controller, load_vehicle
-from asmc_offboard.scenarios import SCENARIO_NAMES, load_scenario
-from asmc_offboard.simulate import ControllerKind
+from asmc_offboard.sim import sweep as S
+from asmc_offboard.sim.scenarios import SCENARIO_NAMES, load_scenario
+from asmc_offboard.sim.simulate import ControllerKind
 
 CHUNK = 100   # flights per kernel call: granularity of the progress bar
 
@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     np.savez_compressed(args.out / "per_flight.npz",
                         **{f"{c}_{k}": v for c, f in per_flight.items() for k, v in f.items()})
     figs = [] if args.no_plots else optional(
-        "asmc_offboard.sweep_plots", "the figures", "pass --no-plots"
+        "asmc_offboard.sim.sweep_plots", "the figures", "pass --no-plots"
     ).plot_sweep(per_flight, args.out, f"Sweep, scenario {scen.name}:")
     if args.json:
         print(json.dumps(doc))

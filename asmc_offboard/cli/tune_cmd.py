@@ -8,7 +8,6 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-from asmc_offboard import sweep as S
 from asmc_offboard.cli.extras import optional
 from asmc_offboard.config import (
     DEFAULT_CONTROLLER,
@@ -16,7 +15,8 @@ from asmc_offboard.config import (
     load_vehicle,
     read_yaml,
 )
-from asmc_offboard.scenarios import SCENARIO_NAMES, load_scenario
+from asmc_offboard.sim import sweep as S
+from asmc_offboard.sim.scenarios import SCENARIO_NAMES, load_scenario
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     from tqdm import tqdm  # only here: a progress bar is no part of flying
 
-    T = optional("asmc_offboard.tune", "tuning")
+    T = optional("asmc_offboard.sim.tune", "tuning")
     vehicle = load_vehicle()
     base_path = args.config or DEFAULT_CONTROLLER
     base = read_yaml(base_path)

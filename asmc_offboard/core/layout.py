@@ -1,7 +1,7 @@
 """Index layout of the flat float64 arrays the compiled kernels work on.
 
 Numba kernels cannot take dataclasses, so parameters and states are packed into arrays whose
-slots are named here once; `asmc_offboard.packing` converts the validated config dataclasses.
+slots are named here once; `asmc_offboard.config.packing` converts the validated config dataclasses.
 """
 
 # Plant state x (ENU world, FLU body, Z-Y-X Euler): position, velocity, Euler angles, Euler rates.

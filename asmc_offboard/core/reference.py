@@ -1,7 +1,7 @@
 """Reference trajectories r(t) = (position, velocity, acceleration, yaw, yaw rate, yaw accel).
 
 Compiled so the batch simulator can evaluate them in its loop; also callable from Python
-(see `asmc_offboard.trajectories` for the typed wrappers missions use). ENU, metres, seconds.
+(see `asmc_offboard.control.trajectories` for the typed wrappers missions use). ENU, metres, seconds.
 
 Parameter vector rp (NRP = 12), by kind:
 - REF_SETPOINT: [kind, x, y, z, yaw]

@@ -22,7 +22,7 @@ CRC, plus a 13-byte signature when the link is signed::
 
 `plan_link` chooses the rate (the requested one, lowered to what fits) and says whether it can
 carry the control loop (at least ``min_control_rate_hz``, which comes from the controller's gains,
-`asmc_offboard.offboard.min_control_rate_hz`).
+`asmc_offboard.flight.pilot.min_control_rate_hz`).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Mission model: segment kinds, the compiled ``Mission`` and its smooth reference primitives.
 
 Pure math (no I/O): minimum-jerk legs, the speed-ramp time warp of trajectory segments and the
-trajectory shapes (the control core's ``asmc_offboard.trajectories``). See the package docstring
+trajectory shapes (the control core's ``asmc_offboard.control.trajectories``). See the package docstring
 for the file format and ``loader.py`` for validation.
 """
 
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from asmc_offboard import trajectories
+from asmc_offboard.control import trajectories
 from asmc_offboard.frames import wrap_pi
 
 ShapeFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -199,7 +199,7 @@ def _sample_segment(seg: Segment, t: float
 def shape_function(shape: Shape, p: dict[str, Any]) -> ShapeFn:
     """Shape-local (p, v, a) at shape time tau, with p(0) = 0 (placed at the segment start).
 
-    The curves are the control core's (``asmc_offboard.trajectories``), so a mission and a
+    The curves are the control core's (``asmc_offboard.control.trajectories``), so a mission and a
     ``simulate`` scenario see the same reference. rising_circle / helix / circle: the paper's
     scenario B family, x = r sin(wt), y = r (1 - cos wt), z = climb t (the circle's centre is r
     north of the start). figure_eight: x = a sin(wt), y = b sin(2wt) (size_y_m = b). line:

@@ -16,7 +16,6 @@ import numpy as np
 import yaml
 from scipy.optimize import differential_evolution
 
-from asmc_offboard import sweep as S
 from asmc_offboard.config import (
     CONFIG_DIR,
     DEFAULT_CONTROLLER,
@@ -27,7 +26,8 @@ from asmc_offboard.config import (
     read_yaml,
 )
 from asmc_offboard.errors import ConfigError
-from asmc_offboard.scenarios import Scenario
+from asmc_offboard.sim import sweep as S
+from asmc_offboard.sim.scenarios import Scenario
 
 DEFAULT_TUNE = CONFIG_DIR / "tune.yaml"
 

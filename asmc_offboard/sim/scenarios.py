@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from asmc_offboard import trajectories as tr
 from asmc_offboard.config import DEFAULT_SCENARIOS, Section, read_yaml
+from asmc_offboard.control import trajectories as tr
 from asmc_offboard.errors import ConfigError
-from asmc_offboard.profiles import AXES, AxisDisturbance, PlantProfile
+from asmc_offboard.sim.profiles import AXES, AxisDisturbance, PlantProfile
 
 SCENARIO_NAMES = ("A", "B", "C")
 

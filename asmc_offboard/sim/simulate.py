@@ -9,12 +9,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from asmc_offboard.asmc import ControllerKind
 from asmc_offboard.config import ControllerConfig, VehicleParams
+from asmc_offboard.config.packing import pack_channels, pack_controller, pack_vehicle
+from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.closed_loop import empty_outputs, simulate_batch
-from asmc_offboard.packing import pack_channels, pack_controller, pack_vehicle
-from asmc_offboard.scenarios import Scenario
+from asmc_offboard.sim.scenarios import Scenario
 
 
 @dataclass(frozen=True)

@@ -16,10 +16,10 @@ import numpy as np
 from numba import njit
 
 from asmc_offboard.config import ControllerConfig, VehicleParams
+from asmc_offboard.control.trajectories import RefSample
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.converter import convert
 from asmc_offboard.core.loops import asmc_outer, attitude_loop, finish_command, pid_outer
-from asmc_offboard.trajectories import RefSample
 
 
 class ControllerKind(enum.Enum):
@@ -93,7 +93,7 @@ class OuterAsmc:
 
     def __init__(self, controller: ControllerConfig, nominal: VehicleParams,
                  kind: ControllerKind = ControllerKind.ASMC) -> None:
-        from asmc_offboard.packing import pack_channels, pack_controller
+        from asmc_offboard.config.packing import pack_channels, pack_controller
         self._cp = pack_controller(controller, nominal)
         self._chp = pack_channels(controller)
         self.kind = ControllerKind(kind)
@@ -136,7 +136,7 @@ class InnerAsmc:
 
     def __init__(self, controller: ControllerConfig, nominal: VehicleParams,
                  kind: ControllerKind = ControllerKind.ASMC) -> None:
-        from asmc_offboard.packing import pack_channels, pack_controller
+        from asmc_offboard.config.packing import pack_channels, pack_controller
         self._cp = pack_controller(controller, nominal)
         self._chp = pack_channels(controller)
         self.kind = ControllerKind(kind)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from asmc_offboard import metrics
+from asmc_offboard.sim import metrics
 
 
 def flight_metrics(flight, steady_state_from_s: float, step_response: bool = False) -> metrics.Metrics:

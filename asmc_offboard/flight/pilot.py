@@ -23,8 +23,6 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
-from asmc_offboard.attitude_lead import AttitudeLead
 from asmc_offboard.config import (
     CONFIG_DIR,
     ControllerConfig,
@@ -32,22 +30,20 @@ from asmc_offboard.config import (
     VehicleParams,
     read_yaml,
 )
+from asmc_offboard.control.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
+from asmc_offboard.control.trajectories import RefSample
 from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout
-from asmc_offboard.flightlog import (
+from asmc_offboard.flight.attitude_lead import AttitudeLead
+from asmc_offboard.flight.log import (
     INNER_NOT_RUN,
     SEGMENT_KIND_CODES,
     FlightLog,
     InnerLoopRecord,
     LogRow,
 )
-from asmc_offboard.frames import euler_to_quat
-from asmc_offboard.link.base import Link, Telemetry
-from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_baud
-from asmc_offboard.link.modes import AutopilotKind, LandedState
-from asmc_offboard.mission import Mission, SegmentKind
-from asmc_offboard.rates import RateModel, euler_rates_from_body, torque_to_body_rates
-from asmc_offboard.safety import check_limits
-from asmc_offboard.session import (
+from asmc_offboard.flight.rates import RateModel, euler_rates_from_body, torque_to_body_rates
+from asmc_offboard.flight.safety import check_limits
+from asmc_offboard.flight.session import (
     AttitudeTarget,
     CommandLevel,
     OffboardSession,
@@ -57,8 +53,12 @@ from asmc_offboard.session import (
     SessionOptions,
     SessionResult,
 )
-from asmc_offboard.thrust import Saturation, ThrustCommand, ThrustMap, map_thrust
-from asmc_offboard.trajectories import RefSample
+from asmc_offboard.flight.thrust import Saturation, ThrustCommand, ThrustMap, map_thrust
+from asmc_offboard.frames import euler_to_quat
+from asmc_offboard.link.base import Link, Telemetry
+from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_baud
+from asmc_offboard.link.modes import AutopilotKind, LandedState
+from asmc_offboard.mission import Mission, SegmentKind
 
 DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
 TOUCHDOWN_ERR_M = 0.08   # land segment: this far above the reference and no longer descending...

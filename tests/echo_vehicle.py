@@ -3,7 +3,7 @@
 Not a simulator (that is `sitl_mock`): it holds a fixed pose, answers the protocol the way
 SPEC §6 says PX4 / ArduPilot do, and measures what it receives. Run it in its own process:
 
-    python -m asmc_offboard.link.echo_vehicle --autopilot px4 --connect udpout:127.0.0.1:PORT
+    python tests/echo_vehicle.py --autopilot px4 --connect udpout:127.0.0.1:PORT
 
 Behaviour:
 * HEARTBEAT (component 1, QUADROTOR, the autopilot's MAV_AUTOPILOT, custom_mode in its

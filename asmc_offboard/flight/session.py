@@ -46,7 +46,7 @@ from asmc_offboard.errors import (
     ImplausibleTelemetry,
     LinkTimeout,
 )
-from asmc_offboard.flightlog import FlightLog
+from asmc_offboard.flight.log import FlightLog
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, LinkStats, Telemetry
 from asmc_offboard.link.budget import LinkTooSlow, serial_baud

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from asmc_offboard.config import ControllerConfig, VehicleParams, load_controller
+from asmc_offboard.config.packing import pack_channels, pack_controller, pack_vehicle
 from asmc_offboard.core import layout as L
 from asmc_offboard.core import vehicle_kernel as K
 from asmc_offboard.core.kinematics import euler_to_body_rates
-from asmc_offboard.packing import pack_channels, pack_controller, pack_vehicle
-from asmc_offboard.profiles import PlantProfile
+from asmc_offboard.sim.profiles import PlantProfile
 
 
 class InnerLoopKind(enum.Enum):

@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from asmc_offboard.bundled import config_dir, default_config
+from asmc_offboard.config.bundled import config_dir, default_config
 from asmc_offboard.errors import ConfigError
 
 CONFIG_DIR = config_dir()  # the bundled defaults (package data, see bundled.py)

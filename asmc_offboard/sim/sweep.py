@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.config import CONFIG_DIR, ControllerConfig, Section, VehicleParams, read_yaml
+from asmc_offboard.config.packing import pack_channels, pack_controller, pack_vehicle
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.closed_loop import empty_outputs, simulate_batch
 from asmc_offboard.errors import ConfigError
-from asmc_offboard.packing import pack_channels, pack_controller, pack_vehicle
-from asmc_offboard.scenarios import Scenario
-from asmc_offboard.simulate import ControllerKind
+from asmc_offboard.sim.scenarios import Scenario
+from asmc_offboard.sim.simulate import ControllerKind
 
 DEFAULT_SWEEP = CONFIG_DIR / "sweep.yaml"
 FAILURE_NAMES = {L.FAIL_DIVERGED: "diverged", L.FAIL_TILT: "tilt", L.FAIL_ROTOR: "rotor_limit"}
