@@ -35,12 +35,12 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-SAFETY_TESTS = ("tests/test_safety.py", "tests/test_session_closed_loop.py",
-                "tests/test_fly_exit_codes.py")
-SESSION_TESTS = ("tests/test_session.py", "tests/test_fly_exit_codes.py",
-                 "tests/test_session_closed_loop.py", "tests/test_safety.py")
-PILOT_TESTS = ("tests/test_safety.py", "tests/test_session_closed_loop.py",
-               "tests/test_fly_exit_codes.py")
+SAFETY_TESTS = ("tests/flight/test_safety.py", "tests/flight/test_session_closed_loop.py",
+                "tests/cli/test_fly_exit_codes.py")
+SESSION_TESTS = ("tests/flight/test_session.py", "tests/cli/test_fly_exit_codes.py",
+                 "tests/flight/test_session_closed_loop.py", "tests/flight/test_safety.py")
+PILOT_TESTS = ("tests/flight/test_safety.py", "tests/flight/test_session_closed_loop.py",
+               "tests/cli/test_fly_exit_codes.py")
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Helpers for the sitl_mock tests: free ports, the mock in its own process, a pymavlink client.
 
-Imported by tests/test_mock_*.py (pytest puts tests/ on sys.path). Everything binds 127.0.0.1
+Imported by tests/mock/ (pytest puts tests/ on sys.path). Everything binds 127.0.0.1
 only, every wait is bounded, and the subprocess is always killed on exit.
 """
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # the modules `asmc-offboard fly` runs on, and the fly command's own parser
 FLIGHT_IMPORTS = """
 import asmc_offboard.flight.pilot, asmc_offboard.flight.session, asmc_offboard.link.pymavlink_backend

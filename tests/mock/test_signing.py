@@ -51,7 +51,7 @@ def test_that_with_signing_on_unsigned_commands_are_refused_and_signed_ones_act(
 
 def test_that_ardupilot_setup_signing_signs_every_link_trusts_only_the_first_and_not_when_armed(
         tmp_path):
-    """As real ArduPilot 4.7 did in SITL (2026-12-15, tests/test_sitl_security.py): after
+    """As real ArduPilot 4.7 did in SITL (2026-12-15, tests/sitl/test_security.py): after
     SETUP_SIGNING on SERIAL0 it signs on every link, keeps accepting unsigned commands on SERIAL0
     (channel 0) only, and ignores SETUP_SIGNING while armed (a STATUSTEXT says so)."""
     key = bytes(range(2, 34))

@@ -35,11 +35,11 @@ from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_st
 
 pytestmark = [pytest.mark.sitl, pytest.mark.e2e, pytest.mark.timeout(1500)]
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CIRCLE = ROOT / "configs" / "missions" / "rising_circle.yaml"
 AP_UDP_PORT = 14561  # ArduPilot SERIAL1 -> this port
 PX4_SOURCE = ("127.0.0.1", 14580)  # PX4 SITL's offboard link sends from here to 14540
-PX4_BOUND_M = 0.25  # tests/test_sitl_flights.py: PX4 measured 0.15-0.21 m
+PX4_BOUND_M = 0.25  # tests/sitl/test_flights.py: PX4 measured 0.15-0.21 m
 
 
 def _cli(*args: str, timeout_s: float = 600.0) -> subprocess.CompletedProcess:

@@ -42,7 +42,7 @@ pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 
 SPEEDUP = 3.0
 AUTOPILOTS = [AutopilotKind.PX4, AutopilotKind.ARDUPILOT]
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 # The paper's rising circle, short: 14 s on the circle (2 s speed ramps), then land.
 CIRCLE = {

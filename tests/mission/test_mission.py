@@ -18,7 +18,7 @@ from asmc_offboard.mission import (
     min_jerk,
 )
 
-MISSIONS = Path(__file__).resolve().parent.parent / "configs" / "missions"
+MISSIONS = Path(__file__).resolve().parents[2] / "configs" / "missions"
 
 BASE = [{"kind": "takeoff", "altitude_m": 1.0},
         {"kind": "hold", "duration_s": 1.0},

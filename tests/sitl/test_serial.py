@@ -7,7 +7,7 @@ there until asked. The relay carries ``baud / 10`` bytes/s each way and drops th
 its 4 kB buffer overruns. Each test starts and stops its own autopilot; without the binary (CI)
 they skip, naming the missing path. Run on an otherwise idle machine (docs/sitl.md):
 
-    .venv/bin/python -m pytest tests/test_sitl_serial.py -m sitl -v
+    .venv/bin/python -m pytest tests/sitl/test_serial.py -m sitl -v
 
 Bounds: tied to what these flights measured (README "Serial links", 2026-12-15).
 """
@@ -26,7 +26,7 @@ from sitl_mock.pty_relay import PtyRelay
 
 pytestmark = [pytest.mark.sitl, pytest.mark.e2e, pytest.mark.timeout(900)]
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = ROOT / "configs" / "missions"
 
 

@@ -35,7 +35,7 @@ from asmc_offboard.mission import SegmentKind
 
 pytestmark = [pytest.mark.sitl, pytest.mark.e2e, pytest.mark.timeout(1000)]
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = ROOT / "configs" / "missions"
 
 

@@ -173,7 +173,7 @@ def test_that_real_ardupilot_traffic_verifies_in_both_directions():
 
     from pymavlink import mavutil
 
-    fixtures = Path(__file__).parent / "fixtures"
+    fixtures = Path(__file__).parents[1] / "fixtures"
     key = bytes.fromhex((fixtures / "ardupilot-4.7-signed.key.hex").read_text().strip())
     tlog = mavutil.mavlink_connection(str(fixtures / "ardupilot-4.7-signed.tlog"),
                                       dialect="ardupilotmega")

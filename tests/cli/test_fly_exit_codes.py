@@ -24,7 +24,7 @@ from asmc_offboard.errors import CommandRejected
 from asmc_offboard.flight.log import read_flight_log
 from asmc_offboard.link.modes import FlightMode
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 MISSION = """name: exit-codes
 safety:
   geofence_enu_m: {x: [-2, 2], y: [-2, 2], z: [-0.5, 3]}

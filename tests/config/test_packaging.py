@@ -23,7 +23,7 @@ from asmc_offboard.config.bundled import (
 from asmc_offboard.errors import ConfigError, MissionError
 from asmc_offboard.mission import load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
 
 

@@ -26,7 +26,7 @@ from sitl_mock.pty_relay import PtyRelay
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(240)]
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MISSION = {  # ~ 9 s: a climb to 1 m, a hold, a descent
     "name": "serial-hop",
     "safety": {"geofence_enu_m": {"x": [-2, 2], "y": [-2, 2], "z": [-0.5, 3]},
