@@ -54,12 +54,15 @@ class Mutation:
 
 
 def _m(id_, file, find, replace, what, tests=None):
-    default = {"asmc_offboard/flight/safety.py": SAFETY_TESTS, "asmc_offboard/flight/session.py": SESSION_TESTS,
+    default = {"asmc_offboard/flight/safety.py": SAFETY_TESTS,
+               "asmc_offboard/flight/session.py": SESSION_TESTS,
+               "asmc_offboard/flight/types.py": SESSION_TESTS,  # the hand-back table
                "asmc_offboard/flight/pilot.py": PILOT_TESTS}[file]
     return Mutation(id_, file, find, replace, what, tuple(tests or default))
 
 
 S, SE, OB = "asmc_offboard/flight/safety.py", "asmc_offboard/flight/session.py", "asmc_offboard/flight/pilot.py"
+TY = "asmc_offboard/flight/types.py"
 MUTATIONS: list[Mutation] = [
     # ---- safety.py: the limits themselves
     _m("fence-lo-inclusive", S, "if p < lo or p > hi:", "if p <= lo or p > hi:",
@@ -121,17 +124,17 @@ MUTATIONS: list[Mutation] = [
        "stale telemetry with a live heartbeat treated as link loss"),
     _m("stale-never-link-lost", SE, "if hb > self.options.stale_after_s:", "if False:",
        "a dead heartbeat treated as stale telemetry"),
-    _m("handback-breach-land", SE, "ExitReason.SAFETY_BREACH: FlightMode.HOLD,",
+    _m("handback-breach-land", TY, "ExitReason.SAFETY_BREACH: FlightMode.HOLD,",
        "ExitReason.SAFETY_BREACH: FlightMode.LAND,", "breach hands back into LAND"),
-    _m("handback-stale-land", SE, "ExitReason.STALE_TELEMETRY: FlightMode.HOLD,",
+    _m("handback-stale-land", TY, "ExitReason.STALE_TELEMETRY: FlightMode.HOLD,",
        "ExitReason.STALE_TELEMETRY: FlightMode.LAND,", "stale telemetry hands back into LAND"),
-    _m("handback-lost-hold", SE, "ExitReason.LINK_LOST: FlightMode.LAND,",
+    _m("handback-lost-hold", TY, "ExitReason.LINK_LOST: FlightMode.LAND,",
        "ExitReason.LINK_LOST: FlightMode.HOLD,", "link loss hands back into HOLD"),
-    _m("handback-finished-hold", SE, "ExitReason.FINISHED: FlightMode.LAND,",
+    _m("handback-finished-hold", TY, "ExitReason.FINISHED: FlightMode.LAND,",
        "ExitReason.FINISHED: FlightMode.HOLD,", "a finished mission hands back into HOLD"),
-    _m("handback-interrupted-hold", SE, "ExitReason.INTERRUPTED: FlightMode.LAND,",
+    _m("handback-interrupted-hold", TY, "ExitReason.INTERRUPTED: FlightMode.LAND,",
        "ExitReason.INTERRUPTED: FlightMode.HOLD,", "Ctrl-C hands back into HOLD"),
-    _m("handback-error-hold", SE, "ExitReason.ERROR: FlightMode.LAND,",
+    _m("handback-error-hold", TY, "ExitReason.ERROR: FlightMode.LAND,",
        "ExitReason.ERROR: FlightMode.HOLD,", "an exception hands back into HOLD"),
     _m("handback-skipped", SE, "if not armed and not self._armed_by_us:\n            return",
        "if True:\n            return", "no hand-back at all"),

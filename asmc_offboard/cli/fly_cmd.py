@@ -24,8 +24,9 @@ from asmc_offboard.config.bundled import mission_path
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.errors import ConfigError, LinkTimeout, SigningRequired
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
-from asmc_offboard.flight.pilot import fly_mission, load_offboard
-from asmc_offboard.flight.session import CommandLevel, ExitReason
+from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.settings import load_offboard
+from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Link
 from asmc_offboard.link.loopback import loopback_urls, stop_process
 from asmc_offboard.link.modes import AutopilotKind

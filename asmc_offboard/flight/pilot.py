@@ -18,21 +18,17 @@ import math
 import signal
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from asmc_offboard.config import (
-    CONFIG_DIR,
     ControllerConfig,
-    Section,
     VehicleParams,
-    read_yaml,
 )
 from asmc_offboard.control.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
 from asmc_offboard.control.trajectories import RefSample
-from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout
+from asmc_offboard.errors import AsmcError, LinkTimeout
 from asmc_offboard.flight.attitude_lead import AttitudeLead
 from asmc_offboard.flight.log import (
     INNER_NOT_RUN,
@@ -41,260 +37,34 @@ from asmc_offboard.flight.log import (
     InnerLoopRecord,
     LogRow,
 )
+from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
 from asmc_offboard.flight.rates import RateModel, euler_rates_from_body, torque_to_body_rates
 from asmc_offboard.flight.safety import check_limits
-from asmc_offboard.flight.session import (
+from asmc_offboard.flight.session import OffboardSession
+from asmc_offboard.flight.settings import (
+    LEAD_PARAMS,
+    OffboardConfig,
+    lead_time_constants,
+    rates_level_controller,
+)
+from asmc_offboard.flight.thrust import Saturation, ThrustCommand, ThrustMap, map_thrust
+from asmc_offboard.flight.types import (
     AttitudeTarget,
     CommandLevel,
-    OffboardSession,
     Phase,
     PilotOutput,
     SessionInterrupted,
-    SessionOptions,
     SessionResult,
 )
-from asmc_offboard.flight.thrust import Saturation, ThrustCommand, ThrustMap, map_thrust
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
-from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_baud
 from asmc_offboard.link.modes import AutopilotKind, LandedState
 from asmc_offboard.mission import Mission, SegmentKind
 
-DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
 TOUCHDOWN_ERR_M = 0.08   # land segment: this far above the reference and no longer descending...
 TOUCHDOWN_VZ_M_S = 0.05  # ...(vertical speed above -this): the ground holds it, hand over to LAND
 GROUND_HOLD_M = 0.15     # rates level: inner loop held at rest below this height in the takeoff
 MAX_CLOCK_REPEATS = 50   # samples with a vehicle clock that did not advance (≈ 1 s at 50 Hz)
-
-
-@dataclass(frozen=True)
-class OffboardConfig:
-    """configs/offboard.yaml: session timing, thrust mapping and the rates-level model."""
-
-    session: SessionOptions
-    max_dt_s: float
-    thrust_min_norm: float
-    thrust_max_norm: float
-    tilt_compensation: bool
-    tilt_comp_max_rad: float
-    rate_time_constant_s: tuple[float, float, float]
-    rate_max_rad_s: tuple[float, float, float]
-    lead_enabled: bool = False
-    lead_filter_omega_rad_s: float = 20.0
-    lead_time_constant_s: tuple[float, float] | None = None  # None: from the autopilot's params
-    # rates level: inner-loop gains for flying through an autopilot's rate loop (per axis
-    # overrides of the controller's roll/pitch/yaw channels; empty = the controller's own)
-    rates_inner_gains: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
-    rates_filter_omega_rad_s: float | None = None  # rates level: the inner command filter's ω
-    source: str = ""
-
-
-def load_offboard(path: str | Path | None = None, **session_overrides: object) -> OffboardConfig:
-    """Load and validate the offboard settings; ConfigError names file, key and range."""
-    path = Path(path) if path else DEFAULT_OFFBOARD
-    sec = Section(read_yaml(path), path, "").section("offboard")
-    sec.reject_unknown({"telemetry_rate_hz", "stream_before_s", "stale_after_s",
-                        "command_timeout_s", "arm_timeout_s", "land_timeout_s", "ready_timeout_s",
-                        "idle_thrust_norm", "max_dt_s", "thrust", "rates", "streams_off",
-                        "attitude_lead"})
-    thr = sec.section("thrust")
-    thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
-    rat = sec.section("rates")
-    rat.reject_unknown({"time_constant_s", "rate_max_rad_s", "inner_gains",
-                        "command_filter_omega_rad_s"})
-    lead = sec.section("attitude_lead") if "attitude_lead" in sec.data else None
-    if lead is not None:
-        lead.reject_unknown({"enabled", "filter_omega_rad_s", "time_constant_s"})
-    session = SessionOptions(
-        telemetry_rate_hz=sec.number("telemetry_rate_hz", 5.0, 1000.0),
-        stream_before_s=sec.number("stream_before_s", 1.0, 10.0),
-        stale_after_s=sec.number("stale_after_s", 0.05, 1.0),
-        command_timeout_s=sec.number("command_timeout_s", 0.1, 30.0),
-        arm_timeout_s=sec.number("arm_timeout_s", 0.1, 120.0),
-        ready_timeout_s=sec.number("ready_timeout_s", 0.1, 600.0),
-        land_timeout_s=sec.number("land_timeout_s", 0.0, 600.0),
-        idle_thrust_norm=sec.number("idle_thrust_norm", 0.0, 0.3),
-        streams_off=_names(sec, "streams_off"),
-    )
-    if session_overrides:
-        session = dataclasses.replace(session, **session_overrides)
-    lo = thr.number("min_norm", 0.0, 0.5)
-    return OffboardConfig(
-        session=session,
-        max_dt_s=sec.number("max_dt_s", 0.001, 1.0),
-        thrust_min_norm=lo,
-        thrust_max_norm=thr.number("max_norm", max(lo, 0.5), 1.0, lo_open=True),
-        tilt_compensation=thr.boolean("tilt_compensation", True),
-        tilt_comp_max_rad=thr.number("tilt_comp_max_rad", 0.0, 1.4),
-        rate_time_constant_s=tuple(rat.vector("time_constant_s", 3, 1e-3, 1.0)),
-        rate_max_rad_s=tuple(rat.vector("rate_max_rad_s", 3, 0.1, 20.0)),
-        lead_enabled=lead.boolean("enabled", False) if lead is not None else False,
-        lead_filter_omega_rad_s=(lead.number("filter_omega_rad_s", 1.0, 200.0, default=20.0)
-                                 if lead is not None else 20.0),
-        lead_time_constant_s=_lead_tau(lead),
-        rates_inner_gains=_inner_gains(rat),
-        rates_filter_omega_rad_s=(rat.number("command_filter_omega_rad_s", 1.0, 200.0)
-                                  if "command_filter_omega_rad_s" in rat.data else None),
-        source=str(path),
-    )
-
-
-INNER_GAIN_KEYS = ("k1", "k2", "c2", "gamma", "c_hat0", "c_hat_max", "gamma_max", "eps",
-                   "adapt_filter_s", "adapt_noise_k", "adapt_leak_1_s")
-
-
-def _inner_gains(rat: Section) -> dict[str, dict[str, float]]:
-    """rates.inner_gains: {roll|pitch|yaw: {k1: .., k2: .., ...}} overriding the controller's."""
-    if "inner_gains" not in rat.data:
-        return {}
-    sec = rat.section("inner_gains")
-    sec.reject_unknown({"roll", "pitch", "yaw"})
-    out: dict[str, dict[str, float]] = {}
-    for axis in ("roll", "pitch", "yaw"):
-        if axis not in sec.data:
-            continue
-        ax = sec.section(axis)
-        ax.reject_unknown(set(INNER_GAIN_KEYS))
-        out[axis] = {k: ax.number(k, 0.0, 1e5) for k in INNER_GAIN_KEYS if k in ax.data}
-    return out
-
-
-def rates_level_controller(controller: ControllerConfig, gains: dict[str, dict[str, float]],
-                           filter_omega_rad_s: float | None = None,
-                           source: str = "configs/offboard.yaml") -> ControllerConfig:
-    """The controller with the rates level's inner-loop gains (and command filter) in place of
-    its own."""
-    if filter_omega_rad_s is not None:
-        controller = dataclasses.replace(controller, asmc=dataclasses.replace(
-            controller.asmc, filter_omega_rad_s=filter_omega_rad_s))
-    if not gains:
-        return controller
-    channels = dict(controller.asmc.channels)
-    for axis, over in gains.items():
-        g = dataclasses.replace(channels[axis], **over)
-        if g.c_hat0 > g.c_hat_max:
-            raise ConfigError(source, f"offboard.rates.inner_gains.{axis}.c_hat0",
-                              f"= {g.c_hat0:g} exceeds c_hat_max = {g.c_hat_max:g}")
-        channels[axis] = g
-    asmc = dataclasses.replace(controller.asmc, channels=channels)
-    return dataclasses.replace(controller, asmc=asmc)
-
-
-def _lead_tau(lead: Section | None) -> tuple[float, float] | None:
-    """attitude_lead.time_constant_s: 'auto' (from the autopilot's parameters) or [roll, pitch]."""
-    if lead is None or lead.data.get("time_constant_s", "auto") == "auto":
-        return None
-    return tuple(lead.vector("time_constant_s", 2, 0.0, 1.0))  # type: ignore[return-value]
-
-
-# the autopilot parameters that give the attitude loop's time constant (attitude_lead.py)
-LEAD_PARAMS = {AutopilotKind.PX4: ("MC_ROLL_P", "MC_PITCH_P"),
-               AutopilotKind.ARDUPILOT: ("ATC_INPUT_TC",)}
-
-
-def lead_time_constants(autopilot: AutopilotKind, params: dict[str, float],
-                        ) -> tuple[float, float] | None:
-    """τ (roll, pitch) of the autopilot's attitude loop from its parameters, None if unknown.
-
-    PX4's attitude loop is proportional, ω_sp = P (q_sp ⊖ q): τ = 1 / MC_ROLL_P, 1 / MC_PITCH_P.
-    ArduPilot shapes an attitude target with time constant ATC_INPUT_TC and tracks the shaped
-    target with rate feed-forward: τ = ATC_INPUT_TC on both axes."""
-    if autopilot is AutopilotKind.PX4:
-        p = [params.get(n, math.nan) for n in LEAD_PARAMS[autopilot]]
-        if all(math.isfinite(v) and v > 1.0 for v in p):
-            return (1.0 / p[0], 1.0 / p[1])
-        return None
-    tc = params.get("ATC_INPUT_TC", math.nan)
-    if math.isfinite(tc) and 0.0 <= tc <= 1.0:
-        return (tc, tc)
-    return None
-
-
-# The fastest mode of a loop closed over the link may advance at most this much per sample
-# (λ T, rad). A sample-and-hold lags by ω T / 2 at frequency ω, so at the fastest loop's crossover
-# (≈ λ) this costs <= 0.25 rad (14°) of phase margin. PROJECT CHOICE: the 50 Hz default keeps
-# every loop below it (outer z 0.24, rates-level roll 0.36), as flown on real PX4 and ArduPilot.
-MAX_PHASE_PER_SAMPLE_RAD = 0.5
-
-
-@dataclass(frozen=True)
-class ControlRateNeed:
-    """The slowest sample rate the controller's gains tolerate, and the loop that sets it."""
-
-    min_rate_hz: float
-    loop: str  # e.g. "z channel" or "roll channel (rates level)"
-    fastest_rad_s: float  # λ of that loop
-
-    def explain(self) -> str:
-        return (f"{self.loop}: fastest mode {self.fastest_rad_s:g} rad/s, at most "
-                f"{MAX_PHASE_PER_SAMPLE_RAD:g} rad per sample")
-
-
-def _channel_speed(g, kind: ControllerKind) -> float:
-    """λ of one sliding channel: the gain on the error rate ė, k1 + C2 + Ĉmax/Φ (the switching
-    term's slope in its boundary layer); the benchmark's sign(s) chatters at any rate, so only its
-    linear part counts."""
-    lam = g.k1 + g.c2
-    if kind is ControllerKind.ASMC and g.boundary > 0.0:
-        lam += g.c_hat_max / g.boundary
-    return lam
-
-
-def min_control_rate_hz(controller: ControllerConfig, level: CommandLevel,
-                        offboard: OffboardConfig,
-                        kind: ControllerKind = ControllerKind.ASMC) -> ControlRateNeed:
-    """The minimum telemetry (= control) rate for the loops the companion closes over the link.
-
-    Each loop's fastest mode λ (rad/s) must move at most ``MAX_PHASE_PER_SAMPLE_RAD`` per sample,
-    so the rate is ``max λ / MAX_PHASE_PER_SAMPLE_RAD``. Outer loop (both levels): x, y, z. At the
-    `rates` level also the inner loop with the rates level's own gains and its command filter
-    (configs/offboard.yaml). The PID cascade: its velocity (and at `rates` its rate) P gains.
-    Pure math."""
-    kind = ControllerKind(kind)
-    loops: dict[str, float] = {}
-    if kind is ControllerKind.PID:
-        pid = controller.pid
-        loops["velocity loop (xy)"] = pid.vel_p_xy
-        loops["velocity loop (z)"] = pid.vel_p_z
-        if level is CommandLevel.RATES:
-            for axis, p in zip(("roll", "pitch", "yaw"), pid.rate_p):
-                loops[f"{axis} rate loop (rates level)"] = p
-    else:
-        for axis in ("x", "y", "z"):
-            loops[f"{axis} channel"] = _channel_speed(controller.asmc.channel(axis), kind)
-        if level is CommandLevel.RATES:
-            inner = rates_level_controller(controller, offboard.rates_inner_gains,
-                                           offboard.rates_filter_omega_rad_s, offboard.source)
-            for axis in ("roll", "pitch", "yaw"):
-                loops[f"{axis} channel (rates level)"] = _channel_speed(inner.asmc.channel(axis),
-                                                                        kind)
-            loops["command filter (rates level)"] = inner.asmc.filter_omega_rad_s
-    loop, lam = max(loops.items(), key=lambda kv: kv[1])
-    return ControlRateNeed(lam / MAX_PHASE_PER_SAMPLE_RAD, loop, lam)
-
-
-def plan_serial_link(url: str, offboard: OffboardConfig, need: ControlRateNeed,
-                     signed: bool = False) -> LinkPlan | None:
-    """The link budget of a serial URL (None for UDP / TCP): the telemetry rate that fits.
-    Raises LinkTooSlow (naming the baud rate and the rates) when the link cannot carry the loop."""
-    baud = serial_baud(url)
-    if baud is None:
-        return None
-    plan = plan_link(baud, offboard.session.telemetry_rate_hz, need.min_rate_hz, signed)
-    if not plan.carries_loop:
-        raise LinkTooSlow(plan.refusal(need.explain()))
-    return plan
-
-
-def _names(sec: Section, key: str) -> tuple[str, ...]:
-    """A list of MAVLink message names (upper case letters, digits, underscores)."""
-    raw = sec.data.get(key, [])
-    ok = isinstance(raw, list) and all(
-        isinstance(n, str) and n.replace("_", "").isalnum() and n.upper() == n for n in raw)
-    if not ok:
-        raise ConfigError(sec.path, sec.key(key),
-                          f"{raw!r}: allowed a list of MAVLink message names, e.g. [ATTITUDE]")
-    return tuple(raw)
 
 
 class AsmcPilot:

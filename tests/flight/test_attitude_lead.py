@@ -11,7 +11,11 @@ import pytest
 from asmc_offboard.config import load_controller
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.flight.attitude_lead import AttitudeLead
-from asmc_offboard.flight.pilot import lead_time_constants, load_offboard, rates_level_controller
+from asmc_offboard.flight.settings import (
+    lead_time_constants,
+    load_offboard,
+    rates_level_controller,
+)
 from asmc_offboard.link.modes import AutopilotKind
 
 

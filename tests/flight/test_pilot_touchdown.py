@@ -10,8 +10,9 @@ from __future__ import annotations
 import time
 
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
-from asmc_offboard.flight.pilot import AsmcPilot, load_offboard
-from asmc_offboard.flight.session import CommandLevel
+from asmc_offboard.flight.pilot import AsmcPilot
+from asmc_offboard.flight.settings import load_offboard
+from asmc_offboard.flight.types import CommandLevel
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import compile_mission

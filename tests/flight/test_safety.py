@@ -24,9 +24,10 @@ from hypothesis import strategies as st
 
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.flight.log import read_flight_log
-from asmc_offboard.flight.pilot import AsmcPilot, fly_mission, load_offboard
+from asmc_offboard.flight.pilot import AsmcPilot, fly_mission
 from asmc_offboard.flight.safety import BreachKind, check_limits, tilt_rad
-from asmc_offboard.flight.session import CommandLevel, ExitReason
+from asmc_offboard.flight.settings import load_offboard
+from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import SafetyLimits, SegmentKind, compile_mission

@@ -12,11 +12,11 @@ from fakes import FakeLink
 
 from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout
 from asmc_offboard.flight.log import COLUMNS, FlightLog, read_flight_log
-from asmc_offboard.flight.session import (
+from asmc_offboard.flight.session import OffboardSession
+from asmc_offboard.flight.types import (
     AttitudeTarget,
     CommandLevel,
     ExitReason,
-    OffboardSession,
     Phase,
     PilotOutput,
     SessionInterrupted,

@@ -15,8 +15,9 @@ from fakes import SimLink
 
 from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
-from asmc_offboard.flight.pilot import fly_mission, load_offboard
-from asmc_offboard.flight.session import CommandLevel, ExitReason
+from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.settings import load_offboard
+from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import compile_mission

@@ -11,12 +11,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from asmc_offboard.config import load_controller
 from asmc_offboard.control.asmc import ControllerKind
-from asmc_offboard.flight.pilot import (
-    load_offboard,
-    min_control_rate_hz,
-    plan_serial_link,
-)
-from asmc_offboard.flight.session import CommandLevel, OffboardSession, Phase, SessionOptions
+from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
+from asmc_offboard.flight.session import OffboardSession
+from asmc_offboard.flight.settings import load_offboard
+from asmc_offboard.flight.types import CommandLevel, Phase, SessionOptions
 from asmc_offboard.link import budget
 from asmc_offboard.link.budget import (
     LinkTooSlow,

@@ -161,13 +161,13 @@ async def test_that_implausible_samples_that_keep_coming_raise_after_hold_after_
 
 
 def test_that_the_status_line_shows_security_counters_only_when_they_matter():
-    from asmc_offboard.flight.session import _security_status
+    from asmc_offboard.flight.status import security_status
     from asmc_offboard.link.base import LinkStats
 
     quiet = LinkStats(10, 0, 0, 5, 50.0, 0.1, 0.02, 10)
-    assert _security_status(quiet) == ""
+    assert security_status(quiet) == ""
     signed = LinkStats(10, 0, 0, 5, 50.0, 0.1, 0.02, 10, rx_rejected=7, signed=True)
-    assert _security_status(signed) == " signed rej=7 spoof=0 implaus=0"
+    assert security_status(signed) == " signed rej=7 spoof=0 implaus=0"
     mavsdk = LinkStats(10, -1, -1, 5, 50.0, 0.1, 0.02, 10, rx_rejected=-1, rx_spoofed=-1,
                        rx_implausible=2)
-    assert _security_status(mavsdk) == " unsigned rej=n/a spoof=n/a implaus=2"
+    assert security_status(mavsdk) == " unsigned rej=n/a spoof=n/a implaus=2"

@@ -1,0 +1,93 @@
+"""How fast the control loop must run for the controller's gains, and the serial link's plan for it:
+`min_control_rate_hz` (refused below it, before arming) and `plan_serial_link` (the stream rate a
+baud rate carries)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from asmc_offboard.config import (
+    ControllerConfig,
+)
+from asmc_offboard.control.asmc import ControllerKind
+from asmc_offboard.flight.settings import (
+    OffboardConfig,
+    rates_level_controller,
+)
+from asmc_offboard.flight.types import CommandLevel
+from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_baud
+
+# The fastest mode of a loop closed over the link may advance at most this much per sample
+# (λ T, rad). A sample-and-hold lags by ω T / 2 at frequency ω, so at the fastest loop's crossover
+# (≈ λ) this costs <= 0.25 rad (14°) of phase margin. PROJECT CHOICE: the 50 Hz default keeps
+# every loop below it (outer z 0.24, rates-level roll 0.36), as flown on real PX4 and ArduPilot.
+MAX_PHASE_PER_SAMPLE_RAD = 0.5
+
+
+@dataclass(frozen=True)
+class ControlRateNeed:
+    """The slowest sample rate the controller's gains tolerate, and the loop that sets it."""
+
+    min_rate_hz: float
+    loop: str  # e.g. "z channel" or "roll channel (rates level)"
+    fastest_rad_s: float  # λ of that loop
+
+    def explain(self) -> str:
+        return (f"{self.loop}: fastest mode {self.fastest_rad_s:g} rad/s, at most "
+                f"{MAX_PHASE_PER_SAMPLE_RAD:g} rad per sample")
+
+
+def _channel_speed(g, kind: ControllerKind) -> float:
+    """λ of one sliding channel: the gain on the error rate ė, k1 + C2 + Ĉmax/Φ (the switching
+    term's slope in its boundary layer); the benchmark's sign(s) chatters at any rate, so only its
+    linear part counts."""
+    lam = g.k1 + g.c2
+    if kind is ControllerKind.ASMC and g.boundary > 0.0:
+        lam += g.c_hat_max / g.boundary
+    return lam
+
+
+def min_control_rate_hz(controller: ControllerConfig, level: CommandLevel,
+                        offboard: OffboardConfig,
+                        kind: ControllerKind = ControllerKind.ASMC) -> ControlRateNeed:
+    """The minimum telemetry (= control) rate for the loops the companion closes over the link.
+
+    Each loop's fastest mode λ (rad/s) must move at most ``MAX_PHASE_PER_SAMPLE_RAD`` per sample,
+    so the rate is ``max λ / MAX_PHASE_PER_SAMPLE_RAD``. Outer loop (both levels): x, y, z. At the
+    `rates` level also the inner loop with the rates level's own gains and its command filter
+    (configs/offboard.yaml). The PID cascade: its velocity (and at `rates` its rate) P gains.
+    Pure math."""
+    kind = ControllerKind(kind)
+    loops: dict[str, float] = {}
+    if kind is ControllerKind.PID:
+        pid = controller.pid
+        loops["velocity loop (xy)"] = pid.vel_p_xy
+        loops["velocity loop (z)"] = pid.vel_p_z
+        if level is CommandLevel.RATES:
+            for axis, p in zip(("roll", "pitch", "yaw"), pid.rate_p):
+                loops[f"{axis} rate loop (rates level)"] = p
+    else:
+        for axis in ("x", "y", "z"):
+            loops[f"{axis} channel"] = _channel_speed(controller.asmc.channel(axis), kind)
+        if level is CommandLevel.RATES:
+            inner = rates_level_controller(controller, offboard.rates_inner_gains,
+                                           offboard.rates_filter_omega_rad_s, offboard.source)
+            for axis in ("roll", "pitch", "yaw"):
+                loops[f"{axis} channel (rates level)"] = _channel_speed(inner.asmc.channel(axis),
+                                                                        kind)
+            loops["command filter (rates level)"] = inner.asmc.filter_omega_rad_s
+    loop, lam = max(loops.items(), key=lambda kv: kv[1])
+    return ControlRateNeed(lam / MAX_PHASE_PER_SAMPLE_RAD, loop, lam)
+
+
+def plan_serial_link(url: str, offboard: OffboardConfig, need: ControlRateNeed,
+                     signed: bool = False) -> LinkPlan | None:
+    """The link budget of a serial URL (None for UDP / TCP): the telemetry rate that fits.
+    Raises LinkTooSlow (naming the baud rate and the rates) when the link cannot carry the loop."""
+    baud = serial_baud(url)
+    if baud is None:
+        return None
+    plan = plan_link(baud, offboard.session.telemetry_rate_hz, need.min_rate_hz, signed)
+    if not plan.carries_loop:
+        raise LinkTooSlow(plan.refusal(need.explain()))
+    return plan

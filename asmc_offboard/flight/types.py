@@ -1,0 +1,137 @@
+"""What the session, the pilot and their callers exchange: command levels, the setpoint sent each
+cycle (`AttitudeTarget`), the `Pilot` protocol and its output, the session's options, phases,
+exit reasons (with the mode each hands the vehicle back in) and result."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from asmc_offboard.errors import (
+    AsmcError,
+)
+from asmc_offboard.link.base import Telemetry
+from asmc_offboard.link.modes import FlightMode
+
+
+class Phase(enum.Enum):
+    IDLE = "idle"
+    PREFLIGHT = "preflight"
+    STREAMING = "streaming"
+    ENGAGING = "engaging"
+    ARMING = "arming"
+    FLYING = "flying"
+    HANDING_BACK = "handing_back"
+    DONE = "done"
+
+
+class SessionInterrupted(AsmcError):
+    """Ctrl-C / SIGTERM arrived before the flight began: nothing more is asked of the vehicle
+    (no mode change, no arming); the session hands back and closes its log."""
+
+
+class ExitReason(enum.Enum):
+    FINISHED = "finished"
+    INTERRUPTED = "interrupted"  # Ctrl-C / SIGTERM
+    SAFETY_BREACH = "safety_breach"
+    STALE_TELEMETRY = "stale_telemetry"  # heartbeat still fresh, position/attitude not
+    LINK_LOST = "link_lost"  # nothing at all from the vehicle
+    ERROR = "error"  # an exception in the flight code or a rejected command
+
+
+class CommandLevel(enum.Enum):
+    ATTITUDE = "attitude"  # quaternion + thrust (the autopilot's attitude loop)
+    RATES = "rates"  # body rates + thrust (the autopilot's rate loop)
+
+
+# What the vehicle is handed back in, by exit reason. After a link loss the request is sent
+# best-effort (it may never arrive); the autopilot's own offboard-loss failsafe is the backstop.
+HANDBACK: dict[ExitReason, FlightMode] = {
+    ExitReason.FINISHED: FlightMode.LAND,
+    ExitReason.INTERRUPTED: FlightMode.LAND,
+    ExitReason.SAFETY_BREACH: FlightMode.HOLD,
+    ExitReason.STALE_TELEMETRY: FlightMode.HOLD,
+    ExitReason.LINK_LOST: FlightMode.LAND,
+    ExitReason.ERROR: FlightMode.LAND,
+}
+
+
+@dataclass(frozen=True)
+class AttitudeTarget:
+    """One SET_ATTITUDE_TARGET: attitude (w, x, y, z of FLU in ENU) or FLU body rates, + thrust."""
+
+    level: CommandLevel
+    thrust_norm: float
+    q_enu_flu: tuple[float, float, float, float] | None = None
+    rates_flu_rad_s: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        rates = self.level is CommandLevel.RATES
+        if (self.rates_flu_rad_s if rates else self.q_enu_flu) is None:
+            field_name = "rates_flu_rad_s" if rates else "q_enu_flu"
+            raise ValueError(f"a {self.level.value} setpoint needs its {field_name}")
+
+
+@dataclass(frozen=True)
+class PilotOutput:
+    """What the pilot returns each cycle: the setpoint and how the flight stands."""
+
+    setpoint: AttitudeTarget
+    finished: bool = False
+    breach: str | None = None  # a safety-limit message: ends offboard into hold
+    pos_err_m: float = math.nan  # for the status line
+    land_handover: bool = False  # the land segment reached its handover altitude
+
+
+class Pilot(Protocol):
+    """The controller the session flies: one call per fresh telemetry sample."""
+
+    def begin(self, tel: Telemetry, hover_thrust_norm: float) -> None:
+        """Called once when armed, with the sample that defines the mission origin."""
+
+    def step(self, tel: Telemetry, link_age_s: float) -> PilotOutput:
+        """Compute this cycle's setpoint from the sample (dt from its time_boot_s)."""
+
+
+@dataclass(frozen=True)
+class SessionOptions:
+    """Timing and behaviour of a session (from configs/offboard.yaml, see offboard.py)."""
+
+    level: CommandLevel = CommandLevel.ATTITUDE
+    telemetry_rate_hz: float = 100.0
+    # streams this link does not need, turned off to save the companion's CPU (the autopilot's
+    # other links, e.g. a GCS's, keep their own rates); best-effort
+    streams_off: tuple[str, ...] = ("ATTITUDE", "ODOMETRY", "ATTITUDE_TARGET",
+                                    "GLOBAL_POSITION_INT")
+    stream_before_s: float = 1.2  # vehicle time of idle setpoints before asking for the mode
+    ready_timeout_s: float = 60.0  # wall time to wait for the first position + attitude sample
+    stale_after_s: float = 0.5  # wall time without a fresh sample that ends the flight
+    command_timeout_s: float = 3.0
+    arm_timeout_s: float = 20.0  # wall time to keep retrying a temporarily rejected arm
+    land_timeout_s: float = 30.0  # wall time to wait for disarm after handing back into LAND
+    idle_thrust_norm: float = 0.0
+    set_guid_options: bool = False  # ArduPilot: allowed to set GUID_OPTIONS bit 3 ourselves
+    # autopilot parameters the pilot models the autopilot's loops with (read in preflight,
+    # best-effort: one that cannot be read is a note and the pilot falls back to its default)
+    pilot_params: tuple[str, ...] = ()
+    status_period_s: float = 0.5  # wall time between status lines; <= 0 disables them
+    # the sample rate measured while streaming before arming (vehicle clock) must reach this, or
+    # the session refuses to arm (LinkTooSlow); 0 disables the check (offboard.min_control_rate_hz)
+    min_telemetry_rate_hz: float = 0.0
+
+
+@dataclass
+class SessionResult:
+    """How a session ended (mutable while it runs; read after the ``async with``)."""
+
+    reason: ExitReason | None = None
+    detail: str = ""
+    handback_mode: FlightMode | None = None
+    handback_ok: bool = False
+    cycles: int = 0
+    detect_latency_s: float = math.nan  # link loss: wall time from last sample to detection
+    phases: list[Phase] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # non-fatal problems (stream stop, hand-back)
+    streams_kept: list[str] = field(default_factory=list)  # streams_off the autopilot declined
