@@ -1,4 +1,4 @@
-"""The project's exception hierarchy (STYLE §9)."""
+"""The project's exception hierarchy (docs/architecture.md)."""
 
 from __future__ import annotations
 

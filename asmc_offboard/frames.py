@@ -1,4 +1,4 @@
-"""The one place that converts between the inside frames and the wire frames (SPEC §1).
+"""The one place that converts between the inside frames and the wire frames (docs/frames.md).
 
 Inside the package: world ENU (x east, y north, z up), body FLU (x forward, y left, z up),
 Z-Y-X Euler angles (roll φ, pitch θ, yaw ψ) of the body in the world, quaternions (w, x, y, z)

@@ -2,9 +2,9 @@
 # with every other value as in controller.yaml: `--config configs/controller_paper.yaml` flies it.
 # On real PX4 SIH it ratchets the outer Ĉ to its cap and ends in a tilt breach (README, real autopilots).
 # Controller parameters. The paper's Tables 3-4 were lost: every gain below is the PROPOSED set of
-# SPEC §3 ("stable on all three scenarios in an independent check") unless marked otherwise.
+# docs/control-law.md ("stable on all three scenarios in an independent check") unless marked otherwise.
 # Channels x, y, z form the outer (position) loop, roll, pitch, yaw the inner (attitude) loop.
-# Units: k1 [1/s], k2 [1/s^2], c2 [1/s], gamma [s * (unit of s)^-1 ... see SPEC], c_hat [m/s^2 or rad/s^2],
+# Units: k1 [1/s], k2 [1/s^2], c2 [1/s], gamma [s * (unit of s)^-1 ... see docs/control-law.md], c_hat [m/s^2 or rad/s^2],
 # gamma_max [m/s^2 outer, rad/s^2 inner], boundary Φ [unit of s].
 asmc:
   q_sign: 1                  # +1: Baek et al. reading of Eq. 26-28 (default); -1: the seed's printed sign
@@ -16,7 +16,7 @@ asmc:
     roll:  {k1: 16.0, k2: 64.0, c2: 15.0, gamma: 0.05, c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 10.0, phi_down: 5.0, c_hat_max: 20.0, gamma_max: 50.0, boundary: 1.0, c1: 2.0}
     pitch: {k1: 16.0, k2: 64.0, c2: 15.0, gamma: 0.05, c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 10.0, phi_down: 5.0, c_hat_max: 20.0, gamma_max: 50.0, boundary: 1.0, c1: 2.0}
     yaw:   {k1: 16.0, k2: 64.0, c2: 15.0, gamma: 0.05, c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 10.0, phi_down: 5.0, c_hat_max: 20.0, gamma_max: 50.0, boundary: 1.0, c1: 0.5}
-  converter:                 # PROPOSED limits (SPEC §3)
+  converter:                 # PROPOSED limits (docs/control-law.md)
     acc_xy_max_m_s2: 6.0     # |ux|, |uy|
     acc_z_min_m_s2: -6.0     # uz lower bound (keeps uz + g > 0)
     acc_z_max_m_s2: 8.0

@@ -1,4 +1,4 @@
-# The paper's Section V scenarios (SPEC §4). The figures were lost: the profiles are PROPOSED.
+# The paper's Section V scenarios (docs/model.md#scenarios). The figures were lost: the profiles are PROPOSED.
 # mass: piecewise-linear plant mass; disturbance: per axis mu(t) = amp*sin(omega*t + phase) + offset
 # + step*[t >= t_step], in m/s^2 (x, y, z) and rad/s^2 (roll, pitch, yaw).
 physics_dt_s: 0.001

@@ -1,4 +1,4 @@
-# Bouabdallah's OS4 quadrotor (SPEC §2; the same authors' IJSSIS 13(1), 2020).
+# Bouabdallah's OS4 quadrotor (docs/model.md; the same authors' IJSSIS 13(1), 2020).
 # Every value carries its unit in the key name or the comment.
 vehicle:
   name: OS4

@@ -2,7 +2,7 @@
 """Mutation check of the safety code: does a test fail when a safety decision is broken?
 
 Each mutation flips one comparison (or drops one call) in asmc_offboard/flight/safety.py, the pilot's use
-of it (offboard.py) or the session's hand-back / stale-telemetry / link-loss decisions
+of it (flight/pilot.py) or the session's hand-back / stale-telemetry / link-loss decisions
 (session.py), one at a time, and runs the tests that cover that code. A mutation is *killed* when
 at least one of them fails (or times out). Every mutation must be killed.
 
@@ -97,7 +97,7 @@ MUTATIONS: list[Mutation] = [
        "if airborne and z <= limits.min_altitude_m:", "minimum altitude: < becomes <="),
     _m("minalt-flipped", S, "if airborne and z < limits.min_altitude_m:",
        "if airborne and z > limits.min_altitude_m:", "minimum altitude: < becomes >"),
-    # ---- offboard.py: how the pilot feeds the limits
+    # ---- flight/pilot.py: how the pilot feeds the limits
     _m("pilot-airborne-always", OB,
        "airborne = seg.kind not in (SegmentKind.TAKEOFF, SegmentKind.LAND)", "airborne = True",
        "min-altitude applied in takeoff and land too"),

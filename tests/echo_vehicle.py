@@ -1,7 +1,7 @@
 """A minimal scripted MAVLink vehicle for link-layer tests and the link benchmark.
 
 Not a simulator (that is `sitl_mock`): it holds a fixed pose, answers the protocol the way
-SPEC §6 says PX4 / ArduPilot do, and measures what it receives. Run it in its own process:
+docs/mavlink.md says PX4 / ArduPilot do, and measures what it receives. Run it in its own process:
 
     python tests/echo_vehicle.py --autopilot px4 --connect udpout:127.0.0.1:PORT
 
@@ -239,7 +239,7 @@ class EchoVehicle:
         elif cmd == mavlink2.MAV_CMD_DO_SET_MODE:
             if self.kind is AutopilotKind.PX4:
                 self.custom_mode = px4_custom_mode(int(msg.param2), int(msg.param3))
-                self.ack(cmd, result, msg)  # PX4 acks DO_SET_MODE twice (SPEC §6)
+                self.ack(cmd, result, msg)  # PX4 acks DO_SET_MODE twice (docs/mavlink.md)
             else:
                 self.custom_mode = int(msg.param2)
         elif cmd == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:

@@ -1,7 +1,7 @@
 """The `asmc-offboard` command line: one sub-command per module in this package.
 
 Each sub-command module exposes `register(subparsers)`, which adds its parser and sets
-`func(args) -> int` as the handler. The table below is explicit on purpose (STYLE §7).
+`func(args) -> int` as the handler. The table below is explicit on purpose (docs/architecture.md).
 """
 
 from __future__ import annotations

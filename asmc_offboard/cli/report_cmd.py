@@ -1,7 +1,7 @@
 """`asmc-offboard report LOG`: the `simulate` metrics and figures for a flown log directory.
 
 Reads ``flight.csv`` (+ ``meta.json``) written by ``fly``, turns it into the simulator's flight
-series (t, state, reference, controls, adaptive gains), computes the SPEC §5 metrics with the same
+series (t, state, reference, controls, adaptive gains), computes the metrics of docs/model.md with the same
 code as ``simulate`` (``report_data.flight_metrics``) and writes the same figures
 (``plots.plot_all``), plus the steady-state RMSE per trajectory segment.
 

@@ -18,7 +18,7 @@ from asmc_offboard.sim.simulate import ControllerKind, run_scenario
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="fly scenario A, B or C in simulation (metrics + figures)",
                        description="Fly one of the paper's scenarios with one or more controllers; "
-                                   "print the SPEC §5 metrics, write metrics.json and figures.")
+                                   "print the metrics of docs/model.md, write metrics.json and figures.")
     p.add_argument("--scenario", choices=SCENARIO_NAMES, required=True)
     p.add_argument("--controller", nargs="+", default=["asmc", "benchmark"],
                    choices=[k.value for k in ControllerKind], help="controllers to fly (default: asmc benchmark)")

@@ -1,7 +1,7 @@
 """Parameters as data: YAML files under `configs/`, loaded once into validated frozen dataclasses.
 
 Every loader checks each key's presence, type and range and raises `ConfigError` naming the file,
-the dotted key and what is allowed (STYLE §5). No gains live in code.
+the dotted key and what is allowed (docs/architecture.md). No gains live in code.
 """
 
 from __future__ import annotations
@@ -194,7 +194,7 @@ CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 @dataclass(frozen=True)
 class ChannelGains:
-    """One integral sliding-surface channel (SPEC §3). Units follow the channel's variable."""
+    """One integral sliding-surface channel (docs/control-law.md). Units follow the channel's variable."""
 
     k1: float          # [1/s]   s = ė + k1 e + k2 ∫e
     k2: float          # [1/s^2]

@@ -131,7 +131,7 @@ class OuterAsmc:
 
 
 class InnerAsmc:
-    """The attitude loop: command filter + three sliding channels → torques (SPEC §3, inner), or
+    """The attitude loop: command filter + three sliding channels → torques (docs/control-law.md, inner), or
     the benchmark's sign(s) channels, or the PID cascade's attitude P → rate PID (`kind`)."""
 
     def __init__(self, controller: ControllerConfig, nominal: VehicleParams,

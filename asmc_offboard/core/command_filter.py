@@ -1,4 +1,4 @@
-"""Second-order command filter giving φd, θd, ψd their first and second derivatives (SPEC §3).
+"""Second-order command filter giving φd, θd, ψd their first and second derivatives (docs/control-law.md).
 
     ẍf = ωf² (x_cmd − xf) − 2 ζ ωf ẋf
 

@@ -1,4 +1,4 @@
-"""The converter of Eq. 30-32 (corrected, SPEC §3): virtual accelerations → u1, φd, θd.
+"""The converter of Eq. 30-32 (corrected, docs/control-law.md): virtual accelerations → u1, φd, θd.
 
 Given the outer loop's acceleration command (ux, uy, uz) [m/s²] in ENU and the yaw ψ:
 
@@ -30,7 +30,7 @@ def clip_acceleration(ux, uy, uz, uxy_max, uz_min, uz_max):
 def convert(ux, uy, uz, psi, m0, g, tilt_max):
     """(u1 [N], φd [rad], θd [rad], tilt_saturated) for the acceleration command (ux, uy, uz)."""
     az = uz + g
-    if az < 1e-3:          # SPEC: keep uz + g > 0 (the limits already do; this guards misuse)
+    if az < 1e-3:          # docs/control-law.md: keep uz + g > 0 (the limits already do; this guards misuse)
         az = 1e-3
     u1 = m0 * math.sqrt(ux * ux + uy * uy + az * az)
     sin_phi = m0 * (ux * math.sin(psi) - uy * math.cos(psi)) / u1

@@ -1,4 +1,4 @@
-"""The quadcopter model of Eq. 8-10 (SPEC §2): rotor mixing, Euler-angle rigid body, RK4.
+"""The quadcopter model of Eq. 8-10 (docs/model.md): rotor mixing, Euler-angle rigid body, RK4.
 
 World ENU (z up), body FLU, Z-Y-X Euler angles (φ roll, θ pitch, ψ yaw). The state holds Euler
 angles and Euler-angle rates, as Eq. 8 does. Inputs are the collective thrust u1 [N] and the

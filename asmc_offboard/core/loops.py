@@ -148,7 +148,7 @@ def filtered_attitude(cs, cp, phi_d, theta_d, psi_d, first, dt, att):
 
 @njit(cache=True)
 def asmc_inner(cs, cp, chp, xm, att, benchmark, first, dt):
-    """Attitude loop (SPEC §3, inner): torques (u2, u3, u4) [N m] tracking att = (η_d, η̇_d, η̈_d)."""
+    """Attitude loop (docs/control-law.md, inner): torques (u2, u3, u4) [N m] tracking att = (η_d, η̇_d, η̈_d)."""
     ix, iy, iz, jr = cp[CP_IX], cp[CP_IY], cp[CP_IZ], cp[CP_JR]
     a1 = (iy - iz) / ix
     a2 = jr / ix

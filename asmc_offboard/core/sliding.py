@@ -1,4 +1,4 @@
-"""One scalar integral sliding-surface channel, shared by every axis (SPEC §3).
+"""One scalar integral sliding-surface channel, shared by every axis (docs/control-law.md).
 
     s = ė + k1 e + k2 ∫e
     U = −Γ̂ − Ĉ tanh(s / Φ) − C2 s              (ASMC)
@@ -48,8 +48,8 @@ from asmc_offboard.core.layout import (
     CS_ADAPT,
 )
 
-C_HAT_RATE_LIMIT = 50.0   # SPEC §3: |dĈ/dt| is clipped to 50 per second
-SIGMA_FLOOR = 1e-3        # SPEC §3: σ = max(|s|, 1e-3)
+C_HAT_RATE_LIMIT = 50.0   # docs/control-law.md: |dĈ/dt| is clipped to 50 per second
+SIGMA_FLOOR = 1e-3        # docs/control-law.md: σ = max(|s|, 1e-3)
 NOISE_AVG_S = 2.0         # averaging time of the mean square of s − s_f (noise-robust law)
 
 

@@ -1,10 +1,10 @@
 """The `rates` command level: inner-ASMC torque -> body-rate setpoint for the autopilot's rate loop.
 
-PX4 >= 1.14 accepts nothing below body rates + thrust over MAVLink (SPEC §6), so at the `rates`
+PX4 >= 1.14 accepts nothing below body rates + thrust over MAVLink (docs/mavlink.md), so at the `rates`
 level the companion runs both ASMC loops and turns the inner loop's torque command into a rate
 setpoint. The conversion has two steps:
 
-1. Torque -> Euler-angle acceleration, by the model the inner ASMC was designed on (SPEC §2):
+1. Torque -> Euler-angle acceleration, by the model the inner ASMC was designed on (docs/model.md):
 
        φ̈* = a1 θ̇ψ̇ + u2/Ix      θ̈* = a3 φ̇ψ̇ + u3/Iy      ψ̈* = a5 φ̇θ̇ + u4/Iz
 

@@ -1,4 +1,4 @@
-"""The offboard session: safety wrapped around a flight as an async context manager (STYLE §11).
+"""The offboard session: safety wrapped around a flight as an async context manager (docs/architecture.md).
 
     session = OffboardSession(link, options, log)
     async with session:                 # preflight, stream setpoints, OFFBOARD/GUIDED, arm
@@ -293,7 +293,7 @@ class OffboardSession:
         streamed, stop = asyncio.Event(), asyncio.Event()
         stream = asyncio.create_task(self._keepalive(idle, stop, streamed, opt.stream_before_s))
         try:
-            # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (SPEC §6)
+            # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (docs/mavlink.md)
             wall = opt.ready_timeout_s + 3.0 * opt.stream_before_s
             give_up = time.monotonic() + wall
             waiter = asyncio.ensure_future(streamed.wait())
@@ -354,7 +354,7 @@ class OffboardSession:
                 self._armed_by_us = True
                 return
             except CommandRejected as exc:
-                # PX4 answers TEMPORARILY_REJECTED until the stream is ~1 s old (SPEC §6)
+                # PX4 answers TEMPORARILY_REJECTED until the stream is ~1 s old (docs/mavlink.md)
                 if time.monotonic() > deadline:
                     raise CommandRejected(f"arming refused until the {self.options.arm_timeout_s:g}"
                                           f" s timeout: {exc}") from exc

@@ -1,4 +1,4 @@
-"""Collective force [N] -> normalised thrust [0..1] for SET_ATTITUDE_TARGET (SPEC §6).
+"""Collective force [N] -> normalised thrust [0..1] for SET_ATTITUDE_TARGET (docs/mavlink.md).
 
 Both autopilots (PX4 always, ArduPilot with GUID_OPTIONS bit 3) read the thrust field as raw
 collective thrust, 0 = none, 1 = full, and hover at their hover-thrust parameter (`MPC_THR_HOVER`,
@@ -16,7 +16,7 @@ vertical force equals what the z channel asked for during attitude transients; a
 (measured = desired tilt) it equals u1. The divisor is floored at cos(tilt_comp_max_rad).
 
 Saturation clips thrust_norm to [thrust_min_norm, thrust_max_norm] and reports which side was hit,
-so the control loop can freeze the outer loop's integrators (anti-windup, see offboard.py).
+so the control loop can freeze the outer loop's integrators (anti-windup, see pilot.py).
 """
 
 from __future__ import annotations

@@ -97,7 +97,7 @@ class Pilot(Protocol):
 
 @dataclass(frozen=True)
 class SessionOptions:
-    """Timing and behaviour of a session (from configs/offboard.yaml, see offboard.py)."""
+    """Timing and behaviour of a session (from configs/offboard.yaml, see settings.py)."""
 
     level: CommandLevel = CommandLevel.ATTITUDE
     telemetry_rate_hz: float = 100.0

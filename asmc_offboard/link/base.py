@@ -1,4 +1,4 @@
-"""The one link interface between the offboard controller and an autopilot (STYLE §6-8).
+"""The one link interface between the offboard controller and an autopilot (docs/architecture.md).
 
 Use::
 
@@ -47,7 +47,7 @@ from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
 DEFAULT_URL = "udpin:0.0.0.0:14540"
 DEFAULT_CONNECT_TIMEOUT_S = 10.0
 DEFAULT_COMMAND_TIMEOUT_S = 3.0
-COMPANION_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER (SPEC §6)
+COMPANION_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER (docs/mavlink.md)
 COMPANION_HEARTBEAT_PERIOD_S = 1.0
 
 # backend name -> module defining `open_link(url, **options) -> Link` (awaitable)

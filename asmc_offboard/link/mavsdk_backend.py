@@ -1,6 +1,6 @@
 """MAVSDK-Python (>= 4, native core) backend of `Link`: ``pip install asmc-offboard[mavsdk]``.
 
-How it maps the interface onto MAVSDK (SPEC §6):
+How it maps the interface onto MAVSDK (docs/mavlink.md):
 
 * Connection: ``Mavsdk(Configuration.create_manual(sysid, 191, True))`` +
   ``add_any_connection(url)`` + ``first_autopilot(timeout_s)``; the autopilot kind comes from
@@ -19,7 +19,7 @@ How it maps the interface onto MAVSDK (SPEC §6):
   ``Offboard.stop()`` (the vehicle goes to Hold) and counts ``watchdog_trips``.
 
 Known limits: MAVSDK's core sends its own HEARTBEAT (type GENERIC, component 191) that this
-backend cannot pause; the SPEC companion HEARTBEAT (ONBOARD_CONTROLLER) is sent in addition,
+backend cannot pause; the companion HEARTBEAT of docs/mavlink.md (ONBOARD_CONTROLLER) is sent in addition,
 only while healthy. MAVSDK does not expose parse errors, so ``LinkStats.rx_bad`` and
 ``rx_lost`` are -1. The .tlog holds the received messages re-encoded by pymavlink (their
 sequence numbers renumbered) and the commands/heartbeats this backend sent; setpoints that

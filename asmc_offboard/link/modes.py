@@ -1,4 +1,4 @@
-"""Autopilot kinds, generic flight modes and their per-autopilot wire encodings (SPEC §6).
+"""Autopilot kinds, generic flight modes and their per-autopilot wire encodings (docs/mavlink.md).
 
 PX4 encodes a mode as (main, sub): ``MAV_CMD_DO_SET_MODE`` takes param1 =
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 = main, param3 = sub, and HEARTBEAT reports
@@ -175,6 +175,6 @@ def decode_mode(autopilot: AutopilotKind | None, custom_mode: int) -> FlightMode
 def offboard_mode(autopilot: AutopilotKind) -> FlightMode:
     """The mode in which this autopilot follows SET_ATTITUDE_TARGET with a local position.
 
-    PX4: OFFBOARD. ArduPilot: GUIDED (GUIDED_NOGPS has no LOCAL_POSITION_NED, SPEC §6).
+    PX4: OFFBOARD. ArduPilot: GUIDED (GUIDED_NOGPS has no LOCAL_POSITION_NED, docs/mavlink.md).
     """
     return FlightMode.OFFBOARD if autopilot is AutopilotKind.PX4 else FlightMode.GUIDED

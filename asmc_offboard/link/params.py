@@ -3,7 +3,7 @@
 PARAM_VALUE.param_value is always a float32 field. ArduPilot casts integers to float
 (the integer 8 travels as 8.0). PX4 declares MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE:
 the integer's little-endian bytes are copied into the float's four bytes, so the integer 1
-reads as 1.4e-45 (SPEC §6). Decode by ``param_type``; never guess from the value.
+reads as 1.4e-45 (docs/mavlink.md). Decode by ``param_type``; never guess from the value.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Tracking, effort and chattering metrics of SPEC §5, from time series (no I/O).
+"""Tracking, effort and chattering metrics of docs/model.md#metrics, from time series (no I/O).
 
 Inputs are uniformly sampled series: t [s] (n,), position error e (n, 3) [m], control u (n, k).
 The steady-state window is t ≥ steady_state_from_s.

@@ -1,7 +1,7 @@
 """Plant profiles: the true (time-varying) mass and the disturbance accelerations μ(t).
 
 A `PlantProfile` is what the controller does not know: payload carried and discharged, wind-like
-sinusoids and steps (SPEC §4). It packs into the compiled simulator's profile vector.
+sinusoids and steps (docs/model.md#scenarios). It packs into the compiled simulator's profile vector.
 """
 
 from __future__ import annotations

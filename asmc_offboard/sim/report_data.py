@@ -8,7 +8,7 @@ from asmc_offboard.sim import metrics
 
 
 def flight_metrics(flight, steady_state_from_s: float, step_response: bool = False) -> metrics.Metrics:
-    """SPEC §5 metrics of a flight with SimResult attributes (t_s, state, ref, u, dt_s)."""
+    """metrics (docs/model.md) of a flight with SimResult attributes (t_s, state, ref, u, dt_s)."""
     pos = flight.state[:, 0:3]
     ref = flight.ref[:, 0:3]
     kwargs = {}

@@ -1,4 +1,4 @@
-"""The paper's three scenarios (SPEC §4), loaded from `configs/scenarios.yaml`."""
+"""The paper's three scenarios (docs/model.md#scenarios), loaded from `configs/scenarios.yaml`."""
 
 from __future__ import annotations
 

@@ -29,7 +29,7 @@ def test_that_mixer_inverse_recovers_rotor_speeds(w):
 
 
 def test_that_hover_rotor_speed_matches_spec():
-    assert V.hover_omega_rad_s == pytest.approx(226.0, abs=1.5)   # SPEC §2: ≈ 226 rad/s
+    assert V.hover_omega_rad_s == pytest.approx(226.0, abs=1.5)   # docs/model.md: ≈ 226 rad/s
 
 
 @settings(max_examples=200, deadline=None)

@@ -1,4 +1,4 @@
-"""The attitude lead (attitude_lead.py) and the rates level's gain overrides (offboard.py)."""
+"""The attitude lead (attitude_lead.py) and the rates level's gain overrides (flight/settings.py)."""
 
 from __future__ import annotations
 

@@ -11,10 +11,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-# the modules `asmc-offboard fly` runs on, and the fly command's own parser
+# the flight package (every module of it), the link it flies on, and the fly command's parser
 FLIGHT_IMPORTS = """
-import asmc_offboard.flight.pilot, asmc_offboard.flight.session, asmc_offboard.link.pymavlink_backend
-import asmc_offboard.cli.fly_cmd
+import importlib, pkgutil
+import asmc_offboard.flight
+for mod in pkgutil.iter_modules(asmc_offboard.flight.__path__, "asmc_offboard.flight."):
+    importlib.import_module(mod.name)
+import asmc_offboard.link.pymavlink_backend, asmc_offboard.cli.fly_cmd
 from asmc_offboard.cli import _command, build_parser
 build_parser(_command(["fly", "hover"]))
 """

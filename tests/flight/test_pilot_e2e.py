@@ -124,7 +124,7 @@ OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
 # running alongside), min-max [m]: px4 attitude 0.00125-0.00136, px4 rates 0.00319-0.00338,
 # ardupilot attitude 0.00129-0.00137, ardupilot rates 0.00314-0.00329, px4 benchmark
 # 0.00212-0.00276, px4 pid 0.00452-0.00501, scenario C px4 0.03747-0.03756, ardupilot
-# 0.03966-0.03973. Bounds: 3x the largest of the 10 (C: the SPEC's 10 cm, tighter than 3x).
+# 0.03966-0.03973. Bounds: 3x the largest of the 10 (C: the 10 cm acceptance bound, tighter than 3x).
 RMSE_BOUND_M = {CommandLevel.ATTITUDE: 3 * 0.00137, CommandLevel.RATES: 3 * 0.00338}
 BASELINE_BOUND_M = {ControllerKind.BENCHMARK: 3 * 0.00276, ControllerKind.PID: 3 * 0.00501}
 SCENARIO_C_BOUND_M = min(0.10, 3 * 0.03973)

@@ -1,4 +1,4 @@
-"""Touchdown in the land segment hands over to the autopilot's LAND at once (offboard.py).
+"""Touchdown in the land segment hands over to the autopilot's LAND at once (flight/pilot.py).
 
 Seen on real PX4 SIH: the estimate's altitude drifted +0.27 m over a flight, the vehicle sat on
 the ground 0.12 m above the still-descending reference, and the horizontal channels wound up

@@ -82,7 +82,7 @@ async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autop
             if autopilot == "ardupilot":
                 assert await link.set_param("GUID_OPTIONS", 8) == 8
             t0 = time.monotonic()
-            while time.monotonic() - t0 < 1.2:  # stream before asking for offboard (SPEC §6)
+            while time.monotonic() - t0 < 1.2:  # stream before asking for offboard (docs/mavlink.md)
                 await link.send_attitude_target((1.0, 0.0, 0.0, 0.0), 0.2)
                 await asyncio.sleep(0.02)
             await keep_streaming(link, link.set_mode(offboard_mode(link.autopilot)))

@@ -98,7 +98,7 @@ def test_that_modes_an_autopilot_lacks_are_refused_by_name():
 
 
 def test_that_px4_integers_are_decoded_bytewise():
-    # the integer 1 arrives as the float 1.4e-45 (SPEC §6)
+    # the integer 1 arrives as the float 1.4e-45 (docs/mavlink.md)
     assert decode_param_value(1.401298464324817e-45, 6, PX4) == 1
     assert decode_param_value(struct.pack("<i", -7), 6, PX4) == -7
     assert decode_param_value(struct.pack("<i", 10040), 6, PX4) == 10040

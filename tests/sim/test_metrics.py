@@ -1,4 +1,4 @@
-"""SPEC §5 metrics against known answers."""
+"""metrics (docs/model.md) against known answers."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Scenario regressions (ideal actuators, proposed gains, steady state t ≥ 10 s): SPEC §4 bounds."""
+"""Scenario regressions (docs/model.md#scenarios; ideal actuators, proposed gains, steady state t ≥ 10 s)."""
 
 from __future__ import annotations
 
@@ -30,8 +30,8 @@ def flights():
 
 # Measured on 2026-12-15 with the default configs (deterministic: fixed step, no noise):
 # A: ss RMSE 0.000206 m, overshoot 0.0 / 0.0 / 0.0 %, 2 % settling 5.97 / 5.97 / 2.908 s;
-# B: ss RMSE 0.000603 m; C: ss RMSE 0.03802 m. Bounds: 3x these (SPEC §4's 10 % / 8 s / 5 cm are
-# kept where they are tighter).
+# B: ss RMSE 0.000603 m; C: ss RMSE 0.03802 m. Bounds: 3x these (the acceptance bounds 10 % / 8 s / 5 cm
+# are kept where they are tighter).
 MEASURED_SS_RMSE_M = {"A": 0.000206, "B": 0.000603, "C": 0.03802}
 MEASURED_SETTLING_S = {"x": 5.97, "y": 5.97, "z": 2.908}
 
