@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 from types import ModuleType
+from typing import Any
 
 from asmc_offboard.errors import AsmcError
 
@@ -32,3 +33,11 @@ def optional(module: str, purpose: str, alternative: str = "") -> ModuleType:
         hint = f", or {alternative}" if alternative else ""
         raise MissingExtra(f"{purpose} needs {package}, which is not installed: "
                            f"pip install 'asmc-offboard[{extra}]'{hint}") from None
+
+
+def draw(skip: bool, module: str, function: str, *args: Any, flag: str = "--no-plots") -> Any:
+    """The figures of `module.function(*args)` (a module of the `plots` extra), or [] when the
+    command was told not to draw (`flag`, also named in the error when matplotlib is missing)."""
+    if skip:
+        return []
+    return getattr(optional(module, "the figures", f"pass {flag}"), function)(*args)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.cli.extras import optional
+from asmc_offboard.cli.extras import draw
 from asmc_offboard.config import load_controller
 from asmc_offboard.errors import AsmcError
 from asmc_offboard.flight.log import (
@@ -133,9 +133,8 @@ def run(args: argparse.Namespace) -> int:
            "trajectory_steady_state_rmse_m": traj_rmse, "segments": segs,
            "controllers": {label: metrics.to_dict()}}
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=str))
-    figures = [] if args.no_plots else optional(
-        "asmc_offboard.sim.plots", "the figures", "pass --no-plots"
-    ).plot_all({label: flight}, out, f"Flight '{meta.get('mission', '?')}':")
+    figures = draw(args.no_plots, "asmc_offboard.sim.plots", "plot_all", {label: flight}, out,
+                   f"Flight '{meta.get('mission', '?')}':")
     if args.json:
         print(json.dumps(doc, default=str))
         return 0

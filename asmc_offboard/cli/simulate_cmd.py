@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from asmc_offboard.cli.extras import optional
+from asmc_offboard.cli.extras import draw
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.sim import metrics as M
 from asmc_offboard.sim.report_data import flight_metrics
@@ -53,9 +53,8 @@ def run(args: argparse.Namespace) -> int:
                         for n, m in table_rows.items()},
     }
     (args.out / "metrics.json").write_text(json.dumps(doc, indent=2))
-    figures = [] if args.no_plots else optional(
-        "asmc_offboard.sim.plots", "the figures", "pass --no-plots"
-    ).plot_all(results, args.out, f"Scenario {scen.name}:")
+    figures = draw(args.no_plots, "asmc_offboard.sim.plots", "plot_all", results, args.out,
+                   f"Scenario {scen.name}:")
     if args.json:
         print(json.dumps(doc))
     else:

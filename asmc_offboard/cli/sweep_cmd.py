@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.cli.extras import optional
+from asmc_offboard.cli.extras import draw
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.sim import sweep as S
 from asmc_offboard.sim.scenarios import SCENARIO_NAMES, load_scenario
@@ -78,9 +78,8 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "sweep.json").write_text(json.dumps(doc, indent=2))
     np.savez_compressed(args.out / "per_flight.npz",
                         **{f"{c}_{k}": v for c, f in per_flight.items() for k, v in f.items()})
-    figs = [] if args.no_plots else optional(
-        "asmc_offboard.sim.sweep_plots", "the figures", "pass --no-plots"
-    ).plot_sweep(per_flight, args.out, f"Sweep, scenario {scen.name}:")
+    figs = draw(args.no_plots, "asmc_offboard.sim.sweep_plots", "plot_sweep", per_flight, args.out,
+                f"Sweep, scenario {scen.name}:")
     if args.json:
         print(json.dumps(doc))
     else:

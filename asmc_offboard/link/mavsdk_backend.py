@@ -62,13 +62,12 @@ from asmc_offboard.link.base import (
     check_finite,
     check_thrust_norm,
 )
-from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode, offboard_mode
+from asmc_offboard.link.modes import AutopilotKind, FlightMode, ModeCommand, offboard_mode
 from asmc_offboard.link.params import param_id_str
 from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.shared import BackendBase
 from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
-    MAV_CMD_DO_SET_MODE,
     result_name,
 )
 
@@ -372,11 +371,9 @@ class MavsdkLink(BackendBase):
         result = int(json.loads(ack.fields_json)["result"])
         return self._accepted(CommandAck(int(command), result, result_name(result)))
 
-    async def set_mode(
-        self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, confirm: bool = True
-    ) -> None:
-        deadline = time.monotonic() + float(timeout_s)
-        cmd = encode_mode(self.autopilot, mode)  # ValueError before any I/O
+    async def _request_mode(self, mode: FlightMode, cmd: ModeCommand, timeout_s: float) -> None:
+        """OFFBOARD / GUIDED through MAVSDK's offboard plugin (it owns the setpoint re-sending);
+        any other mode by DO_SET_MODE, after stopping that re-sending."""
         if mode is offboard_mode(self.autopilot):
             if time.monotonic() - self._last_setpoint_s > self.stall_timeout_s:
                 raise CommandRejected(
@@ -395,13 +392,7 @@ class MavsdkLink(BackendBase):
         else:
             if self._offboard_started:
                 await self._stop_offboard(f"switching to {mode.name}")
-            await self.command_long(
-                MAV_CMD_DO_SET_MODE,
-                (cmd.param1_base_mode, cmd.param2_custom_mode, cmd.param3_custom_sub_mode),
-                timeout_s,
-            )
-        if confirm:
-            await self._confirm_mode(mode, deadline, timeout_s)
+            await super()._request_mode(mode, cmd, timeout_s)
 
     # --- parameters (the protocol is BackendBase's) --------------------------------------------
     # Our own protocol code rather than MAVSDK's Param plugin: its blocking C calls cannot be

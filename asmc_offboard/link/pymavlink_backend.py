@@ -53,7 +53,7 @@ from asmc_offboard.link.base import (
     check_finite,
     check_thrust_norm,
 )
-from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
+from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.link.params import param_id_str
 from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.pymavlink_transport import (
@@ -78,7 +78,6 @@ from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
     ATTITUDE_TYPE_MASK,
     COMMAND_RESEND_S,
-    MAV_CMD_DO_SET_MODE,
     NOT_A_VEHICLE_TYPES,
     RATES_TYPE_MASK,
     result_name,
@@ -554,19 +553,6 @@ class PymavlinkLink(BackendBase):
             return await asyncio.wait_for(fut, max(0.0, until_s - time.monotonic()))
         except TimeoutError:
             return None
-
-    async def set_mode(
-        self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, confirm: bool = True
-    ) -> None:
-        cmd = encode_mode(self.autopilot, mode)
-        deadline = time.monotonic() + float(timeout_s)
-        await self.command_long(
-            MAV_CMD_DO_SET_MODE,
-            (cmd.param1_base_mode, cmd.param2_custom_mode, cmd.param3_custom_sub_mode),
-            timeout_s,
-        )
-        if confirm:
-            await self._confirm_mode(mode, deadline, timeout_s)
 
     # --- parameters (the protocol is BackendBase's) --------------------------------------------
     async def _send_param_request(self, name: str) -> None:

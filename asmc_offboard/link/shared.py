@@ -30,12 +30,13 @@ from asmc_offboard.link.base import (
     Telemetry,
     check_finite,
 )
-from asmc_offboard.link.modes import FlightMode
+from asmc_offboard.link.modes import FlightMode, ModeCommand, encode_mode
 from asmc_offboard.link.params import decode_param_value, encode_param_value
 from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.telemetry import TelemetryAssembler
 from asmc_offboard.link.wire import (
     MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
     MAV_CMD_SET_MESSAGE_INTERVAL,
     MAV_RESULT_ACCEPTED,
     PARAM_RESEND_S,
@@ -146,6 +147,23 @@ class BackendBase(Link):
                                                     deadline - time.monotonic()):
             raise LinkTimeout(f"{'arm' if arm else 'disarm'} acknowledged but HEARTBEAT does not "
                               f"show it after {timeout_s:.1f} s")
+
+    async def set_mode(
+        self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, confirm: bool = True
+    ) -> None:
+        cmd = encode_mode(self.autopilot, mode)  # ValueError before any I/O
+        deadline = time.monotonic() + float(timeout_s)
+        await self._request_mode(mode, cmd, timeout_s)
+        if confirm:
+            await self._confirm_mode(mode, deadline, timeout_s)
+
+    async def _request_mode(self, mode: FlightMode, cmd: ModeCommand, timeout_s: float) -> None:
+        """Ask for the mode: DO_SET_MODE in this autopilot's encoding (a backend may override)."""
+        await self.command_long(
+            MAV_CMD_DO_SET_MODE,
+            (cmd.param1_base_mode, cmd.param2_custom_mode, cmd.param3_custom_sub_mode),
+            timeout_s,
+        )
 
     async def _confirm_mode(self, mode: FlightMode, deadline: float, timeout_s: float) -> None:
         if not await self._tel.wait_heartbeat_where(lambda t: t.mode is mode,
