@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -16,6 +17,30 @@ settings.register_profile("ci", derandomize=True, database=None, deadline=None,
                           print_blob=True, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("explore", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE") or "ci")
+
+
+ROOT = Path(__file__).resolve().parent.parent
+# where the commands write by default: a test writes only under its temporary directories
+DEFAULT_OUTPUTS = ("logs", "out")
+
+
+def _listing() -> dict[str, set[str] | None]:
+    """Entries of logs/ and out/ in the checkout (None: the folder does not exist)."""
+    return {d: {p.name for p in (ROOT / d).iterdir()} if (ROOT / d).is_dir() else None
+            for d in DEFAULT_OUTPUTS}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def writes_only_to_temporary_directories():
+    """Fails the run (an error at the end) if a test left a folder or file in the checkout's
+    logs/ or out/ (a command run without --log / --out), or created either folder."""
+    before = _listing()
+    yield
+    after = _listing()
+    left = {d: sorted((after[d] or set()) - (before[d] or set())) or "created"
+            for d in DEFAULT_OUTPUTS if after[d] != before[d] and after[d] is not None
+            and (before[d] is None or after[d] - before[d])}
+    assert not left, f"tests wrote into the checkout: {left}"
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -229,15 +229,18 @@ def _summary(result, log_dir: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     log_dir = args.log or Path("logs") / f"{Path(args.mission).stem}-{stamp}"
+    # the folders this run would create (the log folder, and logs/ itself on a first run)
+    new = [p for p in (log_dir, log_dir.parent) if not p.exists()]
     try:
         return asyncio.run(_fly(args, log_dir))
     finally:
-        _drop_if_empty(log_dir)
+        _drop_if_empty(new)
 
 
-def _drop_if_empty(log_dir: Path) -> None:
+def _drop_if_empty(folders: list[Path]) -> None:
     """A flight that never opened its link (a bad URL, no vehicle) leaves no empty folder."""
-    try:
-        log_dir.rmdir()  # only succeeds when empty
-    except OSError:
-        pass
+    for folder in folders:
+        try:
+            folder.rmdir()  # only succeeds when empty
+        except OSError:
+            pass
