@@ -14,7 +14,7 @@ from asmc_offboard.flight.settings import (
     OffboardConfig,
     rates_level_controller,
 )
-from asmc_offboard.flight.types import CommandLevel
+from asmc_offboard.flight.types import CommandLevel, SessionOptions
 from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_baud
 
 # The fastest mode of a loop closed over the link may advance at most this much per sample
@@ -22,6 +22,11 @@ from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_b
 # (≈ λ) this costs <= 0.25 rad (14°) of phase margin. PROJECT CHOICE: the 50 Hz default keeps
 # every loop below it (outer z 0.24, rates-level roll 0.36), as flown on real PX4 and ArduPilot.
 MAX_PHASE_PER_SAMPLE_RAD = 0.5
+
+# serial links, while streaming before arming: telemetry falling this far behind the vehicle clock,
+# or more corrupted frames than this fraction of the samples, means the link is queueing/overrunning
+SERIAL_QUEUE_LAG_MAX_S = 0.1
+SERIAL_CORRUPT_MAX = 0.05
 
 
 @dataclass(frozen=True)
@@ -91,3 +96,42 @@ def plan_serial_link(url: str, offboard: OffboardConfig, need: ControlRateNeed,
     if not plan.carries_loop:
         raise LinkTooSlow(plan.refusal(need.explain()))
     return plan
+
+
+def streamed_rate_hz(seen: list[tuple[float, float]]) -> float:
+    """The telemetry rate the loop really gets over a link, from the (vehicle time, arrival time)
+    of the distinct samples streamed against before arming (the vehicle clock, so a mock's
+    speed-up does not count); 0 with fewer than two samples."""
+    span = seen[-1][0] - seen[0][0] if len(seen) > 1 else 0.0
+    return (len(seen) - 1) / span if span > 0.0 else 0.0
+
+
+def check_streamed_rate(seen: list[tuple[float, float]], corrupted: int, url: str,
+                        opt: SessionOptions) -> None:
+    """LinkTooSlow if the streamed rate (`streamed_rate_hz`) is below what the loop needs, or if
+    a serial link falls behind the vehicle clock or corrupts frames (`corrupted`: the frames
+    dropped while streaming); refused before the mode change and arming."""
+    span = seen[-1][0] - seen[0][0] if len(seen) > 1 else 0.0
+    measured_hz = streamed_rate_hz(seen)
+    baud = serial_baud(url)
+    over = f" over a {baud}-baud serial link" if baud is not None else ""
+    if measured_hz < opt.min_telemetry_rate_hz:
+        raise LinkTooSlow(
+            f"telemetry arrived at {measured_hz:.1f} samples/s{over} "
+            f"({len(seen)} samples in {span:.2f} s of vehicle time while streaming, "
+            f"{opt.telemetry_rate_hz:g} Hz requested), but the control loop needs "
+            f">= {opt.min_telemetry_rate_hz:.0f} Hz: not arming")
+    if baud is not None and len(seen) > 1:
+        # A serial link that carries less than its baud rate says (a radio whose air rate is
+        # lower, a mis-set SERIALn_BAUD) queues: the samples arrive ever later than the vehicle
+        # clock, then its buffers overrun and frames arrive corrupted. Either would be flown as
+        # seconds of delay. A real autopilot's clock runs at wall speed; a mock run faster only
+        # makes the lag negative.
+        lag = (seen[-1][1] - seen[0][1]) - span
+        if lag > SERIAL_QUEUE_LAG_MAX_S or corrupted > SERIAL_CORRUPT_MAX * len(seen):
+            raise LinkTooSlow(
+                f"the {baud}-baud serial link does not keep up: over {span:.2f} s of vehicle "
+                f"time the telemetry fell {lag:.2f} s behind and {corrupted} corrupted frames "
+                f"arrived ({len(seen)} samples at {opt.telemetry_rate_hz:g} Hz requested); it "
+                f"carries less than {baud} baud (a radio's air rate, the autopilot's "
+                f"SERIALn_BAUD?): not arming")

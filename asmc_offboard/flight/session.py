@@ -43,6 +43,7 @@ from asmc_offboard.errors import (
     LinkTimeout,
 )
 from asmc_offboard.flight.log import FlightLog
+from asmc_offboard.flight.rate_need import check_streamed_rate, streamed_rate_hz
 from asmc_offboard.flight.status import count_or_na, link_record, security_status, status_to_stderr
 from asmc_offboard.flight.types import (
     HANDBACK,
@@ -58,17 +59,12 @@ from asmc_offboard.flight.types import (
 )
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
-from asmc_offboard.link.budget import LinkTooSlow, serial_baud
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, offboard_mode
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
 # MAV_RESULT DENIED, UNSUPPORTED, FAILED for "stop this stream": the autopilot does not send it
 HARMLESS_STREAM_REFUSALS = frozenset({2, 3, 4})
 HOVER_PARAM = {AutopilotKind.PX4: "MPC_THR_HOVER", AutopilotKind.ARDUPILOT: "MOT_THST_HOVER"}
-# serial links, while streaming before arming: telemetry falling this far behind the vehicle clock,
-# or more corrupted frames than this fraction of the samples, means the link is queueing/overrunning
-SERIAL_QUEUE_LAG_MAX_S = 0.1
-SERIAL_CORRUPT_MAX = 0.05
 
 
 class OffboardSession:
@@ -311,31 +307,9 @@ class OffboardSession:
             # the rate the loop would really get over this link (vehicle clock, so a mock's
             # speed-up does not count): refuse before the mode change and arming if too slow
             seen = list(samples)
-            span = seen[-1][0] - seen[0][0] if len(seen) > 1 else 0.0
-            self.measured_telemetry_hz = (len(seen) - 1) / span if span > 0.0 else 0.0
-            baud = serial_baud(link.url)
-            over = f" over a {baud}-baud serial link" if baud is not None else ""
-            if self.measured_telemetry_hz < opt.min_telemetry_rate_hz:
-                raise LinkTooSlow(
-                    f"telemetry arrived at {self.measured_telemetry_hz:.1f} samples/s{over} "
-                    f"({len(seen)} samples in {span:.2f} s of vehicle time while streaming, "
-                    f"{opt.telemetry_rate_hz:g} Hz requested), but the control loop needs "
-                    f">= {opt.min_telemetry_rate_hz:.0f} Hz: not arming")
-            if baud is not None and len(seen) > 1:
-                # A serial link that carries less than its baud rate says (a radio whose air
-                # rate is lower, a mis-set SERIALn_BAUD) queues: the samples arrive ever later
-                # than the vehicle clock, then its buffers overrun and frames arrive corrupted.
-                # Either would be flown as seconds of delay. A real autopilot's clock runs at
-                # wall speed; a mock run faster only makes the lag negative.
-                lag = (seen[-1][1] - seen[0][1]) - span
-                bad = link.stats().rx_bad - bad_before if bad_before >= 0 else 0
-                if lag > SERIAL_QUEUE_LAG_MAX_S or bad > SERIAL_CORRUPT_MAX * len(seen):
-                    raise LinkTooSlow(
-                        f"the {baud}-baud serial link does not keep up: over {span:.2f} s of "
-                        f"vehicle time the telemetry fell {lag:.2f} s behind and {bad} corrupted "
-                        f"frames arrived ({len(seen)} samples at {opt.telemetry_rate_hz:g} Hz "
-                        f"requested); it carries less than {baud} baud (a radio's air rate, "
-                        f"the autopilot's SERIALn_BAUD?): not arming")
+            self.measured_telemetry_hz = streamed_rate_hz(seen)
+            corrupted = link.stats().rx_bad - bad_before if bad_before >= 0 else 0
+            check_streamed_rate(seen, corrupted, link.url, opt)
             self._enter(Phase.ENGAGING)
             await link.set_mode(offboard_mode(link.autopilot), timeout_s=opt.command_timeout_s)
             self._enter(Phase.ARMING)
