@@ -12,10 +12,15 @@ asmc:
   # rose on real PX4 (estimate noise + attitude-loop lag keep |s| > eps). The paper's law is
   # configs/controller_paper.yaml. The inner channels keep the paper's law (they run at 1 kHz in
   # the simulator; the rates level flies its own inner gains, configs/offboard.yaml).
+  # x and y: k1 3, k2 2.25, C2 3, gamma 0.15 instead of the proposed 2, 1, 2, 0.5. PROJECT CHOICE,
+  # measured on real PX4 SIH (2026-12-15, rising circle): 0.15-0.22 m -> 0.089 m; PX4's estimate
+  # wanders 0.1-0.17 m at 0-0.2 Hz against its ground truth and the faster integral (k2) and
+  # disturbance estimate (1/gamma) follow it; k1 = k2 = C2 = 4 oscillated at 1.1 Hz into a tilt
+  # breach in the takeoff (PX4's attitude chain: 0.16 s delay). docs/control-law.md, departure 3.
   channels:
-    x:     {k1: 2.0,  k2: 1.0,  c2: 2.0,  gamma: 0.5,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 3.0,  boundary: 1.0, c1: 1.0,
+    x:     {k1: 3.0,  k2: 2.25, c2: 3.0,  gamma: 0.15,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 3.0,  boundary: 1.0, c1: 1.0,
            adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.02}
-    y:     {k1: 2.0,  k2: 1.0,  c2: 2.0,  gamma: 0.5,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 3.0,  boundary: 1.0, c1: 1.0,
+    y:     {k1: 3.0,  k2: 2.25, c2: 3.0,  gamma: 0.15,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 3.0,  boundary: 1.0, c1: 1.0,
            adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.02}
     z:     {k1: 4.0,  k2: 4.0,  c2: 3.0,  gamma: 0.2,  c_hat0: 0.1, alpha: 1.0, eps: 0.05, phi_up: 2.0,  phi_down: 1.0, c_hat_max: 5.0,  gamma_max: 4.0,  boundary: 1.0, c1: 1.0,
            adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.02}

@@ -20,6 +20,9 @@ offboard:
     time_constant_s: [0.05, 0.05, 0.3]  # rate loop modelled as first order (docs/control-law.md). Chosen with inner_gains so that tau (k1 + C2 + c_hat_max) <= 0.9: the measured rate re-enters the setpoint with gain 1 - tau (k1 + C2 + C_hat/Phi), which must stay in (-1, 1) at 50 Hz. Yaw: the real yaw rate loops are slow (PX4 SIH: 130 ms delay + 140 ms lag, identified from a rates-level flight)
     rate_max_rad_s: [3.8, 3.8, 1.0]      # clip of the setpoint (PX4 MC_ROLLRATE_MAX 220 deg/s; yaw 1 rad/s: a yaw rate the vehicle cannot follow winds the yaw channel up)
     command_filter_omega_rad_s: 10.0  # the inner loop's command filter at the rates level (40 in the simulator): its second derivative enters the rate setpoint as tau * phi_dd_d, and at 40 rad/s the outer loop's noisy roll command became saturating rate commands and a roll divergence on real PX4
+    outer_gains:                  # the rates level's outer x, y channels: the proposed gains (configs/controller.yaml's faster x/y gains, tuned on PX4's attitude loop, oscillated at the rates level into a tilt breach 3-5 s into the takeoff on real PX4, 2 of 2 runs, 2026-12-15: the companion's inner loop through the rate loop is the slower attitude chain). PROJECT CHOICE
+      x: {k1: 2.0, k2: 1.0, c2: 2.0, gamma: 0.5}
+      y: {k1: 2.0, k2: 1.0, c2: 2.0, gamma: 0.5}
     inner_gains:                  # the rates level's inner loop, flown through the autopilot's rate loop at the telemetry rate (the controller's roll/pitch/yaw gains are for torque control at 1 kHz and diverged on real PX4 in 0.84 s). PROJECT CHOICE, measured on real PX4 and ArduPilot SITL (README)
       roll:  {k1: 6.0, k2: 9.0, c2: 8.0, gamma: 1.0, gamma_max: 10.0, c_hat_max: 4.0, adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.05}
       pitch: {k1: 6.0, k2: 9.0, c2: 8.0, gamma: 1.0, gamma_max: 10.0, c_hat_max: 4.0, adapt_filter_s: 0.3, adapt_noise_k: 2.0, adapt_leak_1_s: 0.05}

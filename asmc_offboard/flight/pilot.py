@@ -45,6 +45,7 @@ from asmc_offboard.flight.settings import (
     LEAD_PARAMS,
     OffboardConfig,
     lead_time_constants,
+    outer_controller,
     rates_level_controller,
 )
 from asmc_offboard.flight.thrust import Saturation, ThrustCommand, ThrustMap, map_thrust
@@ -77,7 +78,8 @@ class AsmcPilot:
         self.mission, self.level, self.cfg, self.log = mission, level, offboard, log
         self.vehicle = vehicle
         self.kind = ControllerKind(kind)
-        self.outer = OuterAsmc(controller, self.vehicle, self.kind)
+        self.outer = OuterAsmc(outer_controller(controller, level, offboard), self.vehicle,
+                               self.kind)
         self.inner = (InnerAsmc(rates_level_controller(controller, offboard.rates_inner_gains,
                                                        offboard.rates_filter_omega_rad_s,
                                                        offboard.source),

@@ -12,6 +12,7 @@ from asmc_offboard.config import (
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.flight.settings import (
     OffboardConfig,
+    outer_controller,
     rates_level_controller,
 )
 from asmc_offboard.flight.types import CommandLevel, SessionOptions
@@ -72,8 +73,9 @@ def min_control_rate_hz(controller: ControllerConfig, level: CommandLevel,
             for axis, p in zip(("roll", "pitch", "yaw"), pid.rate_p):
                 loops[f"{axis} rate loop (rates level)"] = p
     else:
+        outer = outer_controller(controller, level, offboard)
         for axis in ("x", "y", "z"):
-            loops[f"{axis} channel"] = _channel_speed(controller.asmc.channel(axis), kind)
+            loops[f"{axis} channel"] = _channel_speed(outer.asmc.channel(axis), kind)
         if level is CommandLevel.RATES:
             inner = rates_level_controller(controller, offboard.rates_inner_gains,
                                            offboard.rates_filter_omega_rad_s, offboard.source)

@@ -15,7 +15,7 @@ from asmc_offboard.config import (
     read_yaml,
 )
 from asmc_offboard.errors import ConfigError
-from asmc_offboard.flight.types import SessionOptions
+from asmc_offboard.flight.types import CommandLevel, SessionOptions
 from asmc_offboard.link.modes import AutopilotKind
 
 DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
@@ -39,6 +39,10 @@ class OffboardConfig:
     # rates level: inner-loop gains for flying through an autopilot's rate loop (per axis
     # overrides of the controller's roll/pitch/yaw channels; empty = the controller's own)
     rates_inner_gains: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
+    # rates level: the outer (x, y, z) channels' overrides; the companion's own inner loop through
+    # the autopilot's rate loop is slower than the autopilot's attitude loop, so the outer loop
+    # flies slower gains there (empty = the controller's own)
+    rates_outer_gains: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
     rates_filter_omega_rad_s: float | None = None  # rates level: the inner command filter's ω
     source: str = ""
 
@@ -54,7 +58,7 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
     thr = sec.section("thrust")
     thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
     rat = sec.section("rates")
-    rat.reject_unknown({"time_constant_s", "rate_max_rad_s", "inner_gains",
+    rat.reject_unknown({"time_constant_s", "rate_max_rad_s", "inner_gains", "outer_gains",
                         "command_filter_omega_rad_s"})
     lead = sec.section("attitude_lead") if "attitude_lead" in sec.data else None
     if lead is not None:
@@ -86,7 +90,8 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
         lead_filter_omega_rad_s=(lead.number("filter_omega_rad_s", 1.0, 200.0, default=20.0)
                                  if lead is not None else 20.0),
         lead_time_constant_s=_lead_tau(lead),
-        rates_inner_gains=_inner_gains(rat),
+        rates_inner_gains=_channel_gains(rat, "inner_gains", ("roll", "pitch", "yaw")),
+        rates_outer_gains=_channel_gains(rat, "outer_gains", ("x", "y", "z")),
         rates_filter_omega_rad_s=(rat.number("command_filter_omega_rad_s", 1.0, 200.0)
                                   if "command_filter_omega_rad_s" in rat.data else None),
         source=str(path),
@@ -97,14 +102,14 @@ INNER_GAIN_KEYS = ("k1", "k2", "c2", "gamma", "c_hat0", "c_hat_max", "gamma_max"
                    "adapt_filter_s", "adapt_noise_k", "adapt_leak_1_s")
 
 
-def _inner_gains(rat: Section) -> dict[str, dict[str, float]]:
-    """rates.inner_gains: {roll|pitch|yaw: {k1: .., k2: .., ...}} overriding the controller's."""
-    if "inner_gains" not in rat.data:
+def _channel_gains(rat: Section, key: str, axes: tuple[str, ...]) -> dict[str, dict[str, float]]:
+    """rates.<key>: {axis: {k1: .., k2: .., ...}} overriding the controller's channels."""
+    if key not in rat.data:
         return {}
-    sec = rat.section("inner_gains")
-    sec.reject_unknown({"roll", "pitch", "yaw"})
+    sec = rat.section(key)
+    sec.reject_unknown(set(axes))
     out: dict[str, dict[str, float]] = {}
-    for axis in ("roll", "pitch", "yaw"):
+    for axis in axes:
         if axis not in sec.data:
             continue
         ax = sec.section(axis)
@@ -115,9 +120,10 @@ def _inner_gains(rat: Section) -> dict[str, dict[str, float]]:
 
 def rates_level_controller(controller: ControllerConfig, gains: dict[str, dict[str, float]],
                            filter_omega_rad_s: float | None = None,
-                           source: str = "configs/offboard.yaml") -> ControllerConfig:
-    """The controller with the rates level's inner-loop gains (and command filter) in place of
-    its own."""
+                           source: str = "configs/offboard.yaml",
+                           key: str = "inner_gains") -> ControllerConfig:
+    """The controller with the rates level's channel gains (offboard.rates.<key>; and the inner
+    command filter) in place of its own."""
     if filter_omega_rad_s is not None:
         controller = dataclasses.replace(controller, asmc=dataclasses.replace(
             controller.asmc, filter_omega_rad_s=filter_omega_rad_s))
@@ -127,11 +133,21 @@ def rates_level_controller(controller: ControllerConfig, gains: dict[str, dict[s
     for axis, over in gains.items():
         g = dataclasses.replace(channels[axis], **over)
         if g.c_hat0 > g.c_hat_max:
-            raise ConfigError(source, f"offboard.rates.inner_gains.{axis}.c_hat0",
+            raise ConfigError(source, f"offboard.rates.{key}.{axis}.c_hat0",
                               f"= {g.c_hat0:g} exceeds c_hat_max = {g.c_hat_max:g}")
         channels[axis] = g
     asmc = dataclasses.replace(controller.asmc, channels=channels)
     return dataclasses.replace(controller, asmc=asmc)
+
+
+def outer_controller(controller: ControllerConfig, level: CommandLevel,
+                     offboard: OffboardConfig) -> ControllerConfig:
+    """The controller the outer loop flies at this command level: at the rates level with
+    offboard.rates.outer_gains in place of the controller's x, y, z channels."""
+    if level is not CommandLevel.RATES or not offboard.rates_outer_gains:
+        return controller
+    return rates_level_controller(controller, offboard.rates_outer_gains, None, offboard.source,
+                                  key="outer_gains")
 
 
 def _lead_tau(lead: Section | None) -> tuple[float, float] | None:

@@ -54,10 +54,10 @@ def test_that_simulate_table_prints_the_values_the_library_computes(tmp_path):
         for axis in "xyz":
             assert float(rows[name, axis][0]) == pytest.approx(m.axes[axis].rmse_m, abs=5e-5)
     # the values themselves, as measured on 2026-12-15 (README's results table): ss RMSE 3-D
-    # asmc 0.0380 m, pid 0.2982 m
-    assert rows["asmc", "3d"][1] == "0.0380" and rows["pid", "3d"][1] == "0.2982"
+    # asmc 0.0078 m, pid 0.2982 m
+    assert rows["asmc", "3d"][1] == "0.0078" and rows["pid", "3d"][1] == "0.2982"
     doc = json.loads((tmp_path / "metrics.json").read_text())
-    assert doc["controllers"]["asmc"]["ss_rmse_3d_m"] == pytest.approx(0.0380, abs=5e-5)
+    assert doc["controllers"]["asmc"]["ss_rmse_3d_m"] == pytest.approx(0.0078, abs=5e-5)
 
 
 def test_that_a_bad_config_is_a_clear_error_not_a_traceback(tmp_path):

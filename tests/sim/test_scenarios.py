@@ -28,12 +28,14 @@ def flights():
     return out
 
 
-# Measured on 2026-12-15 with the default configs (deterministic: fixed step, no noise):
-# A: ss RMSE 0.000206 m, overshoot 0.0 / 0.0 / 0.0 %, 2 % settling 5.97 / 5.97 / 2.908 s;
-# B: ss RMSE 0.000603 m; C: ss RMSE 0.03802 m. Bounds: 3x these (the acceptance bounds 10 % / 8 s / 5 cm
+# Measured on 2026-12-15 with the default configs (deterministic: fixed step, no noise; the
+# faster x/y gains of docs/control-law.md, departure 3):
+# A: ss RMSE 0.000002 m, overshoot 0.0 / 0.0 / 0.0 %, 2 % settling 3.94 / 3.94 / 2.89 s;
+# B: ss RMSE 0.000093 m; C: ss RMSE 0.007808 m (the proposed x/y gains gave 0.000206, 0.000603,
+# 0.03802 m and settled x/y in 5.97 s). Bounds: 3x these (the acceptance bounds 10 % / 8 s / 5 cm
 # are kept where they are tighter).
-MEASURED_SS_RMSE_M = {"A": 0.000206, "B": 0.000603, "C": 0.03802}
-MEASURED_SETTLING_S = {"x": 5.97, "y": 5.97, "z": 2.908}
+MEASURED_SS_RMSE_M = {"A": 0.000002, "B": 0.000093, "C": 0.007808}
+MEASURED_SETTLING_S = {"x": 3.94, "y": 3.94, "z": 2.89}
 
 
 def test_that_scenario_a_reaches_the_setpoint_within_bounds(flights):
