@@ -42,6 +42,10 @@ from sitl_mock.protocol import mavlink as ml
 GUID_OPTION_THRUST = 8  # GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not climb rate
 QUAT_UNIT_TOL = 1e-3
 LAND_DISARM_S = 2.0  # recorded: disarm about 2 s after touchdown
+# "ArduPilot Ready" at 2.451 s of boot time: a mode set before it (acknowledged, and shown in the
+# HEARTBEAT) is replaced by the initial mode STABILIZE (tests/fixtures/ardupilot-4.7-boot-guided-
+# takeoff.tlog: GUIDED at the first HEARTBEAT -> STABILIZE; GUIDED again at 3.4 s stays)
+BOOT_READY_S = 2.451
 FORCE_MAGIC = 21196.0
 
 COPTER_PARAMS: tuple[ParamSpec, ...] = (
@@ -118,6 +122,9 @@ class CopterAutopilot(AutopilotCore):
         self.ignored_targets: dict[str, int] = {}
         self.guided_reinits = 0
         self.guided_timed_out = False
+        self.boot_done = False
+        self.spool_up_s = 0.0  # realism model: ground spool-up before a GUIDED takeoff
+        self._spool_start_s: float | None = None
 
     def custom_mode(self) -> int:
         return int(self.mode)
@@ -212,6 +219,9 @@ class CopterAutopilot(AutopilotCore):
                                                 self.params.get("PSC_VELZ_I"))
             self.sim.command_attitude(0.0, 0.0, float(sp.euler_enu_rad[2]), thrust_n)
             return
+        if self._spooling(sp):
+            self.sim.command_motors_off()  # zero_throttle_and_relax_ac() until spooled up
+            return
         if self.thrust_is_thrust():
             thrust_n = self.thrust_norm_to_n(sp.thrust_norm)
         else:
@@ -226,6 +236,20 @@ class CopterAutopilot(AutopilotCore):
         else:
             self.command_external_attitude(sp, thrust_n)
 
+    def _spooling(self, sp: Setpoint) -> bool:
+        """Landed with a positive thrust (or climb) target, Copter spools the motors up first and
+        only then leaves the ground (mode_guided.cpp angle_control_run: zero throttle until
+        THROTTLE_UNLIMITED). `spool_up_s` (realism model) is how long that took on real SITL."""
+        if self.spool_up_s <= 0.0 or not self.landed() or self.airborne_since_arm:
+            return False
+        climb = sp.thrust_norm if self.thrust_is_thrust() else sp.thrust_norm - 0.5
+        if climb <= 0.0:
+            self._spool_start_s = None
+            return False
+        if self._spool_start_s is None:
+            self._spool_start_s = self.t_s
+        return self.t_s - self._spool_start_s < self.spool_up_s
+
     def climb_rate_request_m_s(self, thrust_norm: float) -> float:
         """Copter's reading of the thrust field without GUID_OPTIONS bit 3 (0.5 = hold)."""
         if thrust_norm >= 0.5:
@@ -234,6 +258,11 @@ class CopterAutopilot(AutopilotCore):
 
     def check_failsafes(self, t_s: float) -> None:
         self.t_s = t_s
+        if not self.boot_done and t_s >= BOOT_READY_S:
+            self.boot_done = True
+            self.say(ml.MAV_SEVERITY_INFO, "ArduPilot Ready")
+            if self.mode != CopterMode.STABILIZE and not self.armed:
+                self._enter(CopterMode.STABILIZE, "boot: initial mode")
         sp = self.setpoint
         if (self.mode in _GUIDED and sp is not None and sp.kind is not SetpointKind.POSITION
                 and not self.guided_timed_out

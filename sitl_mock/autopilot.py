@@ -110,6 +110,8 @@ class AutopilotCore:
         self._vz_integral = 0.0
         self.last_thrust_norm_cmd = 0.0
         self.last_q_target_ned_frd: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+        # the thrust the vehicle really hovers at (realism model); None: the hover parameter
+        self.true_hover_norm: float | None = None
         self.statustexts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) to send
         self.events: list[AutopilotEvent] = []
         self.t_s = 0.0
@@ -135,12 +137,17 @@ class AutopilotCore:
     def hover_norm(self) -> float:
         return float(self.params.get(self.hover_param))
 
+    def thrust_curve_hover_norm(self) -> float:
+        """The normalised thrust that really carries m0 g: the realism model's true hover thrust,
+        or the hover parameter on the ideal vehicle."""
+        return self.true_hover_norm if self.true_hover_norm is not None else self.hover_norm()
+
     def thrust_norm_to_n(self, thrust_norm: float) -> float:
         """Normalised collective thrust -> newtons: T / T_hover * m0 g (m0 nominal, not true)."""
-        return max(0.0, thrust_norm) / self.hover_norm() * self.weight_nominal_n()
+        return max(0.0, thrust_norm) / self.thrust_curve_hover_norm() * self.weight_nominal_n()
 
     def thrust_n_to_norm(self, thrust_n: float) -> float:
-        return thrust_n / self.weight_nominal_n() * self.hover_norm()
+        return thrust_n / self.weight_nominal_n() * self.thrust_curve_hover_norm()
 
     # --- arming ----------------------------------------------------------------------------------
 

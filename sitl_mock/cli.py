@@ -55,6 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="payload/disturbance profile from configs/scenarios.yaml")
     p.add_argument("--inner", choices=[k.value for k in InnerLoopKind], default="asmc",
                    help="the vehicle's own attitude loop")
+    p.add_argument("--ideal", action="store_true",
+                   help="the ideal vehicle: no realism model (no drag, motor or attitude-loop "
+                        "lag, estimate error or telemetry grid); default: configs/realism.yaml")
+    p.add_argument("--realism", type=Path, default=None, metavar="YAML",
+                   help="realism model file (default configs/realism.yaml)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", type=_noise, default=None,
                    help="sensor noise std: one number or e.g. pos_m=0.01,att_rad=0.002")
@@ -96,7 +101,7 @@ def options_from_args(a: argparse.Namespace) -> MockOptions:
         home=Home.parse(a.home) if a.home else None, ready_after_s=a.ready_after,
         tick_s=a.tick_ms / 1000.0, wait_for_client=wait, log_path=a.log,
         log_every_s=a.log_every, system_id=a.sysid, max_sim_s=a.duration,
-        position_jump=a.position_jump)
+        position_jump=a.position_jump, realism=not a.ideal, realism_path=a.realism)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -116,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_signal)
     signal.signal(signal.SIGINT, _on_signal)
     print(f"sitl-mock: {opts.autopilot.value} on {', '.join(opts.connect)} "
-          f"speedup {opts.speedup:g}", file=sys.stderr, flush=True)
+          f"speedup {opts.speedup:g}, {'realism model' if opts.realism else 'ideal vehicle'}",
+          file=sys.stderr, flush=True)
     try:
         vehicle.run()
     finally:

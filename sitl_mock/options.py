@@ -51,6 +51,10 @@ class MockOptions:
     # fault injection: from sim time T on, LOCAL_POSITION_NED reports north + DX metres (an
     # estimator reset, or a spoofer sending from the autopilot's own address)
     position_jump: tuple[float, float] | None = None
+    # the realism model (sitl_mock/realism.py, configs/realism.yaml): on by default; False is the
+    # ideal vehicle (no drag, lag, estimate error or telemetry grid) of `sitl-mock --ideal`
+    realism: bool = True
+    realism_path: Path | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "autopilot", AutopilotKind.parse(self.autopilot)

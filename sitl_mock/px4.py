@@ -51,6 +51,12 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MIS_TAKEOFF_ALT", MAV_PARAM_TYPE_REAL32, 2.5, 0.0, 80.0, "m", "takeoff height"),
     ParamSpec("MPC_TKO_SPEED", MAV_PARAM_TYPE_REAL32, 1.5, 1.0, 5.0, "m/s", "takeoff climb speed"),
     ParamSpec("MPC_LAND_SPEED", MAV_PARAM_TYPE_REAL32, 0.7, 0.6, 2.0, "m/s", "landing speed"),
+    ParamSpec("MPC_Z_V_AUTO_DN", MAV_PARAM_TYPE_REAL32, 1.5, 0.5, 4.0, "m/s",
+              "auto descent speed (landing above MPC_LAND_ALT1)"),
+    ParamSpec("MPC_LAND_ALT1", MAV_PARAM_TYPE_REAL32, 10.0, 0.0, 122.0, "m",
+              "landing slows down below this height"),
+    ParamSpec("MPC_LAND_ALT2", MAV_PARAM_TYPE_REAL32, 5.0, 0.0, 122.0, "m",
+              "landing at MPC_LAND_SPEED below this height"),
     ParamSpec("MPC_XY_CRUISE", MAV_PARAM_TYPE_REAL32, 5.0, 3.0, 20.0, "m/s", "return speed"),
     ParamSpec("RTL_RETURN_ALT", MAV_PARAM_TYPE_REAL32, 60.0, 0.0, 150.0, "m", "return height"),
     ParamSpec("MAV_SYS_ID", MAV_PARAM_TYPE_INT32, 1, 1, 250, "", "system id (read only here)"),
@@ -129,9 +135,14 @@ class Px4Autopilot(AutopilotCore):
         """Switch mode and start its behaviour (no checks: callers check)."""
         old = self.mode_name()
         self.main, self.sub = Px4Main(main), int(sub)
-        self.manual_thrust_norm = self.hover_norm()
+        self.manual_thrust_norm = self.thrust_curve_hover_norm()
         if self.main == Px4Main.OFFBOARD:
             self.set_nav(Nav.EXTERNAL)
+        elif self.main in (Px4Main.POSCTL, Px4Main.ALTCTL) and self.armed and not self.has_rc():
+            # no stick input: real PX4 v1.16 SIH kept POSCTL in its HEARTBEAT after an offboard
+            # loss but descended (landed_state LANDING 0.4 s later, down at up to 1.7 m/s;
+            # tests/fixtures/px4-1.16-offboard-loss-land.tlog)
+            self.set_nav(Nav.LAND)
         elif self.main == Px4Main.ALTCTL:
             self.set_nav(Nav.ALT_HOLD)
         elif self.main in _MANUAL_MAINS:
@@ -145,6 +156,11 @@ class Px4Autopilot(AutopilotCore):
         else:
             self.set_nav(Nav.POS_HOLD, hold_target)
         self.event(f"mode {old} -> {self.mode_name()} ({why})")
+
+    def has_rc(self) -> bool:
+        """Manual control input exists: never here (no RC, no joystick, as the SITL runs), so
+        Position and Altitude mode have no sticks to hold with."""
+        return False
 
     def _begin_takeoff(self, height_m: float) -> None:
         if self.armed:
@@ -302,7 +318,17 @@ class Px4Autopilot(AutopilotCore):
         return self.params.get("MPC_TKO_SPEED")
 
     def land_speed_m_s(self) -> float:
-        return self.params.get("MPC_LAND_SPEED")
+        """PX4's landing speed: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below
+        MPC_LAND_ALT2, linear in between (mc_pos_control; real SIH descended at 1.5 m/s from
+        16 m, tests/fixtures/px4-1.16-offboard-loss-land.tlog)."""
+        slow, fast = self.params.get("MPC_LAND_SPEED"), self.params.get("MPC_Z_V_AUTO_DN")
+        alt1, alt2 = self.params.get("MPC_LAND_ALT1"), self.params.get("MPC_LAND_ALT2")
+        h = float(self.st.pos_enu_m[2])
+        if h >= alt1 or alt1 <= alt2:
+            return fast if h >= alt1 else slow
+        if h <= alt2:
+            return slow
+        return slow + (fast - slow) * (h - alt2) / (alt1 - alt2)
 
     def cruise_speed_m_s(self) -> float:
         return self.params.get("MPC_XY_CRUISE")

@@ -31,6 +31,10 @@ PX4_DEFAULT_RATES_HZ: dict[int, float] = {
     ml.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
     ml.MAVLINK_MSG_ID_ODOMETRY: 30.0,
     ml.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
+    # real PX4 v1.16 SIH sent these unasked on its onboard link too (tests/fixtures/
+    # px4-1.16-offboard-loss-land.tlog: 9.7 and 48 per s in the first 20 s)
+    ml.MAVLINK_MSG_ID_ALTITUDE: 10.0,
+    ml.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0,
 }
 
 ARDUPILOT_DEFAULT_RATES_HZ: dict[int, float] = {
@@ -58,8 +62,12 @@ MAX_RATE_HZ = 500.0
 class StreamScheduler:
     """Per-message intervals in sim seconds and the next sim time each message is due."""
 
-    def __init__(self, default_rates_hz: dict[int, float], supported: frozenset[int]) -> None:
+    def __init__(self, default_rates_hz: dict[int, float], supported: frozenset[int],
+                 quantum_s: float = 0.0) -> None:
         self.supported = supported
+        # > 0: messages leave only on this grid of sim time (PX4's estimator publishes every
+        # 8 ms, so a 20 ms stream goes out 16 / 24 ms apart; configs/realism.yaml)
+        self.quantum_s = float(quantum_s)
         self._defaults = {k: 1.0 / v for k, v in default_rates_hz.items() if v > 0.0}
         self._interval: dict[int, float] = dict(self._defaults)
         self._next: dict[int, float] = {k: 0.0 for k in self._interval}
@@ -98,7 +106,11 @@ class StreamScheduler:
 
     def due(self, t_s: float) -> list[int]:
         """Ids due at sim time ``t_s``; each is rescheduled by whole intervals past ``t_s``."""
-        out = []
+        out: list[int] = []
+        if self.quantum_s > 0.0:
+            k = round(t_s / self.quantum_s)
+            if abs(t_s - k * self.quantum_s) > 1e-6:
+                return out
         for msg_id, t_next in self._next.items():
             if t_next <= t_s + 1e-9:
                 out.append(msg_id)

@@ -67,6 +67,7 @@ SUPPORTED = frozenset({
     ml.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, ml.MAVLINK_MSG_ID_ATTITUDE_TARGET,
     ml.MAVLINK_MSG_ID_ODOMETRY, ml.MAVLINK_MSG_ID_HIGHRES_IMU, ml.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
     ml.MAVLINK_MSG_ID_HOME_POSITION, ml.MAVLINK_MSG_ID_VFR_HUD, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+    ml.MAVLINK_MSG_ID_ALTITUDE,
 })
 
 
@@ -203,6 +204,14 @@ class TelemetryBuilder:
                                               0.21, 0.0, 0.42, press_hpa, 0.0, alt, 25.0,
                                               0b1_1111_1111_1111)
 
+    def altitude(self) -> object:
+        """ALTITUDE: AMSL / local / relative heights from the estimate (m; NaN for no terrain)."""
+        pos = self._ned()[0]
+        amsl = self.home.alt_amsl_m - float(pos[2])
+        nan = float("nan")
+        return ml.MAVLink_altitude_message(self._time_usec(), amsl, amsl, -float(pos[2]),
+                                           -float(pos[2]), nan, nan)
+
     def extended_sys_state(self) -> object:
         return ml.MAVLink_extended_sys_state_message(ml.MAV_VTOL_STATE_UNDEFINED,
                                                      self.landed_state())
@@ -255,4 +264,5 @@ _BUILDERS = {
     ml.MAVLINK_MSG_ID_HOME_POSITION: TelemetryBuilder.home_position,
     ml.MAVLINK_MSG_ID_VFR_HUD: TelemetryBuilder.vfr_hud,
     ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION: TelemetryBuilder.autopilot_version,
+    ml.MAVLINK_MSG_ID_ALTITUDE: TelemetryBuilder.altitude,
 }

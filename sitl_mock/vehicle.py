@@ -41,6 +41,7 @@ from sitl_mock.options import MockOptions
 from sitl_mock.protocol import VehicleLink, wait_readable
 from sitl_mock.protocol import mavlink as ml
 from sitl_mock.px4 import Px4Autopilot
+from sitl_mock.realism import RealismModel, RealisticSim, load_realism
 from sitl_mock.signing import disable_signing, enable_signing
 from sitl_mock.streams import ARDUPILOT_DEFAULT_RATES_HZ, PX4_DEFAULT_RATES_HZ, StreamScheduler
 from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
@@ -49,16 +50,34 @@ REANCHOR_LAG_S = 0.25  # wall seconds behind schedule before the clock is re-anc
 _STOP_JOIN_TIMEOUT_S = 5.0
 
 
-def _make_sim(opts: MockOptions) -> VehicleSim:
+def _make_sim(opts: MockOptions) -> tuple[VehicleSim | RealisticSim, RealismModel | None]:
     vehicle = load_vehicle()
     profile = None
     if opts.scenario != "none":
         from asmc_offboard.sim.scenarios import load_scenario
         profile = load_scenario(opts.scenario, nominal_mass_kg=vehicle.mass_kg).profile
+    model = (load_realism(opts.autopilot.value, opts.realism_path) if opts.realism else None)
     sim = VehicleSim(vehicle, inner=opts.inner, profile=profile, dt_s=opts.physics_dt_s,
-                     seed=opts.seed, noise_std=dict(opts.noise_std) or None)
+                     seed=opts.seed, noise_std=dict(opts.noise_std) or None,
+                     drag_1_s=model.drag_1_s if model is not None else 0.0)
+    if model is not None:
+        sim = RealisticSim(sim, model, opts.tick_s, opts.seed)
     sim.reset(pos_enu_m=(0.0, 0.0, 0.0), yaw_rad=0.0)
-    return sim
+    return sim, model
+
+
+def build_autopilot(opts: MockOptions) -> tuple[AutopilotCore, VehicleSim | RealisticSim,
+                                                 RealismModel | None]:
+    """The personality on its (realistic or ideal) physics, without sockets or a clock: what
+    `MockVehicle` runs, and what the personality tests drive tick by tick."""
+    sim, model = _make_sim(opts)
+    cls = Px4Autopilot if opts.autopilot is AutopilotKind.PX4 else CopterAutopilot
+    ap: AutopilotCore = cls(sim, sim.vehicle, cls.make_params(), opts.resolved_ready_after_s)
+    if model is not None:
+        ap.true_hover_norm = model.hover_norm
+        if hasattr(ap, "spool_up_s"):
+            ap.spool_up_s = model.spool_up_s
+    return ap, sim, model
 
 
 class MockVehicle:
@@ -66,16 +85,14 @@ class MockVehicle:
 
     def __init__(self, options: MockOptions) -> None:
         self.options = options
-        self.sim = _make_sim(options)
-        cls = Px4Autopilot if options.autopilot is AutopilotKind.PX4 else CopterAutopilot
-        params = cls.make_params()
-        self.ap: AutopilotCore = cls(self.sim, self.sim.vehicle, params,
-                                     options.resolved_ready_after_s)
+        self.ap, self.sim, self.realism = build_autopilot(options)
+        quantum = self.realism.telemetry_quantum_s if self.realism is not None else 0.0
         rates = (PX4_DEFAULT_RATES_HZ if options.autopilot is AutopilotKind.PX4
                  else ARDUPILOT_DEFAULT_RATES_HZ)
         self.links = [VehicleLink(c, options.system_id, options.component_id)
                       for c in options.connect]
-        self.streams = [StreamScheduler(rates, SUPPORTED) for _ in self.links]
+        self.streams = [StreamScheduler(rates, SUPPORTED, quantum_s=quantum)
+                        for _ in self.links]
         self.telemetry = TelemetryBuilder(self.ap, options.resolved_home)
         self.telemetry.position_jump = options.position_jump
         self.handlers = MessageHandlers(self)

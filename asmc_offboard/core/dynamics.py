@@ -25,6 +25,7 @@ from asmc_offboard.core.layout import (
     VP_IY,
     VP_IZ,
     VP_JR,
+    VP_KDV,
     VP_L,
     VP_LIMITS,
     VP_WMAX,
@@ -142,12 +143,13 @@ def derivative(x, u, omega_d, mass, mu, vp, dx):
     cpsi, spsi = math.cos(psi), math.sin(psi)
     ix, iy, iz, jr = vp[VP_IX], vp[VP_IY], vp[VP_IZ], vp[VP_JR]
     a_t = u[0] / mass
+    kdv = vp[VP_KDV]  # linear drag (0 in Eq. 8; the mock's realism model sets it)
     dx[X_POS] = x[X_VEL]
     dx[X_POS + 1] = x[X_VEL + 1]
     dx[X_POS + 2] = x[X_VEL + 2]
-    dx[X_VEL] = (cphi * sth * cpsi + sphi * spsi) * a_t + mu[0]
-    dx[X_VEL + 1] = (cphi * sth * spsi - sphi * cpsi) * a_t + mu[1]
-    dx[X_VEL + 2] = -vp[VP_G] + cphi * cth * a_t + mu[2]
+    dx[X_VEL] = (cphi * sth * cpsi + sphi * spsi) * a_t + mu[0] - kdv * x[X_VEL]
+    dx[X_VEL + 1] = (cphi * sth * spsi - sphi * cpsi) * a_t + mu[1] - kdv * x[X_VEL + 1]
+    dx[X_VEL + 2] = -vp[VP_G] + cphi * cth * a_t + mu[2] - kdv * x[X_VEL + 2]
     dx[X_EUL] = dphi
     dx[X_EUL + 1] = dtheta
     dx[X_EUL + 2] = dpsi

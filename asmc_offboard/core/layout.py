@@ -9,8 +9,10 @@ X_POS, X_VEL, X_EUL, X_EUL_RATE = 0, 3, 6, 9
 NX = 12
 
 # Vehicle (plant) parameters.
-VP_M, VP_G, VP_L, VP_IX, VP_IY, VP_IZ, VP_JR, VP_B, VP_D, VP_WMAX, VP_LIMITS = range(11)
-NVP = 11
+VP_M, VP_G, VP_L, VP_IX, VP_IY, VP_IZ, VP_JR, VP_B, VP_D, VP_WMAX, VP_LIMITS, VP_KDV = range(12)
+NVP = 12
+# VP_KDV: linear translational drag, acceleration -VP_KDV * v [1/s] (PX4 SIH's SIH_KDV / SIH_MASS);
+# 0 (the paper's Eq. 8 and the default) leaves the model as published
 
 # One sliding channel's gains (rows of a (6, NCHP) array: x, y, z, roll, pitch, yaw).
 # CH_SFTAU, CH_NOISEK, CH_LEAK: the noise-robust Ĉ adaptation (docs/control-law.md); all 0 = the

@@ -52,15 +52,18 @@ class VehicleSim:
     def __init__(self, vehicle: VehicleParams, inner: InnerLoopKind = InnerLoopKind.ASMC,
                  profile: PlantProfile | None = None, dt_s: float = 1e-3, seed: int = 0,
                  noise_std: dict[str, float] | None = None,
-                 controller: ControllerConfig | None = None) -> None:
+                 controller: ControllerConfig | None = None, drag_1_s: float = 0.0) -> None:
         if not 1e-5 <= dt_s <= 0.01:
             raise ValueError(f"dt_s = {dt_s} s is out of range; allowed: [1e-5, 0.01]")
+        if not 0.0 <= drag_1_s <= 10.0:
+            raise ValueError(f"drag_1_s = {drag_1_s} 1/s is out of range; allowed: [0, 10]")
         self.vehicle = vehicle
         self.inner = InnerLoopKind(inner)
         self.profile = profile or PlantProfile.nominal(vehicle.mass_kg)
         self.dt_s = float(dt_s)
         cfg = controller or load_controller()
         self._vp = pack_vehicle(vehicle)
+        self._vp[L.VP_KDV] = float(drag_1_s)  # linear drag -drag_1_s * v on the true plant
         self._pr = self.profile.pack()
         self._cp = pack_controller(cfg, vehicle)
         self._chp = pack_channels(cfg)

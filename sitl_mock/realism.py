@@ -1,0 +1,336 @@
+"""The realism model: what makes the mock fly like real PX4 SIH / ArduPilot SITL in closed loop.
+
+`RealisticSim` wraps `asmc_offboard.vehicle_sim.VehicleSim` (the project's one simulator; the
+linear drag is a term of its dynamics, `VP_KDV`) with the same command / advance / state
+interface, and adds what the real autopilots showed (configs/realism.yaml says where each number
+came from):
+
+* companion setpoints (attitude + thrust, body rates + thrust) reach the vehicle's own inner loop
+  through a pure delay, a first-order lag and a rate limit (the lumped response of the autopilot's
+  attitude and rate controllers as seen from the link);
+* the collective thrust lags the command by the motors' time constant (SIH_T_TAU);
+* the state the autopilot reports is the truth plus an estimate error: per axis a first-order
+  Gauss-Markov process (std ``sigma``, correlation time ``tau_s``) plus white noise, position and
+  velocity on the vehicle's heading axes (forward, left, up), attitude on roll / pitch / yaw;
+* the true thrust curve: ``thrust_n = thrust_norm / hover_norm * m g`` with the *true* hover
+  thrust, which differs from the autopilot's hover parameter as it did on the real vehicles;
+* ArduPilot only: the ground spool-up before a GUIDED attitude-target takeoff (``spool_up_s``).
+
+The autopilot's own position cascade (takeoff, hold, land) is passed through unshaped. Everything
+advances on simulated time in autopilot ticks and draws its noise from a generator seeded with
+``--seed``, so the same seed and commands give the same flight at any speedup.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from asmc_offboard.config.bundled import default_config
+from asmc_offboard.sim.vehicle_sim import VehicleSim, VehicleState
+
+DEFAULT_PATH = default_config("realism.yaml")
+PERSONALITIES = ("px4", "ardupilot")
+_ESTIMATE_KEYS = ("pos_m", "vel_m_s", "att_rad")
+
+
+class RealismError(ValueError):
+    """A realism file that cannot be used (names the file, the key and what is allowed)."""
+
+
+@dataclass(frozen=True)
+class Response:
+    """Setpoint -> inner-loop input: delay [s], first-order time constants per axis [s], rate
+    limit per axis [unit/s] (0: none)."""
+
+    delay_s: tuple[float, float, float]
+    time_constant_s: tuple[float, float, float]
+    rate_limit: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Channel:
+    """Estimate error of one quantity on three axes: Gauss-Markov std and correlation time, white
+    std, and the time constant of a low-pass after the Gauss-Markov process (0: none; the real
+    estimators' error spectra fall faster than first order above ~1 Hz)."""
+
+    sigma: tuple[float, float, float]
+    tau_s: tuple[float, float, float]
+    white: tuple[float, float, float]
+    smooth_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class RealismModel:
+    """One personality's numbers (see configs/realism.yaml)."""
+
+    attitude: Response
+    rates: Response
+    hover_norm: float
+    motor_time_constant_s: float
+    drag_1_s: float
+    estimate: dict[str, Channel]
+    telemetry_quantum_s: float
+    spool_up_s: float = 0.0
+    source: str = ""
+
+
+def _triple(v: object, where: str, lo: float, hi: float) -> tuple[float, float, float]:
+    vals = [v] * 3 if isinstance(v, int | float) else v
+    if (not isinstance(vals, list | tuple) or len(vals) != 3
+            or not all(isinstance(x, int | float) and math.isfinite(x) and lo <= x <= hi
+                       for x in vals)):
+        raise RealismError(f"{where}: {v!r}; allowed: a number or a list of 3 numbers in "
+                           f"[{lo:g}, {hi:g}]")
+    return tuple(float(x) for x in vals)  # type: ignore[return-value]
+
+
+def _number(d: dict, key: str, where: str, lo: float, hi: float) -> float:
+    if key not in d:
+        raise RealismError(f"{where}: key '{key}' missing; required: number in [{lo:g}, {hi:g}]")
+    v = d[key]
+    if not (isinstance(v, int | float) and math.isfinite(v) and lo <= v <= hi):
+        raise RealismError(f"{where}.{key}: {v!r}; allowed: number in [{lo:g}, {hi:g}]")
+    return float(v)
+
+
+def _section(d: object, key: str, where: str) -> dict:
+    if not isinstance(d, dict) or not isinstance(d.get(key), dict):
+        raise RealismError(f"{where}: key '{key}' missing or not a mapping")
+    return d[key]
+
+
+def _response(d: dict, where: str) -> Response:
+    return Response(delay_s=_triple(d.get("delay_s"), f"{where}.delay_s", 0.0, 0.5),
+                    time_constant_s=_triple(d.get("time_constant_s"),
+                                            f"{where}.time_constant_s", 0.0, 2.0),
+                    rate_limit=_triple(d.get("rate_limit", 0.0), f"{where}.rate_limit", 0.0, 100.0))
+
+
+def load_realism(personality: str, path: Path | str | None = None) -> RealismModel:
+    """The realism model of ``personality`` (px4 | ardupilot) from ``path`` (configs/realism.yaml)."""
+    path = Path(path) if path is not None else DEFAULT_PATH
+    if personality not in PERSONALITIES:
+        raise RealismError(f"{path}: personality {personality!r}; allowed: px4, ardupilot")
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise RealismError(f"{path}: cannot read: {exc}") from None
+    where = f"{path}: {personality}"
+    sec = _section(doc, personality, str(path))
+    thrust = _section(sec, "thrust", where)
+    est = _section(sec, "estimate", where)
+    channels = {}
+    for key in _ESTIMATE_KEYS:
+        c = _section(est, key, f"{where}.estimate")
+        w = f"{where}.estimate.{key}"
+        channels[key] = Channel(sigma=_triple(c.get("sigma"), f"{w}.sigma", 0.0, 10.0),
+                                tau_s=_triple(c.get("tau_s"), f"{w}.tau_s", 1e-3, 1e3),
+                                white=_triple(c.get("white", 0.0), f"{w}.white", 0.0, 10.0),
+                                smooth_s=_triple(c.get("smooth_s", 0.0), f"{w}.smooth_s", 0.0,
+                                                 1.0))
+    tele = _section(sec, "telemetry", where)
+    return RealismModel(
+        attitude=_response(_section(sec, "attitude", where), f"{where}.attitude"),
+        rates=_response(_section(sec, "rates", where), f"{where}.rates"),
+        hover_norm=_number(thrust, "hover_norm", f"{where}.thrust", 0.05, 0.95),
+        motor_time_constant_s=_number(thrust, "motor_time_constant_s", f"{where}.thrust",
+                                      0.0, 0.5),
+        drag_1_s=_number(sec, "drag_1_s", where, 0.0, 10.0),
+        estimate=channels,
+        telemetry_quantum_s=_number(tele, "quantum_s", f"{where}.telemetry", 0.0, 0.1),
+        spool_up_s=_number(thrust, "spool_up_s", f"{where}.thrust", 0.0, 10.0)
+        if "spool_up_s" in thrust else 0.0,
+        source=str(sec.get("source", "")))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class _Shaper:
+    """Delay line + first-order lag + rate limit on three axes, stepped once per tick."""
+
+    def __init__(self, resp: Response, tick_s: float, wrap_last: bool) -> None:
+        self.resp = resp
+        self.tick_s = tick_s
+        self.wrap_last = wrap_last
+        self._n = [max(0, round(d / tick_s)) for d in resp.delay_s]
+        self._lines: list[deque] = [deque() for _ in range(3)]
+        self.y = np.zeros(3)
+        self.active = False
+
+    def reset(self, y0) -> None:
+        self.y = np.array(y0, dtype=float)
+        for line in self._lines:
+            line.clear()
+        self.active = True
+
+    def step(self, u) -> np.ndarray:
+        for i in range(3):
+            line = self._lines[i]
+            line.append(float(u[i]))
+            while len(line) > self._n[i] + 1:
+                line.popleft()
+            target = line[0] if len(line) > self._n[i] else self.y[i]
+            err = target - self.y[i]
+            if self.wrap_last and i == 2:
+                err = _wrap(err)
+            tau = self.resp.time_constant_s[i]
+            step = err if tau <= 0.0 else err * (1.0 - math.exp(-self.tick_s / tau))
+            lim = self.resp.rate_limit[i] * self.tick_s
+            if lim > 0.0:
+                step = min(max(step, -lim), lim)
+            self.y[i] += step
+            if self.wrap_last and i == 2:
+                self.y[i] = _wrap(self.y[i])
+        return self.y
+
+
+class EstimateError:
+    """Gauss-Markov + white estimate error for position, velocity and attitude, per tick."""
+
+    def __init__(self, channels: dict[str, Channel], tick_s: float, seed: int) -> None:
+        self._rng = np.random.default_rng(np.random.SeedSequence([int(seed), 12]))
+        sig = np.array([channels[k].sigma for k in _ESTIMATE_KEYS]).ravel()
+        tau = np.array([channels[k].tau_s for k in _ESTIMATE_KEYS]).ravel()
+        self._a = np.exp(-tick_s / tau)
+        self._b = sig * np.sqrt(1.0 - self._a ** 2)
+        self._white = np.array([channels[k].white for k in _ESTIMATE_KEYS]).ravel()
+        smooth = np.array([channels[k].smooth_s for k in _ESTIMATE_KEYS]).ravel()
+        self._k_smooth = np.where(smooth > 0.0, 1.0 - np.exp(-tick_s / np.maximum(smooth, 1e-9)),
+                                  1.0)
+        self._gm = sig * self._rng.standard_normal(9)  # stationary from the start
+        self._lp = self._gm.copy()
+        self.current = self._gm.copy()
+
+    def step(self) -> np.ndarray:
+        n = self._rng.standard_normal(18)
+        self._gm = self._a * self._gm + self._b * n[:9]
+        self._lp += self._k_smooth * (self._gm - self._lp)
+        self.current = self._lp + self._white * n[9:]
+        return self.current
+
+
+class RealisticSim:
+    """`VehicleSim` behind the realism model; the same command / advance / state interface."""
+
+    def __init__(self, sim: VehicleSim, model: RealismModel, tick_s: float, seed: int) -> None:
+        self.inner = sim
+        self.model = model
+        self.tick_s = float(tick_s)
+        self._att = _Shaper(model.attitude, tick_s, wrap_last=True)
+        self._rate = _Shaper(model.rates, tick_s, wrap_last=False)
+        self._error = EstimateError(model.estimate, tick_s, seed)
+        self._kind = "off"
+        self._target = np.zeros(3)
+        self._thrust_cmd_n = 0.0
+        self._thrust_n = 0.0
+        self._cached: tuple[float, VehicleState] | None = None
+
+    # --- the VehicleSim interface the autopilot uses -------------------------------------------
+    @property
+    def vehicle(self):
+        return self.inner.vehicle
+
+    @property
+    def profile(self):
+        return self.inner.profile
+
+    @property
+    def t_s(self) -> float:
+        return self.inner.t_s
+
+    @property
+    def dt_s(self) -> float:
+        return self.inner.dt_s
+
+    def reset(self, pos_enu_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> None:
+        self.inner.reset(pos_enu_m, yaw_rad)
+        self._kind = "off"
+        self._thrust_n = 0.0
+        self._cached = None
+
+    def _enter(self, kind: str) -> None:
+        if kind == self._kind:
+            return
+        st = self.inner.state(noisy=False)
+        if kind == "attitude":
+            self._att.reset(st.euler_rad)
+        elif kind == "rates":
+            self._rate.reset(st.body_rates_flu_rad_s)
+        if self._kind not in ("attitude", "rates"):
+            self._thrust_n = float(st.thrust_n)  # the motors run at what they ran at
+        self._kind = kind
+
+    def command_attitude(self, roll_rad: float, pitch_rad: float, yaw_rad: float,
+                         thrust_n: float) -> None:
+        vals = (roll_rad, pitch_rad, yaw_rad, thrust_n)
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"command has non-finite values: {vals}")
+        self._enter("attitude")
+        self._target = np.array((roll_rad, pitch_rad, yaw_rad), dtype=float)
+        self._thrust_cmd_n = max(0.0, float(thrust_n))
+
+    def command_body_rates(self, rates_flu_rad_s, thrust_n: float) -> None:
+        vals = (*(float(v) for v in rates_flu_rad_s), float(thrust_n))
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"command has non-finite values: {vals}")
+        self._enter("rates")
+        self._target = np.array(vals[:3])
+        self._thrust_cmd_n = max(0.0, float(thrust_n))
+
+    def command_position(self, *args, **kwargs) -> None:
+        self._kind = "own"
+        self.inner.command_position(*args, **kwargs)
+
+    def command_torques(self, thrust_n: float, torque_nm) -> None:
+        self._kind = "own"
+        self.inner.command_torques(thrust_n, torque_nm)
+
+    def command_motors_off(self) -> None:
+        self._kind = "off"
+        self._thrust_n = 0.0
+        self.inner.command_motors_off()
+
+    def advance(self, duration_s: float) -> None:
+        """Advance in autopilot ticks: shape the held setpoint, step the physics, draw the error."""
+        n = max(1, round(duration_s / self.tick_s)) if duration_s > 0.0 else 0
+        a_m = self.model.motor_time_constant_s
+        k_m = 1.0 if a_m <= 0.0 else 1.0 - math.exp(-self.tick_s / a_m)
+        for _ in range(n):
+            if self._kind in ("attitude", "rates"):
+                self._thrust_n += (self._thrust_cmd_n - self._thrust_n) * k_m
+                if self._kind == "attitude":
+                    r, p, y = self._att.step(self._target)
+                    self.inner.command_attitude(r, p, y, self._thrust_n)
+                else:
+                    self.inner.command_body_rates(self._rate.step(self._target), self._thrust_n)
+            self.inner.advance(self.tick_s)
+            self._error.step()
+        self._cached = None
+
+    def state(self, noisy: bool = True) -> VehicleState:
+        """The true state (``noisy=False``) or what the autopilot's estimator reports."""
+        st = self.inner.state(noisy=noisy)
+        if not noisy:
+            return st
+        if self._cached is not None and self._cached[0] == st.t_s:
+            return self._cached[1]
+        e = self._error.current
+        yaw = float(st.euler_rad[2])
+        c, s = math.cos(yaw), math.sin(yaw)
+
+        def heading_to_enu(v: np.ndarray) -> np.ndarray:  # (forward, left, up) -> ENU
+            return np.array((c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]))
+
+        est = replace(st, pos_enu_m=st.pos_enu_m + heading_to_enu(e[0:3]),
+                      vel_enu_m_s=st.vel_enu_m_s + heading_to_enu(e[3:6]),
+                      euler_rad=st.euler_rad + e[6:9])
+        self._cached = (st.t_s, est)
+        return est

@@ -1,0 +1,277 @@
+"""The mock's realism model (sitl_mock/realism.py, configs/realism.yaml) and the behaviours it was
+matched to, each against what the real autopilot did in a transcript in tests/fixtures/.
+
+Personality objects on the realistic physics, driven tick by tick in simulated time (no sockets):
+`sitl_mock.vehicle.build_autopilot` is what `MockVehicle` runs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import transcripts as T
+from pymavlink.dialects.v20 import ardupilotmega as ml
+
+from sitl_mock.ardupilot import BOOT_READY_S, CopterMode
+from sitl_mock.options import MockOptions
+from sitl_mock.realism import Channel, EstimateError, RealismError, Response, _Shaper, load_realism
+from sitl_mock.streams import PX4_DEFAULT_RATES_HZ, StreamScheduler
+from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
+from sitl_mock.vehicle import build_autopilot
+
+pytestmark = pytest.mark.fast
+TICK = 0.002
+
+
+class _AttTarget:
+    def __init__(self, thrust: float, q=(1.0, 0.0, 0.0, 0.0)) -> None:
+        self.q, self.thrust, self.type_mask = list(q), thrust, 7
+        self.body_roll_rate = self.body_pitch_rate = self.body_yaw_rate = 0.0
+        self.thrust_body = [0.0, 0.0, 0.0]
+
+
+def _tick(ap, sim) -> None:
+    t = sim.t_s
+    ap.t_s = t
+    ap.check_failsafes(t)
+    ap.update(t, TICK)
+    sim.advance(TICK)
+    ap.t_s = sim.t_s
+    ap.st = sim.state()
+
+
+@pytest.fixture(scope="module")
+def px4_real() -> dict:
+    """The PX4 v1.16 SIH transcript's numbers: thrust 0.75 for 3 s from the ground in OFFBOARD,
+    0.5 for 2 s, the stream stops, AUTO.LAND right after the failsafe."""
+    tr = T.read(T.PX4_LOSS_LAND)
+    sp = tr.of("SET_ATTITUDE_TARGET", ours=True)
+    t_up = next(t for t, m in sp if abs(m.thrust - 0.75) < 1e-6)
+    t_last = sp[-1][0]
+    first_pt = next(t for t, m in tr.of("POSITION_TARGET_LOCAL_NED", ours=False) if t > t_last)
+    t_land = next(t for t, m in tr.of("COMMAND_LONG", ours=True)
+                  if m.command == ml.MAV_CMD_DO_SET_MODE and m.param2 == 4 and m.param3 == 6)
+    t_disarm = next(t for t, m in tr.of("HEARTBEAT", ours=False) if t > t_land and not T.armed(m))
+    lp = [(t, -m.z, -m.vz) for t, m in tr.of("LOCAL_POSITION_NED", ours=False)]
+    z_max = max(z for t, z, _ in lp if t > t_last)
+    fast = [vz for t, z, vz in lp if t > t_land and 11.0 < z < 14.5]
+    counts = {k: sum(1 for t, w, m in tr.rows if m.get_type() == k and w - tr.rows[0][1] < 20.0)
+              for k in ("ALTITUDE", "HIGHRES_IMU")}
+    return {"t_up": t_up, "climb_m": tr.z_up_at(t_up + 3.0) - tr.z_up_at(t_up),
+            "loss_window_s": (first_pt - 0.1 - t_last, first_pt - t_last),
+            "disarm_after_land_s": t_disarm - t_land, "z_max_m": z_max,
+            "descent_above_11m_m_s": -float(np.median(fast)),
+            "unasked_hz": {k: v / 20.0 for k, v in counts.items()}, "transcript": tr}
+
+
+def _px4_flight(realism: bool) -> dict:
+    """The transcript's sequence on the mock: 1.5 s of level setpoints, OFFBOARD, arm, thrust
+    0.75 for 3 s, 0.5 for 2 s, stream stops, AUTO.LAND at the failsafe, until disarmed."""
+    ap, sim, _ = build_autopilot(MockOptions(autopilot="px4", realism=realism, ready_after_s=0.0))
+    out: dict = {}
+    k = 0
+    while sim.t_s < 80.0:
+        t = sim.t_s
+        if k % 10 == 0 and t < 6.5 + 1e-9:  # 50 Hz
+            thrust = 0.0 if t < 1.5 else (0.75 if t < 4.5 - 1e-9 else 0.5)
+            ap.handle_attitude_target(_AttTarget(thrust), t)
+            out["t_last"] = t
+        if k == 750:
+            assert ap.set_mode(6, 0) == ml.MAV_RESULT_ACCEPTED
+            assert ap.arm_request(False) == ml.MAV_RESULT_ACCEPTED
+            out["z0"] = float(ap.st.pos_enu_m[2])
+        if k == 750 + 1500:
+            out["climb_m"] = float(ap.st.pos_enu_m[2]) - out["z0"]
+        _tick(ap, sim)
+        k += 1
+        if "t_fs" not in out and t > 6.5 and ap.mode_name() != "OFFBOARD":
+            out["t_fs"] = sim.t_s
+            assert ap.set_mode(4, 6) == ml.MAV_RESULT_ACCEPTED  # AUTO.LAND at once
+        if "t_fs" in out:
+            out["z_max"] = max(out.get("z_max", 0.0), float(ap.st.pos_enu_m[2]))
+            if 11.0 < ap.st.pos_enu_m[2] < 14.5:
+                out.setdefault("descent", []).append(-float(ap.st.vel_enu_m_s[2]))
+            if not ap.armed:
+                out["t_disarm"] = sim.t_s
+                break
+    return out
+
+
+@pytest.fixture(scope="module")
+def px4_mock() -> dict:
+    return _px4_flight(realism=True)
+
+
+def test_that_px4_thrust_075_for_3_s_from_the_ground_climbs_as_far_as_real_sih(px4_real,
+                                                                             px4_mock):
+    # real SIH 10.1 m (transcript), SIH_KDV drag and SIH_T_TAU lag; the ideal mock climbed 21.8 m
+    assert px4_mock["climb_m"] == pytest.approx(px4_real["climb_m"], rel=0.10)
+    assert _px4_flight(realism=False)["climb_m"] > 2.0 * px4_real["climb_m"]
+
+
+def test_that_px4_leaves_offboard_when_real_px4_did_after_the_stream_stops(px4_real, px4_mock):
+    # real: the failsafe's first POSITION_TARGET (10 Hz) came 1.056 s after the last setpoint,
+    # so it switched 0.956-1.056 s after it (COM_OF_LOSS_T = 1 s)
+    lo, hi = px4_real["loss_window_s"]
+    assert lo - TICK <= px4_mock["t_fs"] - px4_mock["t_last"] <= hi + TICK
+
+
+def test_that_px4_lands_and_disarms_after_the_failsafe_as_real_px4(px4_real, px4_mock):
+    # real: highest point 15.9 m, AUTO.LAND at MPC_Z_V_AUTO_DN 1.5 m/s above MPC_LAND_ALT1,
+    # disarmed 25.0 s after the LAND command; the ideal mock rose to 80 m and was still at 24 m
+    assert px4_mock["z_max"] == pytest.approx(px4_real["z_max_m"], abs=1.5)
+    assert np.median(px4_mock["descent"]) == pytest.approx(px4_real["descent_above_11m_m_s"],
+                                                           abs=0.2)
+    # the mock's land detector is quicker (0.2 s debounce against PX4's ~4.7 s to ON_GROUND;
+    # docs/mock.md): it disarms earlier, never later
+    after_land = px4_mock["t_disarm"] - px4_mock["t_fs"]
+    assert 0.6 * px4_real["disarm_after_land_s"] <= after_land <= px4_real["disarm_after_land_s"]
+
+
+def test_that_px4_streams_altitude_and_highres_imu_without_being_asked(px4_real):
+    sched = StreamScheduler(PX4_DEFAULT_RATES_HZ, SUPPORTED, quantum_s=0.008)
+    counts = {ml.MAVLINK_MSG_ID_ALTITUDE: 0, ml.MAVLINK_MSG_ID_HIGHRES_IMU: 0}
+    for k in range(10_000):  # 20 s of 2 ms ticks
+        for mid in sched.due(k * TICK):
+            if mid in counts:
+                counts[mid] += 1
+    real = px4_real["unasked_hz"]
+    assert counts[ml.MAVLINK_MSG_ID_ALTITUDE] / 20.0 == pytest.approx(real["ALTITUDE"], rel=0.15)
+    assert counts[ml.MAVLINK_MSG_ID_HIGHRES_IMU] / 20.0 == pytest.approx(real["HIGHRES_IMU"],
+                                                                         rel=0.15)
+    ap = build_autopilot(MockOptions(autopilot="px4"))[0]
+    tb = TelemetryBuilder(ap, MockOptions().resolved_home)
+    alt = tb.build(ml.MAVLINK_MSG_ID_ALTITUDE)
+    assert alt.get_type() == "ALTITUDE" and abs(alt.altitude_relative) < 0.5
+
+
+def test_that_px4_samples_come_16_and_24_ms_apart_at_50_hz_as_real_px4(px4_real):
+    tr = px4_real["transcript"]
+    t = np.array([m.time_boot_ms for _, m in tr.of("LOCAL_POSITION_NED", ours=False)])
+    real_dt = np.diff(t[(t > 21000) & (t < 25000)])  # after the 50 Hz request
+    sched = StreamScheduler({ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0}, SUPPORTED,
+                            quantum_s=load_realism("px4").telemetry_quantum_s)
+    sent = [k * 2 for k in range(2000) if sched.due(k * TICK)]
+    mock_dt = np.diff(sent)
+    assert set(np.unique(real_dt)) == {16, 24} == set(np.unique(mock_dt))
+    assert np.mean(mock_dt) == pytest.approx(20.0, abs=0.1)
+
+
+# --- ArduPilot --------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ardupilot_real() -> dict:
+    tr = T.read(T.ARDUPILOT_BOOT)
+    modes = []
+    for t, m in tr.of("HEARTBEAT", ours=False):
+        if not modes or modes[-1][1] != m.custom_mode:
+            modes.append((t, m.custom_mode))  # the mode changes
+    acks = [(t, m.command, m.result) for t, m in tr.of("COMMAND_ACK", ours=False)]
+    first_lp = tr.of("LOCAL_POSITION_NED", ours=False)[0][1].time_boot_ms / 1e3
+    ready = next(t for t, m in tr.of("STATUSTEXT", ours=False) if "Ready" in m.text)
+    return {"modes": modes, "acks": acks, "first_lp_s": first_lp, "ready_s": ready}
+
+
+def test_that_a_copter_mode_set_before_ardupilot_ready_gives_way_to_stabilize(ardupilot_real):
+    real = ardupilot_real
+    set_mode = [(t, r) for t, c, r in real["acks"] if c == ml.MAV_CMD_DO_SET_MODE]
+    assert [r for _, r in set_mode[:2]] == [0, 0]  # both GUIDED requests accepted...
+    assert [m for _, m in real["modes"]][:3] == [0, 4, 0]  # ...the first one lost at boot
+    assert real["modes"][3][1] == CopterMode.GUIDED and real["modes"][3][0] > BOOT_READY_S
+    assert real["ready_s"] == pytest.approx(BOOT_READY_S, abs=0.11)  # 10 Hz ATTITUDE clock
+    ap, sim, _ = build_autopilot(MockOptions(autopilot="ardupilot"))
+    assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
+    while sim.t_s < BOOT_READY_S + 0.1:
+        _tick(ap, sim)
+    assert ap.mode is CopterMode.STABILIZE and any("Ready" in s for _, s in ap.statustexts)
+    assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
+    for _ in range(500):
+        _tick(ap, sim)
+    assert ap.mode is CopterMode.GUIDED
+
+
+def test_that_copter_arms_in_guided_and_takes_off_once_it_has_a_position(ardupilot_real):
+    real = ardupilot_real
+    arm = [r for _, c, r in real["acks"] if c == ml.MAV_CMD_COMPONENT_ARM_DISARM]
+    takeoff = [r for _, c, r in real["acks"] if c == ml.MAV_CMD_NAV_TAKEOFF]
+    assert arm[-1] == takeoff[-1] == ml.MAV_RESULT_ACCEPTED
+    # the mock's default boot-to-position is 5 s (docs/mock.md; the real 41.6 s takes
+    # --ready-after 41.6): flown here with the real one
+    ap, sim, _ = build_autopilot(MockOptions(autopilot="ardupilot",
+                                             ready_after_s=real["first_lp_s"]))
+    tb = TelemetryBuilder(ap, MockOptions(autopilot="ardupilot").resolved_home)
+    while sim.t_s < 3.0:
+        _tick(ap, sim)
+    assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
+    first_lp = None
+    while first_lp is None and sim.t_s < 60.0:
+        _tick(ap, sim)
+        if tb.build(ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED) is not None:
+            first_lp = sim.t_s
+    assert first_lp == pytest.approx(real["first_lp_s"], abs=2 * TICK)
+    assert ap.arm_request(False) == ml.MAV_RESULT_ACCEPTED
+    assert ap.handle_command(ml.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, 5.0), 584.0) == [0]
+    for _ in range(round(12.0 / TICK)):
+        _tick(ap, sim)
+    assert ap.st.pos_enu_m[2] == pytest.approx(5.0, abs=0.3)
+
+
+# --- the model's pieces -----------------------------------------------------------------------
+
+
+def test_that_the_estimate_error_has_the_configured_std_and_correlation_time():
+    ch = Channel(sigma=(0.1, 0.2, 0.05), tau_s=(0.5, 0.5, 2.0), white=(0.0, 0.0, 0.0))
+    zero = Channel(sigma=(0.0,) * 3, tau_s=(1.0,) * 3, white=(0.0,) * 3)
+    err = EstimateError({"pos_m": ch, "vel_m_s": zero, "att_rad": zero}, TICK, seed=3)
+    e = np.array([err.step()[0:3] for _ in range(200_000)])  # 400 s
+    assert np.std(e, axis=0) == pytest.approx([0.1, 0.2, 0.05], rel=0.12)
+    lag = round(0.5 / TICK)
+    rho = np.corrcoef(e[:-lag, 0], e[lag:, 0])[0, 1]
+    assert rho == pytest.approx(math.exp(-1.0), abs=0.1)
+    def seq(seed: int) -> np.ndarray:
+        e = EstimateError({"pos_m": ch, "vel_m_s": zero, "att_rad": zero}, TICK, seed)
+        return np.array([e.step().copy() for _ in range(10)])
+
+    assert np.array_equal(seq(3), seq(3)) and not np.allclose(seq(3), seq(4))
+
+
+def test_that_the_same_seed_flies_the_same_realistic_flight():
+    def fly(seed: int) -> np.ndarray:
+        ap, sim, _ = build_autopilot(MockOptions(autopilot="px4", seed=seed, ready_after_s=0.0))
+        ap.start_takeoff(2.0)
+        ap.armed = True
+        zs = []
+        for _ in range(1500):
+            _tick(ap, sim)
+            zs.append((*ap.st.pos_enu_m, *ap.st.euler_rad))
+        return np.array(zs)
+
+    a, b, c = fly(7), fly(7), fly(8)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_that_a_setpoint_step_comes_through_delayed_then_lagged_and_rate_limited():
+    sh = _Shaper(Response(delay_s=(0.1, 0.0, 0.0), time_constant_s=(0.05, 0.0, 0.0),
+                          rate_limit=(0.0, 0.0, 1.0)), TICK, wrap_last=True)
+    sh.reset((0.0, 0.0, 0.0))
+    ys = np.array([sh.step((0.2, 0.0, 1.0)).copy() for _ in range(200)])
+    assert np.all(ys[:49, 0] == 0.0) and ys[50, 0] > 0.0        # 0.1 s of pure delay
+    i63 = int(np.argmax(ys[:, 0] >= 0.2 * (1 - math.exp(-1.0))))
+    assert (i63 + 1) * TICK == pytest.approx(0.1 + 0.05, abs=2 * TICK)
+    assert np.max(np.diff(ys[:, 2])) == pytest.approx(1.0 * TICK)  # yaw rate limit 1 rad/s
+
+
+def test_that_a_realism_file_with_a_bad_value_is_refused_with_file_and_key(tmp_path):
+    p = tmp_path / "r.yaml"
+    p.write_text((T.FIXTURES.parent.parent / "configs" / "realism.yaml").read_text()
+                 .replace("drag_1_s: 1.0", "drag_1_s: -3", 1))
+    with pytest.raises(RealismError, match=r"r.yaml: px4.drag_1_s: -3; allowed: number in \[0, 10\]"):
+        load_realism("px4", p)
+    with pytest.raises(RealismError, match="personality 'inav'"):
+        load_realism("inav")
+    for who in ("px4", "ardupilot"):
+        m = load_realism(who)
+        assert 0.3 < m.hover_norm < 0.6 and m.source
