@@ -92,11 +92,15 @@ ardupilot:
   # (SIM_Frame.cpp mdrag_coef 0.2) seen as linear at these speeds
   drag_1_s: 0.26
   estimate:
-    # identified: ArduPilot's EKF3 in SITL is nearly noise-free (its steady-state RMSE is ~10x
-    # smaller than PX4's); see the numbers below for where they came from
-    pos_m:   {sigma: [0.002, 0.002, 0.002], tau_s: [2.0, 2.0, 2.0], white: [0.0, 0.0, 0.0]}
-    vel_m_s: {sigma: [0.002, 0.002, 0.002], tau_s: [0.5, 0.5, 0.5], white: [0.0, 0.0, 0.0]}
-    att_rad: {sigma: [0.0005, 0.0005, 0.0005], tau_s: [1.0, 1.0, 1.0], white: [0.0, 0.0, 0.0]}
+    # identified: the rising circle on real ArduPilot, 2026-12-15 (RMSE 0.0162 m), with SITL's
+    # SIMSTATE truth beside it on a second link; "psd" fit. SIMSTATE carries latitude / longitude
+    # (1e-7 deg: 1.1 cm steps, 0.32 cm std of quantisation, taken out of the white part) and
+    # attitude only: the up axis takes the forward numbers; velocity (no truth) is the std of
+    # d/dt(estimated position) - estimated velocity, 0.2 s smoothed, which on PX4 came within 25 %
+    # of its truth-based sigma. smooth_s 1.0 is the fit's bound (no corner below 5 Hz).
+    pos_m:   {sigma: [0.0125, 0.006, 0.0125], tau_s: [2.2, 2.1, 2.2], smooth_s: [1.0, 0.001, 1.0], white: [0.0039, 0.0059, 0.0039]}
+    vel_m_s: {sigma: [0.008, 0.015, 0.004], tau_s: [2.0, 2.0, 2.0], white: [0.0, 0.0, 0.0]}
+    att_rad: {sigma: [0.0006, 0.0009, 0.015], tau_s: [8.9, 25.0, 13.4], smooth_s: [1.0, 1.0, 0.025], white: [0.00002, 0.00001, 0.0008]}
   telemetry:
     # identified: 50 Hz delivered 20 ms apart (2577 of 2627 intervals; 25 each at 19 / 21 ms)
     quantum_s: 0.0

@@ -175,24 +175,33 @@ def read_estimate(tlog: Path) -> dict[str, np.ndarray]:
 
 
 def read_truth(tlog: Path, wall_to_boot) -> dict[str, np.ndarray]:
-    """PX4 SIH's HIL_STATE_QUATERNION (its time_usec is 0: timed by the recorder's wall clock,
-    mapped to the autopilot's boot clock through the estimate recorded beside it)."""
+    """The simulator's truth, timed by the recorder's wall clock mapped to the autopilot's boot
+    clock through the estimate recorded beside it: PX4 SIH's HIL_STATE_QUATERNION (its time_usec
+    is 0) or ArduPilot's SIMSTATE (no time field, no height or velocity: those come back NaN)."""
     from pymavlink import mavutil
-    m = mavutil.mavlink_connection(str(tlog), dialect="common")
+    m = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
     rows = []
     lat0 = lon0 = alt0 = None
+    nan = float("nan")
     while True:
-        msg = m.recv_match(type=["HIL_STATE_QUATERNION"])
+        msg = m.recv_match(type=["HIL_STATE_QUATERNION", "SIMSTATE"])
         if msg is None:
             break
-        lat, lon, alt = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
+        sim = msg.get_type() == "SIMSTATE"
+        lat, lon = msg.lat * 1e-7, (msg.lng if sim else msg.lon) * 1e-7
+        alt = nan if sim else msg.alt * 1e-3
         if lat0 is None:
             lat0, lon0, alt0 = lat, lon, alt
         north = math.radians(lat - lat0) * 6378137.0
         east = math.radians(lon - lon0) * 6378137.0 * math.cos(math.radians(lat0))
-        q = msg.attitude_quaternion
-        rows.append((float(wall_to_boot(msg._timestamp)), north, east, -(alt - alt0), msg.vx / 100.0,
-                     msg.vy / 100.0, msg.vz / 100.0, *_quat_to_euler(*q)))
+        if sim:
+            euler = (msg.roll, msg.pitch, msg.yaw)
+            vel = (nan, nan, nan)
+        else:
+            euler = _quat_to_euler(*msg.attitude_quaternion)
+            vel = (msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0)
+        rows.append((float(wall_to_boot(msg._timestamp)), north, east, -(alt - alt0), *vel,
+                     *euler))
     a = np.array(rows)
     return {"t": a[:, 0], "pos": a[:, 1:4], "vel": a[:, 4:7], "att": a[:, 7:10]}
 
@@ -275,9 +284,9 @@ def estimate_error(flight_tlog: Path, truth_tlog: Path) -> dict[str, dict]:
     out: dict[str, dict] = {}
     t0 = max(est["t_pos"][0], tru["t"][0]) + 1.0
     t1 = min(est["t_pos"][-1], tru["t"][-1]) - 1.0
-    # only while flying: the truth's z is up from its first sample
+    # only while flying (the estimate's height, 0.5 m above its lowest)
     tg = np.arange(t0, t1, dt)
-    alt = -np.interp(tg, tru["t"], tru["pos"][:, 2])
+    alt = -np.interp(tg, est["t_pos"], est["pos"][:, 2])
     tg = tg[alt > alt.min() + 0.5]
     if len(tg) < 500:
         return {"error": "too few airborne samples with truth"}
@@ -285,6 +294,8 @@ def estimate_error(flight_tlog: Path, truth_tlog: Path) -> dict[str, dict]:
     yaw = np.interp(tg, tru["t"], np.unwrap(tru["att"][:, 2]))
     c, s = np.cos(yaw), np.sin(yaw)
     for key, tk in (("pos", "t_pos"), ("vel", "t_pos")):
+        if not np.isfinite(tru[key][:, 0]).all():
+            continue  # ArduPilot's SIMSTATE has no velocity
         d = np.stack([np.interp(tg, est[tk], est[key][:, i])
                       - np.interp(tg, tru["t"], tru[key][:, i]) for i in range(3)])
         # NED -> heading axes (forward, left, up)
@@ -293,7 +304,8 @@ def estimate_error(flight_tlog: Path, truth_tlog: Path) -> dict[str, dict]:
         up = -d[2]
         name = "pos_m" if key == "pos" else "vel_m_s"
         out[name] = {ax: {"acf": gauss_markov(v, dt), "psd": gm_psd_fit(v, dt)}
-                     for ax, v in zip(("forward", "left", "up"), (fwd, left, up))}
+                     for ax, v in zip(("forward", "left", "up"), (fwd, left, up))
+                     if np.isfinite(v).all()}
     att = {}
     for i, ax in enumerate(("roll", "pitch", "yaw")):
         ue = np.unwrap(est["att"][:, i]) if i == 2 else est["att"][:, i]

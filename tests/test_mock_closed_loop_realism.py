@@ -1,0 +1,125 @@
+"""The product's closed loop on the realistic mock (in simulated time, tests/mock_simlink.py):
+what broke it on real PX4 breaks it here too, and what flies there flies here.
+
+Each flight is the full rising circle (configs/missions/rising_circle.yaml, 52 s of vehicle time,
+2-4 s of wall time) through `fly_mission` against the mock's PX4 / ArduPilot personality on its
+realistic physics; deterministic (seeded noise, no wall clock in the loop).
+
+Real-SITL numbers (PX4 v1.16.0 SIH, ArduPilot Copter 4.7-dev; README "Real autopilots" and
+"Mock against real SITL"):
+- PX4, configs/controller.yaml: steady-state RMSE 0.188 m (2026-12-15; README 0.15-0.21 m);
+  Ĉ at most 1.40.
+- PX4, the paper's gain law (configs/controller_paper.yaml): Ĉy at its cap of 5, tilt breach at
+  t = 34.3 s (2026-12-15; 36 s on 2026-12-14), RMSE up to the breach 0.146 m.
+- PX4, rates level: 0.156-0.206 m (2026-12-14). With the rates-level constants before commit
+  f6e626f (rate-loop time constants 0.03 / 0.03 / 0.06 s, the controller's own inner gains, the
+  40 rad/s command filter) it diverged 0.84 s after the start.
+- ArduPilot, configs/controller.yaml: 0.016 m.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mock_simlink import MockSimLink
+
+import asmc_offboard.offboard as offboard_mod
+from asmc_offboard.config import CONFIG_DIR, load_controller
+from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.mission import load_mission
+from asmc_offboard.offboard import fly_mission, load_offboard
+from asmc_offboard.session import CommandLevel, ExitReason
+
+pytestmark = pytest.mark.fast
+MISSION = CONFIG_DIR / "missions" / "rising_circle.yaml"
+PAPER = CONFIG_DIR / "controller_paper.yaml"
+REAL_RMSE_M = {("px4", "attitude"): 0.188, ("px4", "rates"): 0.187,
+               ("ardupilot", "attitude"): 0.016}
+C_HAT_CAP = 5.0  # c_hat_max of the outer channels in both controller configs
+
+
+async def _fly(tmp_path: Path, autopilot: str = "px4", controller: Path | None = None,
+               level: str = "attitude", realism: bool = True, offboard_path: Path | None = None,
+               seed: int = 0) -> dict:
+    link = MockSimLink(autopilot, realism=realism, seed=seed)
+    off = (load_offboard(offboard_path, status_period_s=0.0, set_guid_options=True)
+           if offboard_path else load_offboard(status_period_s=0.0, set_guid_options=True))
+    cfg = load_controller(controller) if controller else load_controller()
+    result, _ = await fly_mission(link, load_mission(MISSION), CommandLevel(level), off,
+                                  tmp_path / "log", controller=cfg, handle_signals=False)
+    data, _ = read_flight_log(tmp_path / "log")
+    mask = steady_state_mask(data)
+    return {"reason": result.reason, "rmse": position_rmse_m(data, mask),
+            "c_hat_max": max(float(np.nanmax(data[f"c_hat_{a}"])) for a in "xyz"),
+            "t_end": float(data["t_mission_s"][-1])}
+
+
+async def test_that_the_papers_gain_law_ratchets_c_hat_to_its_cap_on_the_realistic_px4_mock(
+        tmp_path):
+    # measured 2026-12-15, seeds 0-3: Ĉy 5.0 (cap) every time, tilt breach at t = 31.6-39.4 s,
+    # RMSE up to it 0.123-0.182 m (real: Ĉy 5.0, breach at 34.3 s, 0.146 m)
+    real = await _fly(tmp_path / "r", controller=PAPER)
+    assert real["c_hat_max"] >= 0.95 * C_HAT_CAP
+    assert real["reason"] is ExitReason.SAFETY_BREACH and real["t_end"] < 45.0
+    # the ideal mock hid it: Ĉ never left its start value of 0.1
+    ideal = await _fly(tmp_path / "i", controller=PAPER, realism=False)
+    assert ideal["reason"] is ExitReason.FINISHED and ideal["c_hat_max"] < 0.2
+
+
+async def test_that_todays_gain_law_keeps_c_hat_off_its_cap_and_tracks_as_on_real_px4(tmp_path):
+    # measured 2026-12-15, seeds 0-4: finished, Ĉ at most 0.68-1.09, RMSE 0.155-0.174 m
+    res = await _fly(tmp_path)
+    assert res["reason"] is ExitReason.FINISHED
+    assert res["c_hat_max"] < 0.5 * C_HAT_CAP
+    real = REAL_RMSE_M[("px4", "attitude")]
+    assert real / 1.5 <= res["rmse"] <= real * 1.5
+
+
+def _old_rates_offboard(tmp_path: Path) -> Path:
+    """configs/offboard.yaml with the rates level as it was before commit f6e626f."""
+    doc = yaml.safe_load((CONFIG_DIR / "offboard.yaml").read_text())
+    rates = doc["offboard"]["rates"]
+    rates["time_constant_s"] = [0.03, 0.03, 0.06]
+    rates["rate_max_rad_s"] = [3.8, 3.8, 3.5]
+    rates.pop("inner_gains", None)
+    rates.pop("command_filter_omega_rad_s", None)
+    path = tmp_path / "offboard_old_rates.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+async def test_that_the_old_rates_level_constants_diverge_on_the_realistic_px4_mock(
+        tmp_path, monkeypatch):
+    # today `fly` refuses those gains before arming (they need >= 102 Hz at 50 Hz telemetry);
+    # flown anyway, as they were on real PX4 (diverged 0.84 s after the start)
+    monkeypatch.setattr(offboard_mod, "min_control_rate_hz",
+                        lambda *a, **k: offboard_mod.ControlRateNeed(1.0, "bypassed", 1.0))
+    old = _old_rates_offboard(tmp_path)
+    # measured 2026-12-15: tilt breach at t = 3.2 s
+    res = await _fly(tmp_path / "r", level="rates", offboard_path=old)
+    assert res["reason"] is ExitReason.SAFETY_BREACH and res["t_end"] < 10.0
+    # the ideal mock flew them to a 0.5 mm RMSE
+    ideal = await _fly(tmp_path / "i", level="rates", offboard_path=old, realism=False)
+    assert ideal["reason"] is ExitReason.FINISHED
+
+
+async def test_that_todays_rates_level_flies_the_realistic_px4_mock_as_real_px4(tmp_path):
+    # measured 2026-12-15, seeds 0-1: finished, RMSE 0.155-0.170 m
+    res = await _fly(tmp_path, level="rates")
+    assert res["reason"] is ExitReason.FINISHED
+    real = REAL_RMSE_M[("px4", "rates")]
+    assert real / 1.5 <= res["rmse"] <= real * 1.5
+
+
+async def test_that_the_realistic_ardupilot_mock_tracks_as_real_ardupilot(tmp_path):
+    # measured 2026-12-15, seeds 0-1: finished, RMSE 0.0177-0.0197 m; Ĉz reaches its cap during
+    # the 2.4 s ground spool-up and leaks away, as on real ArduPilot (Ĉ max 0.099 / 0.099 / 5.0)
+    res = await _fly(tmp_path, autopilot="ardupilot")
+    assert res["reason"] is ExitReason.FINISHED
+    real = REAL_RMSE_M[("ardupilot", "attitude")]
+    assert real / 1.5 <= res["rmse"] <= real * 1.5
+    ideal = await _fly(tmp_path / "i", autopilot="ardupilot", realism=False)
+    assert ideal["rmse"] < real / 5.0  # the ideal mock: 0.0009 m, 18x better than the real one
