@@ -35,10 +35,13 @@ px4:
     rate_limit: [3.84, 3.84, 3.49]
   rates:
     # identified (camp_rates 225503, 225615): body-rate setpoint -> estimate, roll/pitch 0.072 s +
-    # 0.032 s (pitch 0.040 + 0.028), yaw 0.00-0.14 s + 0.35-0.40 s. The replay's fit of 0.07 s
-    # added (0.056 + 0.056 s, 8 ms more than real) made today's rates-level defaults limit-cycle
-    # on the mock, which real PX4 flew (RMSE 0.156-0.206 m): 0.05 s (replay 0.032 + 0.060 s) flies.
-    delay_s: [0.05, 0.05, 0.0]
+    # 0.032 s (pitch 0.040 + 0.028), yaw 0.00-0.14 s + 0.35-0.40 s. PROJECT CHOICE below the fit:
+    # the fit's 0.07 s added (replay 0.056 + 0.056 s) made today's rates-level defaults limit-cycle
+    # on the mock, and 0.05 s (replay 0.032 + 0.060 s) did so with 4-8 ms of client latency, where
+    # real PX4 flew them 3 of 3 times (RMSE 0.156-0.206 m): the mock's own rate loop is not PX4's
+    # and loses phase faster. 0.04 s (replay 0.032 + 0.052 s) flies with up to 16 ms of latency
+    # and still diverges with the rates constants of before f6e626f (tilt breach at 3.2 s).
+    delay_s: [0.04, 0.04, 0.0]
     time_constant_s: [0.0, 0.0, 0.35]
     rate_limit: [0.0, 0.0, 0.0]
   thrust:

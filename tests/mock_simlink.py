@@ -37,7 +37,7 @@ class MockSimLink(SimLink):
     """`fly_mission` against the mock's personality and physics, in simulated time only."""
 
     def __init__(self, autopilot: str = "px4", realism: bool = True, seed: int = 0,
-                 rate_hz: float = 50.0) -> None:
+                 rate_hz: float = 50.0, latency_ticks: int = 0) -> None:
         super().__init__(rate_hz=rate_hz)
         self.kind = AutopilotKind(autopilot)
         self.autopilot = self.kind
@@ -48,6 +48,11 @@ class MockSimLink(SimLink):
         self._sched = StreamScheduler({LPOS: rate_hz}, SUPPORTED, quantum_s=quantum)
         self._tb = TelemetryBuilder(self.ap, opts.resolved_home)
         self._mav = ml.MAVLink(None, srcSystem=245, srcComponent=191)
+        # a client's reply reaches the vehicle this many 2 ms ticks after the sample (0: at once;
+        # over loopback at --speedup 3 a few ms of wall time are a few ticks)
+        self.latency_ticks = int(latency_ticks)
+        self._pending: list[tuple[int, object]] = []
+        self._ticks = 0
         if self.kind is AutopilotKind.ARDUPILOT:
             self.ap.params.set("GUID_OPTIONS", 8)  # fly --set-guid-options
         self._advance(3.0)  # past ArduPilot's boot ("ArduPilot Ready" at 2.45 s)
@@ -55,6 +60,9 @@ class MockSimLink(SimLink):
     # --- time --------------------------------------------------------------------------------
     def _tick(self) -> None:
         ap, sim = self.ap, self.sim
+        self._ticks += 1
+        while self._pending and self._pending[0][0] <= self._ticks:
+            ap.handle_attitude_target(self._pending.pop(0)[1], sim.t_s)
         t = sim.t_s
         ap.t_s = t
         ap.check_failsafes(t)
@@ -130,7 +138,10 @@ class MockSimLink(SimLink):
     def _deliver(self, msg) -> None:
         wire = msg.pack(self._mav)
         decoded = ml.MAVLink(None).decode(bytearray(wire))
-        self.ap.handle_attitude_target(decoded, self.sim.t_s)
+        if self.latency_ticks <= 0:
+            self.ap.handle_attitude_target(decoded, self.sim.t_s)
+        else:
+            self._pending.append((self._ticks + self.latency_ticks, decoded))
 
     async def send_attitude_target(self, q_enu_flu, thrust_norm):
         self.sent.append((self.sim.t_s, "attitude", thrust_norm))

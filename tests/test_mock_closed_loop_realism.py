@@ -107,7 +107,7 @@ async def test_that_the_old_rates_level_constants_diverge_on_the_realistic_px4_m
 
 
 async def test_that_todays_rates_level_flies_the_realistic_px4_mock_as_real_px4(tmp_path):
-    # measured 2026-12-15, seeds 0-1: finished, RMSE 0.155-0.170 m
+    # measured 2026-12-15, seeds 0-1: finished, RMSE 0.155-0.167 m
     res = await _fly(tmp_path, level="rates")
     assert res["reason"] is ExitReason.FINISHED
     real = REAL_RMSE_M[("px4", "rates")]

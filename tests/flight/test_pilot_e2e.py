@@ -6,6 +6,9 @@ pymavlink link, and always kills the mock in teardown. The mock runs `SPEEDUP` t
 real time; the controller's dt comes from the vehicle's clock, so the flight is the same.
 The mock's own trajectory log (`--log`, with mode names and its events) is the ground truth for
 what the vehicle did after the controller let go.
+
+The mock runs its realism model (configs/realism.yaml: real PX4 / ArduPilot SITL's lags, drag and
+estimate error) except where a test is about the protocol, not tracking (`ideal=True`).
 """
 
 from __future__ import annotations
@@ -45,13 +48,16 @@ SPEEDUP = 3.0
 AUTOPILOTS = [AutopilotKind.PX4, AutopilotKind.ARDUPILOT]
 ROOT = Path(__file__).resolve().parents[2]
 
-# The paper's rising circle, short: 14 s on the circle (2 s speed ramps), then land.
+# The paper's rising circle, short: 14 s on the circle (2 s speed ramps), then land. The takeoff
+# climbs at 0.5 m/s as configs/missions/rising_circle.yaml does: ArduPilot spools its motors up for
+# 2.4 s before it leaves the ground, and a 1 m/s takeoff to 1 m is over by then (a min-altitude
+# breach, on the realistic mock as it would be on the real Copter).
 CIRCLE = {
     "name": "e2e-rising-circle",
     "safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 5]},
                "max_tilt_deg": 35, "max_speed_m_s": 3.0, "min_altitude_m": 0.3},
     "segments": [
-        {"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 1.0},
+        {"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 0.5},
         {"kind": "hold", "duration_s": 1.0},
         {"kind": "trajectory", "shape": "rising_circle", "radius_m": 1.0, "omega_rad_s": 0.5,
          "climb_m_s": 0.1, "duration_s": 14.0, "ramp_s": 2.0},
@@ -74,8 +80,10 @@ BREACH = {
 class Mock:
     """sitl-mock in its own process with a trajectory log; stop() kills it for sure."""
 
-    def __init__(self, autopilot: AutopilotKind, directory: Path, scenario: str | None = None):
-        argv, self.url = mock_command(autopilot, SPEEDUP, scenario, [])
+    def __init__(self, autopilot: AutopilotKind, directory: Path, scenario: str | None = None,
+                 ideal: bool = False, speedup: float | None = None):
+        argv, self.url = mock_command(autopilot, speedup or SPEEDUP, scenario,
+                                      ["--ideal"] if ideal else [])
         self.csv = directory / "mock.csv"
         argv += ["--log", str(self.csv), "--log-every", "0.05"]
         self.out = open(directory / "mock.out", "w")  # noqa: SIM115 - closed in stop()
@@ -109,8 +117,9 @@ class Mock:
 def mock_factory(tmp_path):
     mocks: list[Mock] = []
 
-    def make(autopilot: AutopilotKind, scenario: str | None = None) -> Mock:
-        m = Mock(autopilot, tmp_path, scenario)
+    def make(autopilot: AutopilotKind, scenario: str | None = None, ideal: bool = False,
+             speedup: float | None = None) -> Mock:
+        m = Mock(autopilot, tmp_path, scenario, ideal, speedup)
         mocks.append(m)
         return m
 
@@ -120,13 +129,19 @@ def mock_factory(tmp_path):
 
 
 OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
-# Steady-state RMSE over 10 runs of each flight (speed-up 3, 2026-12-15, another test suite
-# running alongside), min-max [m]: px4 attitude 0.00125-0.00136, px4 rates 0.00319-0.00338,
-# ardupilot attitude 0.00129-0.00137, ardupilot rates 0.00314-0.00329, px4 benchmark
-# 0.00212-0.00276, px4 pid 0.00452-0.00501, scenario C px4 0.03747-0.03756, ardupilot
-# 0.03966-0.03973. Bounds: 3x the largest of the 10 (C: the 10 cm acceptance bound, tighter than 3x).
-RMSE_BOUND_M = {CommandLevel.ATTITUDE: 3 * 0.00137, CommandLevel.RATES: 3 * 0.00338}
-BASELINE_BOUND_M = {ControllerKind.BENCHMARK: 3 * 0.00276, ControllerKind.PID: 3 * 0.00501}
+# Steady-state RMSE on the realistic mock (configs/realism.yaml), 3 runs of each flight at speed-up
+# 3 on 2026-12-15 (another engineer's suite alongside), min-max [m]: px4 attitude 0.1310-0.1313,
+# px4 rates 0.1420-0.1457, ardupilot attitude 0.0158-0.0159, ardupilot rates
+# 0.0160-0.0161, px4 benchmark 0.1370-0.1413, px4 pid 0.3935-0.3942 (the estimate error is
+# seeded, so runs differ only by where the client's replies land). Bounds: 1.5x the largest (the
+# real SITL numbers are within 1.5x of these: README "Mock against real SITL"). Scenario C, on the
+# ideal vehicle (10 runs, 2026-12-15): px4 0.03747-0.03756, ardupilot 0.03966-0.03973 m, bound
+# the 10 cm acceptance bound (tighter than 3x).
+RMSE_BOUND_M = {(AutopilotKind.PX4, CommandLevel.ATTITUDE): 1.5 * 0.1313,
+                (AutopilotKind.PX4, CommandLevel.RATES): 1.5 * 0.1457,
+                (AutopilotKind.ARDUPILOT, CommandLevel.ATTITUDE): 1.5 * 0.0159,
+                (AutopilotKind.ARDUPILOT, CommandLevel.RATES): 1.5 * 0.0161}
+BASELINE_BOUND_M = {ControllerKind.BENCHMARK: 1.5 * 0.1413, ControllerKind.PID: 1.5 * 0.3942}
 SCENARIO_C_BOUND_M = min(0.10, 3 * 0.03973)
 
 
@@ -161,7 +176,7 @@ async def test_that_the_rising_circle_is_tracked_near_the_measured_rmse(mock_fac
     result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
     assert result.reason is ExitReason.FINISHED, result.detail
-    assert rmse <= RMSE_BOUND_M[level]
+    assert rmse <= RMSE_BOUND_M[(autopilot, level)]
     assert result.handback_mode is FlightMode.LAND and result.handback_ok
     assert after is not None and not after.armed  # landed and disarmed by the autopilot
     _, meta = read_flight_log(tmp_path / "log")
@@ -192,7 +207,8 @@ async def test_that_the_baseline_controllers_fly_the_rising_circle_too(mock_fact
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
 async def test_that_scenario_c_payload_and_disturbance_stay_near_the_measured_rmse(
         mock_factory, tmp_path, autopilot):
-    mock = mock_factory(autopilot, scenario="C")
+    # the SPEC's payload claim is about the plant model: the ideal vehicle (docs/mock.md)
+    mock = mock_factory(autopilot, scenario="C", ideal=True)
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
     print(f"\n{autopilot.value} scenario C: steady-state position RMSE {rmse:.5f} m")
@@ -318,14 +334,18 @@ def test_that_a_killed_controller_leaves_the_vehicle_to_its_own_failsafe(mock_fa
     assert late, "the mock's log must cover 4 s after the kill"
     last = late[-1]
     if autopilot is AutopilotKind.PX4:
-        # COM_OF_LOSS_T = 1 s, COM_OBL_RC_ACT = 0: PX4 leaves OFFBOARD for Position
-        assert "offboard loss failsafe" in events
+        # COM_OF_LOSS_T = 1 s, COM_OBL_RC_ACT = 0: PX4 leaves OFFBOARD for Position, and with no
+        # RC it descends (as real PX4 v1.16 SIH did: tests/fixtures/px4-1.16-offboard-loss-land.tlog)
+        assert "offboard loss failsafe" in events and "nav external -> land" in events
         assert "OFFBOARD" not in last["mode"].upper()
+        z_kill = max(float(r["z_enu_m"]) for r in rows if float(r["t_s"]) <= t_kill + 1.0)
+        assert float(last["z_enu_m"]) < z_kill - 0.5  # came down (and may have disarmed since)
     else:
-        # GUID_TIMEOUT = 3 s: ArduPilot levels and holds its height (still GUIDED)
+        # GUID_TIMEOUT = 3 s: ArduPilot levels and holds its height (still GUIDED); the attitude
+        # is the mock's estimate (0.6-0.9 mrad error std, configs/realism.yaml)
         assert "guided timeout" in events
         assert abs(float(last["roll_rad"])) < 0.05 and abs(float(last["pitch_rad"])) < 0.05
-    assert float(last["z_enu_m"]) > 0.5 and last["armed"] == "1"  # still flying, not crashed
+        assert float(last["z_enu_m"]) > 0.5 and last["armed"] == "1"  # still flying
 
 
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
@@ -351,11 +371,14 @@ def test_that_ctrl_c_lands_and_leaves_a_complete_log(tmp_path, autopilot):
     assert data["t_mission_s"][-1] >= 6.0
     assert (log_dir / TLOG_NAME).stat().st_size > 10_000
     assert "exit: interrupted" in out
+    # fly's own mock flies the realism model unless told otherwise (--mock-arg=--ideal)
+    assert "realism model" in (log_dir / "mock.log").read_text().splitlines()[0]
 
 
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
 async def test_that_a_geofence_breach_ends_offboard_into_hold(mock_factory, tmp_path, autopilot):
-    mock = mock_factory(autopilot)
+    # where the vehicle holds is checked on the mock's log, i.e. its estimate: the ideal vehicle
+    mock = mock_factory(autopilot, ideal=True)
     result, (after, mode) = await fly(mock, BREACH, CommandLevel.ATTITUDE, tmp_path / "log")
     assert result.reason is ExitReason.SAFETY_BREACH and "geofence: x" in result.detail
     assert result.handback_mode is FlightMode.HOLD and result.handback_ok
@@ -388,7 +411,9 @@ async def test_that_the_flight_is_the_same_at_speedup_1_and_3(tmp_path, monkeypa
         monkeypatch.setattr(sys.modules[__name__], "SPEEDUP", speedup)
         directory = tmp_path / f"x{speedup:g}"
         directory.mkdir()
-        mock = Mock(AutopilotKind.PX4, directory)
+        # the pacing, not tracking: the ideal vehicle (the realism model's 16 / 24 ms telemetry
+        # grid and its estimate error would move dt and the comparison)
+        mock = Mock(AutopilotKind.PX4, directory, ideal=True)
         try:
             result, _ = await fly(mock, SHORT, CommandLevel.ATTITUDE, directory / "log")
         finally:

@@ -59,6 +59,7 @@ async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autop
             "sitl_mock",
             "--autopilot",
             autopilot,
+            "--ideal",  # the link's protocol, not tracking: the ideal vehicle (docs/mock.md)
             "--connect",
             peer,
             "--ready-after",

@@ -80,7 +80,9 @@ async def _fly(url: str, log_dir: Path, signing: SigningConfig | None = None,
 
 def _mock_args(autopilot: str, *connect: str, extra: tuple[str, ...] = (),
                speedup: float = SPEEDUP) -> list[str]:
-    args = ["--autopilot", autopilot, "--speedup", f"{speedup:g}", "--ready-after", "1"]
+    # link security, not tracking: the ideal vehicle (docs/mock.md), so the RMSE bounds below
+    # show the flight untouched by the spoofers
+    args = ["--autopilot", autopilot, "--ideal", "--speedup", f"{speedup:g}", "--ready-after", "1"]
     for c in connect:
         args += ["--connect", c]
     return args + list(extra)

@@ -140,7 +140,9 @@ class SerialFlight:
     def __enter__(self) -> Self:
         a, self.device = self.relay.start().paths
         self.mock = subprocess.Popen(
-            [sys.executable, "-m", "sitl_mock", "--autopilot", self.autopilot, "--connect",
+            # the link budget over a UART, not tracking: the ideal vehicle (docs/mock.md)
+            [sys.executable, "-m", "sitl_mock", "--autopilot", self.autopilot, "--ideal",
+             "--connect",
              f"{a},{self.relay.baud}", "--speedup", "1", "--log", str(self.mock_csv)],
             cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True)

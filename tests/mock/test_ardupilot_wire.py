@@ -50,7 +50,8 @@ def copter():
     # speed-up 4: the GPS origin (sim 10 s) comes 2.5 s of wall time after the client connects,
     # room for the pre-GPS checks on a loaded machine (they also judge by the messages' own
     # timestamps, not by when they arrived)
-    with mock_process(["--autopilot", "ardupilot", "--connect", f"tcpin:127.0.0.1:{port}",
+    # Copter's rules on the wire, not tracking: the ideal vehicle (docs/mock.md)
+    with mock_process(["--autopilot", "ardupilot", "--ideal", "--connect", f"tcpin:127.0.0.1:{port}",
                        "--speedup", "4", "--ready-after", "10"]) as mp:
         time.sleep(3.0)  # 12 s of sim time at speedup 4, if the clock were running
         c = Client(f"tcp:127.0.0.1:{port}")

@@ -15,7 +15,7 @@ from conftest_mock import REPO, free_port
 def test_that_a_cli_run_logs_the_trajectory_and_prints_its_counters(tmp_path):
     log = tmp_path / "mock.csv"
     out = subprocess.run(
-        [sys.executable, "-m", "sitl_mock", "--autopilot", "px4", "--connect",
+        [sys.executable, "-m", "sitl_mock", "--autopilot", "px4", "--ideal", "--connect",
          f"udpout:127.0.0.1:{free_port()}", "--speedup", "50", "--duration", "2", "--scenario",
          "C", "--inner", "pid", "--noise", "pos_m=0.01", "--seed", "3", "--log", str(log),
          "--log-every", "0.02"], cwd=REPO, capture_output=True, timeout=60, check=True)

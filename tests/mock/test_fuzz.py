@@ -79,7 +79,8 @@ def _fuzz_packets(rng: random.Random, enc: ml.MAVLink) -> tuple[list[bytes], dic
 
 def test_that_ten_thousand_bad_udp_packets_are_dropped_and_counted_and_the_vehicle_still_flies():
     port = free_port()
-    with mock_process(["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}",
+    # fuzz tolerance, not tracking: the ideal vehicle (docs/mock.md)
+    with mock_process(["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
                        "--speedup", "5", "--ready-after", "0.5"]) as mp:
         c = Client(f"udpin:127.0.0.1:{port}")
         try:
@@ -127,7 +128,8 @@ def test_that_ten_thousand_bad_udp_packets_are_dropped_and_counted_and_the_vehic
 def test_that_a_garbage_tcp_stream_is_survived_by_the_copter():
     port = free_port(socket.SOCK_STREAM)
     rng = random.Random(SEED + 1)
-    with mock_process(["--autopilot", "ardupilot", "--connect", f"tcpin:127.0.0.1:{port}",
+    with mock_process(["--autopilot", "ardupilot", "--ideal", "--connect",
+                       f"tcpin:127.0.0.1:{port}",
                        "--speedup", "4"]) as mp:
         c = Client(f"tcp:127.0.0.1:{port}")
         try:

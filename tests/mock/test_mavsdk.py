@@ -118,7 +118,8 @@ def test_that_mavsdk_arms_takes_off_flies_offboard_attitude_and_lands(autopilot,
         port = free_port(socket.SOCK_STREAM)
         mock_conn, url, thrust = f"tcpin:127.0.0.1:{port}", f"tcpout://127.0.0.1:{port}", 0.75
     log = tmp_path / "mock.csv"
-    with mock_process(["--autopilot", autopilot, "--connect", mock_conn, "--speedup", "5",
+    # MAVSDK acceptance, not tracking: the ideal vehicle (docs/mock.md)
+    with mock_process(["--autopilot", autopilot, "--ideal", "--connect", mock_conn, "--speedup", "5",
                        "--log", str(log), "--log-every", "0.05"]) as mp:
         report = asyncio.run(asyncio.wait_for(_fly(url, autopilot == "ardupilot", thrust), 60))
         summary = mp.stop()

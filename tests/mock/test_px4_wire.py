@@ -10,6 +10,8 @@ import pytest
 from conftest_mock import Client, free_port, mock_process, px4_mode, quat_from_euler_ned
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
+from sitl_mock.px4 import PX4_PARAMS
+
 pytestmark = pytest.mark.e2e
 
 HOME_ALT_M = 488.0
@@ -26,7 +28,8 @@ def _int_of(field: float) -> int:
 @pytest.fixture(scope="module")
 def px4():
     port = free_port()
-    with mock_process(["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}",
+    # PX4's protocol, not tracking: the ideal vehicle (docs/mock.md; its realism: test_mock_realism.py)
+    with mock_process(["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
                        "--speedup", "8", "--ready-after", "1"]) as mp:
         client = Client(f"udpin:127.0.0.1:{port}")
         try:
@@ -42,13 +45,14 @@ def test_that_px4_params_list_read_set_and_send_integers_bytewise(px4):
     c, _ = px4
     c.mav.param_request_list_send(1, 1)
     seen = {}
+    n = len(PX4_PARAMS)  # 17 since MPC_Z_V_AUTO_DN / MPC_LAND_ALT1 / MPC_LAND_ALT2 (2026-12-15)
     deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline and len(seen) < 14:
+    while time.monotonic() < deadline and len(seen) < n:
         m = c.recv(0.1)
         if m is not None and m.get_type() == "PARAM_VALUE":
             seen[m.param_index] = m
-    assert sorted(seen) == list(range(14))
-    assert {m.param_count for m in seen.values()} == {14}
+    assert sorted(seen) == list(range(n))
+    assert {m.param_count for m in seen.values()} == {n}
     names = {m.param_id for m in seen.values()}
     assert {"MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT", "COM_DISARM_PRFLT"} <= names
 
@@ -150,7 +154,8 @@ def test_that_px4_takes_off_holds_returns_lands_and_disarms_by_itself(px4):
 
 def test_that_px4_refuses_offboard_arming_until_streamed_and_fails_safe_after_loss_timeout():
     port = free_port()
-    with mock_process(["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}",
+    # PX4's protocol, not tracking: the ideal vehicle (docs/mock.md; its realism: test_mock_realism.py)
+    with mock_process(["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
                        "--speedup", "2", "--ready-after", "0.5"]) as mp:
         c = Client(f"udpin:127.0.0.1:{port}")
         try:

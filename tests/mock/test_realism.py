@@ -275,3 +275,37 @@ def test_that_a_realism_file_with_a_bad_value_is_refused_with_file_and_key(tmp_p
     for who in ("px4", "ardupilot"):
         m = load_realism(who)
         assert 0.3 < m.hover_norm < 0.6 and m.source
+
+
+def test_that_sitl_mock_is_realistic_by_default_and_ideal_on_request(tmp_path, capsys):
+    from sitl_mock.cli import build_parser, main, options_from_args
+
+    assert options_from_args(build_parser().parse_args([])).realism is True
+    assert options_from_args(build_parser().parse_args(["--ideal"])).realism is False
+    bad = tmp_path / "r.yaml"
+    bad.write_text("px4: {}\n")
+    assert main(["--realism", str(bad), "--connect", "udpout:127.0.0.1:9"]) == 2
+    assert f"{bad}: px4: key 'thrust' missing" in capsys.readouterr().err
+
+
+def test_that_the_identification_recovers_a_known_delay_lag_and_gauss_markov_process():
+    import sys
+
+    sys.path.insert(0, str(T.FIXTURES.parent.parent / "scripts"))
+    import identify_realism as ir
+
+    rng = np.random.default_rng(5)
+    dt = 0.004
+    t = np.arange(0.0, 40.0, dt)
+    u = np.repeat(rng.normal(0.0, 0.05, len(t) // 50 + 1), 50)[: len(t)]  # 5 Hz steps
+    y = np.concatenate([np.zeros(30), ir.first_order(u, 0.06, dt)[:-30]])  # 0.12 s + 0.06 s
+    fit = ir.fit_delay_lag(t, u, y)
+    assert fit["delay_s"] == pytest.approx(0.12, abs=0.009)
+    assert fit["time_constant_s"] == pytest.approx(0.06, abs=0.009)
+    zero = Channel(sigma=(0.0,) * 3, tau_s=(1.0,) * 3, white=(0.0,) * 3)
+    ch = Channel(sigma=(0.2, 0.2, 0.2), tau_s=(2.0, 2.0, 2.0), white=(0.0,) * 3)
+    err = EstimateError({"pos_m": ch, "vel_m_s": zero, "att_rad": zero}, 0.02, seed=1)
+    e = np.array([err.step()[0] for _ in range(60_000)])  # 1200 s at 50 Hz
+    gm = ir.gm_psd_fit(e, 0.02)
+    assert gm["sigma"] == pytest.approx(0.2, rel=0.15)
+    assert gm["tau_s"] == pytest.approx(2.0, rel=0.3)
