@@ -244,3 +244,26 @@ def test_that_px4_takes_command_int_set_mode_messages_and_a_forced_disarm_in_fli
     c.wait("EXTENDED_SYS_STATE", lambda m: m.landed_state == ml.MAV_LANDED_STATE_ON_GROUND,
            timeout_s=3)
     assert c.ack(ml.MAV_CMD_DO_FLIGHTTERMINATION, 1) == ml.MAV_RESULT_ACCEPTED
+
+
+def test_that_px4_streams_altitude_and_highres_imu_unasked_at_the_real_rates():
+    # real PX4 v1.16 SIH on its onboard link, nothing asked: ALTITUDE 9.7 /s, HIGHRES_IMU 48 /s
+    # (tests/fixtures/px4-1.16-offboard-loss-land.tlog, first 20 s); rates below on sim time
+    port = free_port()
+    with mock_process(["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}",
+                       "--speedup", "1"]) as mp:
+        c = Client(f"udpin:127.0.0.1:{port}")
+        try:
+            c.hello()
+            msgs = c.drain(2.0)
+        finally:
+            c.close()
+        mp.stop()
+    stamps = {"ALTITUDE": [], "HIGHRES_IMU": []}
+    for m in msgs:
+        if m.get_type() in stamps:
+            stamps[m.get_type()].append(m.time_usec * 1e-6)
+    for typ, real_hz in (("ALTITUDE", 9.7), ("HIGHRES_IMU", 48.25)):
+        t = stamps[typ]
+        assert len(t) >= 5, typ
+        assert (len(t) - 1) / (t[-1] - t[0]) == pytest.approx(real_hz, rel=0.1), typ
