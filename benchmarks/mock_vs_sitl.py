@@ -6,7 +6,7 @@
 Flies ``asmc-offboard fly configs/missions/rising_circle.yaml`` at the attitude level on the
 bundled mock (realistic by default: configs/realism.yaml; its own process, real sockets), once per
 seed (``--mock-arg=--seed=S``), for each autopilot and controller config, and prints per case the
-mock's steady-state RMSE (the same `flightlog.steady_state_mask` as `fly`'s summary; up to the
+mock's steady-state RMSE (the same `flight.log.steady_state_mask` as `fly`'s summary; up to the
 breach when a flight ends in one), its outcome, and the ratio to the real-SITL number in `REAL`
 (measured on this machine, PX4 v1.16.0 SIH and ArduPilot Copter 4.7-dev, see the README). The
 check passes when every ratio is within [1/1.5, 1.5]. One JSON line per flight goes to
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSION = ROOT / "configs" / "missions" / "rising_circle.yaml"

@@ -1,6 +1,6 @@
 """The realism model: what makes the mock fly like real PX4 SIH / ArduPilot SITL in closed loop.
 
-`RealisticSim` wraps `asmc_offboard.vehicle_sim.VehicleSim` (the project's one simulator; the
+`RealisticSim` wraps `asmc_offboard.sim.vehicle_sim.VehicleSim` (the project's one simulator; the
 linear drag is a term of its dynamics, `VP_KDV`) with the same command / advance / state
 interface, and adds what the real autopilots showed (configs/realism.yaml says where each number
 came from):

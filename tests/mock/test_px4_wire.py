@@ -28,7 +28,7 @@ def _int_of(field: float) -> int:
 @pytest.fixture(scope="module")
 def px4():
     port = free_port()
-    # PX4's protocol, not tracking: the ideal vehicle (docs/mock.md; its realism: test_mock_realism.py)
+    # PX4's protocol, not tracking: the ideal vehicle (docs/mock.md; its realism: test_realism.py)
     with mock_process(["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
                        "--speedup", "8", "--ready-after", "1"]) as mp:
         client = Client(f"udpin:127.0.0.1:{port}")
@@ -154,7 +154,7 @@ def test_that_px4_takes_off_holds_returns_lands_and_disarms_by_itself(px4):
 
 def test_that_px4_refuses_offboard_arming_until_streamed_and_fails_safe_after_loss_timeout():
     port = free_port()
-    # PX4's protocol, not tracking: the ideal vehicle (docs/mock.md; its realism: test_mock_realism.py)
+    # PX4's protocol, not tracking: the ideal vehicle (docs/mock.md; its realism: test_realism.py)
     with mock_process(["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
                        "--speedup", "2", "--ready-after", "0.5"]) as mp:
         c = Client(f"udpin:127.0.0.1:{port}")

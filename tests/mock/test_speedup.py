@@ -26,7 +26,7 @@ def _fly(speedup: float, log: Path) -> None:
     port = free_port()
     # bit-identical only when every command lands on the same tick: the realism model's estimate
     # error depends on the tick a command captures it (a hold target); the ideal vehicle is at
-    # rest. The realistic vehicle's own determinism: test_mock_realism.py (same seed, same ticks)
+    # rest. The realistic vehicle's own determinism: test_realism.py (same seed, same ticks)
     with mock_process(["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
                        "--speedup", str(speedup), "--ready-after", "0.3", "--log", str(log),
                        "--log-every", "0.002"]) as mp:

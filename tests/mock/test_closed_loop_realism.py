@@ -26,12 +26,14 @@ import pytest
 import yaml
 from mock_simlink import MockSimLink
 
-import asmc_offboard.offboard as offboard_mod
-from asmc_offboard.config import CONFIG_DIR, load_controller
-from asmc_offboard.flightlog import position_rmse_m, read_flight_log, steady_state_mask
+import asmc_offboard.flight.pilot as pilot_mod
+from asmc_offboard.config import CONFIG_DIR, DEFAULT_CONTROLLER, load_controller, load_vehicle
+from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.rate_need import ControlRateNeed
+from asmc_offboard.flight.settings import load_offboard
+from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.mission import load_mission
-from asmc_offboard.offboard import fly_mission, load_offboard
-from asmc_offboard.session import CommandLevel, ExitReason
 
 pytestmark = pytest.mark.fast
 MISSION = CONFIG_DIR / "missions" / "rising_circle.yaml"
@@ -47,9 +49,10 @@ async def _fly(tmp_path: Path, autopilot: str = "px4", controller: Path | None =
     link = MockSimLink(autopilot, realism=realism, seed=seed)
     off = (load_offboard(offboard_path, status_period_s=0.0, set_guid_options=True)
            if offboard_path else load_offboard(status_period_s=0.0, set_guid_options=True))
-    cfg = load_controller(controller) if controller else load_controller()
+    cfg = load_controller(controller or DEFAULT_CONTROLLER)
     result, _ = await fly_mission(link, load_mission(MISSION), CommandLevel(level), off,
-                                  tmp_path / "log", controller=cfg, handle_signals=False)
+                                  tmp_path / "log", controller=cfg, vehicle=load_vehicle(),
+                                  handle_signals=False)
     data, _ = read_flight_log(tmp_path / "log")
     mask = steady_state_mask(data)
     return {"reason": result.reason, "rmse": position_rmse_m(data, mask),
@@ -95,8 +98,8 @@ async def test_that_the_old_rates_level_constants_diverge_on_the_realistic_px4_m
         tmp_path, monkeypatch):
     # today `fly` refuses those gains before arming (they need >= 102 Hz at 50 Hz telemetry);
     # flown anyway, as they were on real PX4 (diverged 0.84 s after the start)
-    monkeypatch.setattr(offboard_mod, "min_control_rate_hz",
-                        lambda *a, **k: offboard_mod.ControlRateNeed(1.0, "bypassed", 1.0))
+    monkeypatch.setattr(pilot_mod, "min_control_rate_hz",
+                        lambda *a, **k: ControlRateNeed(1.0, "bypassed", 1.0))
     old = _old_rates_offboard(tmp_path)
     # measured 2026-12-15: tilt breach at t = 3.2 s
     res = await _fly(tmp_path / "r", level="rates", offboard_path=old)
