@@ -10,6 +10,8 @@ import pytest
 from conftest_mock import Client, free_port, mock_process, px4_mode, quat_from_euler_ned
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
+from sitl_mock.px4 import PX4_PARAMS
+
 pytestmark = pytest.mark.e2e
 
 HOME_ALT_M = 488.0
@@ -26,7 +28,8 @@ def _int_of(field: float) -> int:
 @pytest.fixture(scope="module")
 def px4():
     port = free_port()
-    with mock_process(["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}",
+    # PX4's protocol, not tracking: the ideal vehicle (docs/mock.md; its realism: test_realism.py)
+    with mock_process(["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
                        "--speedup", "8", "--ready-after", "1"]) as mp:
         client = Client(f"udpin:127.0.0.1:{port}")
         try:
@@ -42,13 +45,14 @@ def test_that_px4_params_list_read_set_and_send_integers_bytewise(px4):
     c, _ = px4
     c.mav.param_request_list_send(1, 1)
     seen = {}
+    n = len(PX4_PARAMS)  # 17 since MPC_Z_V_AUTO_DN / MPC_LAND_ALT1 / MPC_LAND_ALT2 (2026-12-15)
     deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline and len(seen) < 14:
+    while time.monotonic() < deadline and len(seen) < n:
         m = c.recv(0.1)
         if m is not None and m.get_type() == "PARAM_VALUE":
             seen[m.param_index] = m
-    assert sorted(seen) == list(range(14))
-    assert {m.param_count for m in seen.values()} == {14}
+    assert sorted(seen) == list(range(n))
+    assert {m.param_count for m in seen.values()} == {n}
     names = {m.param_id for m in seen.values()}
     assert {"MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT", "COM_DISARM_PRFLT"} <= names
 
@@ -150,7 +154,8 @@ def test_that_px4_takes_off_holds_returns_lands_and_disarms_by_itself(px4):
 
 def test_that_px4_refuses_offboard_arming_until_streamed_and_fails_safe_after_loss_timeout():
     port = free_port()
-    with mock_process(["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}",
+    # PX4's protocol, not tracking: the ideal vehicle (docs/mock.md; its realism: test_realism.py)
+    with mock_process(["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
                        "--speedup", "2", "--ready-after", "0.5"]) as mp:
         c = Client(f"udpin:127.0.0.1:{port}")
         try:
@@ -239,3 +244,26 @@ def test_that_px4_takes_command_int_set_mode_messages_and_a_forced_disarm_in_fli
     c.wait("EXTENDED_SYS_STATE", lambda m: m.landed_state == ml.MAV_LANDED_STATE_ON_GROUND,
            timeout_s=3)
     assert c.ack(ml.MAV_CMD_DO_FLIGHTTERMINATION, 1) == ml.MAV_RESULT_ACCEPTED
+
+
+def test_that_px4_streams_altitude_and_highres_imu_unasked_at_the_real_rates():
+    # real PX4 v1.16 SIH on its onboard link, nothing asked: ALTITUDE 9.7 /s, HIGHRES_IMU 48 /s
+    # (tests/fixtures/px4-1.16-offboard-loss-land.tlog, first 20 s); rates below on sim time
+    port = free_port()
+    with mock_process(["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}",
+                       "--speedup", "1"]) as mp:
+        c = Client(f"udpin:127.0.0.1:{port}")
+        try:
+            c.hello()
+            msgs = c.drain(2.0)
+        finally:
+            c.close()
+        mp.stop()
+    stamps = {"ALTITUDE": [], "HIGHRES_IMU": []}
+    for m in msgs:
+        if m.get_type() in stamps:
+            stamps[m.get_type()].append(m.time_usec * 1e-6)
+    for typ, real_hz in (("ALTITUDE", 9.7), ("HIGHRES_IMU", 48.25)):
+        t = stamps[typ]
+        assert len(t) >= 5, typ
+        assert (len(t) - 1) / (t[-1] - t[0]) == pytest.approx(real_hz, rel=0.1), typ
