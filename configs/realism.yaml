@@ -29,7 +29,11 @@ px4:
     # setpoint -> estimate = 0.144-0.160 s delay + 0.040-0.052 s lag. Replay of camp4 234842 with
     # these: 0.152-0.160 s + 0.032-0.040 s. Yaw: the setpoint is constant on the missions (no fit);
     # lag 1 / MC_YAW_P (2.8) = 0.36 s, rounded down for the mock's own yaw loop.
-    delay_s: [0.15, 0.15, 0.15]
+    # CLOSED-LOOP CORRECTION (2026-12-15): with 0.15 s the mock breached on tilt with today's
+    # faster x/y gains (seeds 0, 1) where real PX4 finished 3 of 3 (0.089-0.097 m); 0.12 s flies
+    # them at 0.099-0.101 m. The fit is setpoint -> estimate, and the mock's own attitude loop
+    # after the delay loses phase faster near 1 Hz than PX4's, so the delay is shortened by that.
+    delay_s: [0.12, 0.12, 0.15]
     time_constant_s: [0.0, 0.0, 0.30]
     # source: MC_ROLLRATE_MAX = MC_PITCHRATE_MAX 220 deg/s, MC_YAWRATE_MAX 200 deg/s
     rate_limit: [3.84, 3.84, 3.49]

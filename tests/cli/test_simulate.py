@@ -22,10 +22,10 @@ def test_that_simulate_prints_json_and_writes_metrics_and_figures(tmp_path):
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     a = doc["controllers"]["asmc"]
-    # README's table, scenario A asmc: overshoot 0.0 %, settling 5.97 / 5.97 / 2.91 s
+    # README's table, scenario A asmc: overshoot 0.0 %, settling 3.94 / 3.94 / 2.89 s
     assert a["axes"]["z"]["overshoot_pct"] <= 0.5
-    assert a["axes"]["x"]["settling_time_s"] == pytest.approx(5.97, rel=0.1)
-    assert a["axes"]["z"]["settling_time_s"] == pytest.approx(2.908, rel=0.1)
+    assert a["axes"]["x"]["settling_time_s"] == pytest.approx(3.94, rel=0.1)
+    assert a["axes"]["z"]["settling_time_s"] == pytest.approx(2.889, rel=0.1)
     assert json.loads((tmp_path / "metrics.json").read_text()) == doc
     for fig in ("path_3d", "position", "attitude", "errors", "controls", "gains"):
         assert (tmp_path / f"{fig}.png").stat().st_size > 10_000

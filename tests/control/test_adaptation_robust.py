@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from proposed_gains import proposed_xy
 
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.packing import pack_channels
@@ -19,7 +20,7 @@ from asmc_offboard.control.trajectories import RefSample
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.sliding import adapt_c_hat, adapt_c_hat_robust, channel_step
 
-ROOT_CFG = load_controller()
+ROOT_CFG = proposed_xy(load_controller())  # the measured values below were taken with them
 PAPER = pack_channels(load_controller("configs/controller_paper.yaml"))[L.CH_X]
 ROBUST = pack_channels(ROOT_CFG)[L.CH_X]
 

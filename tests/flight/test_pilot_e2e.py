@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from proposed_gains import proposed_xy
 
 from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry, mock_command
@@ -146,14 +147,15 @@ SCENARIO_C_BOUND_M = min(0.10, 3 * 0.03973)
 
 
 async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=None,
-              kind: ControllerKind = ControllerKind.ASMC):
+              kind: ControllerKind = ControllerKind.ASMC, controller=None):
     """Connect to the mock and fly doc; `during(link)` runs alongside (e.g. to cut the link)."""
     mission = compile_mission(doc, doc["name"], check_fence=not doc.get("allow_geofence_breach"))
     link = await connect_with_retry(mock.url, 60.0, None, str(log_dir / TLOG_NAME))
     side = asyncio.create_task(during(link)) if during else None
     try:
         result, _ = await fly_mission(link, mission, level, OFFBOARD, log_dir,
-                                      handle_signals=False, kind=kind, controller=CONTROLLER, vehicle=VEHICLE)
+                                      handle_signals=False, kind=kind,
+                                      controller=controller or CONTROLLER, vehicle=VEHICLE)
         after = (link.latest_telemetry(), link.current_mode())
     finally:
         if side is not None:
@@ -195,7 +197,12 @@ async def test_that_the_rising_circle_is_tracked_near_the_measured_rmse(mock_fac
 async def test_that_the_baseline_controllers_fly_the_rising_circle_too(mock_factory, tmp_path,
                                                                        kind):
     mock = mock_factory(AutopilotKind.PX4)
-    result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log", kind=kind)
+    # the benchmark's C1 sgn(s) with today's faster x/y gains breached on tilt on the realistic
+    # PX4 mock (2026-12-15, not flown so on real PX4): it flies the proposed x/y gains, with which
+    # its bound was measured and with which real PX4 flew it (README)
+    ctrl = proposed_xy(CONTROLLER) if kind is ControllerKind.BENCHMARK else None
+    result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log", kind=kind,
+                          controller=ctrl)
     rmse = steady_rmse(tmp_path / "log")
     print(f"\npx4 {kind.value}: steady-state position RMSE {rmse:.5f} m")
     _, meta = read_flight_log(tmp_path / "log")

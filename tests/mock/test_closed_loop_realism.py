@@ -7,14 +7,15 @@ realistic physics; deterministic (seeded noise, no wall clock in the loop).
 
 Real-SITL numbers (PX4 v1.16.0 SIH, ArduPilot Copter 4.7-dev; README "Real autopilots" and
 "Mock against real SITL"):
-- PX4, configs/controller.yaml: steady-state RMSE 0.188 m (2026-12-15; README 0.15-0.21 m);
-  Ĉ at most 1.40.
+- PX4, configs/controller.yaml (today's faster x/y gains): 0.089 / 0.097 / 0.096 m (2026-12-15).
+- PX4, the proposed x/y gains (k1 2, k2 1, C2 2, γ 0.5, the defaults until 2026-12-15): 0.188 m
+  (2026-12-15; README 0.15-0.22 m); Ĉ at most 1.40.
 - PX4, the paper's gain law (configs/controller_paper.yaml): Ĉy at its cap of 5, tilt breach at
-  t = 34.3 s (2026-12-15; 36 s on 2026-12-14), RMSE up to the breach 0.146 m.
+  t = 34.3 s (2026-12-15; 36 s and 43.7 s on 2026-12-14), RMSE up to the breach 0.146 m.
 - PX4, rates level: 0.156-0.206 m (2026-12-14). With the rates-level constants before commit
   f6e626f (rate-loop time constants 0.03 / 0.03 / 0.06 s, the controller's own inner gains, the
   40 rad/s command filter) it diverged 0.84 s after the start.
-- ArduPilot, configs/controller.yaml: 0.016 m.
+- ArduPilot: 0.016 m with the proposed x/y gains, 0.0044 m with today's (2026-12-15, one run).
 """
 
 from __future__ import annotations
@@ -38,8 +39,20 @@ from asmc_offboard.mission import load_mission
 pytestmark = pytest.mark.fast
 MISSION = CONFIG_DIR / "missions" / "rising_circle.yaml"
 PAPER = CONFIG_DIR / "controller_paper.yaml"
-REAL_RMSE_M = {("px4", "attitude"): 0.188, ("px4", "rates"): 0.187,
-               ("ardupilot", "attitude"): 0.016}
+REAL_RMSE_M = {("px4", "attitude"): 0.094, ("px4", "rates"): 0.187,
+               ("ardupilot", "attitude"): 0.0044,
+               ("px4", "proposed"): 0.188, ("ardupilot", "proposed"): 0.016}
+PROPOSED_XY = {"k1": 2.0, "k2": 1.0, "c2": 2.0, "gamma": 0.5}  # the x/y gains before 2026-12-15
+
+
+def _proposed_gains(tmp_path: Path) -> Path:
+    """configs/controller.yaml with the proposed x/y gains (the old defaults)."""
+    doc = yaml.safe_load(DEFAULT_CONTROLLER.read_text())
+    for axis in ("x", "y"):
+        doc["asmc"]["channels"][axis].update(PROPOSED_XY)
+    path = tmp_path / "controller_proposed_xy.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
 C_HAT_CAP = 5.0  # c_hat_max of the outer channels in both controller configs
 
 
@@ -62,22 +75,33 @@ async def _fly(tmp_path: Path, autopilot: str = "px4", controller: Path | None =
 
 async def test_that_the_papers_gain_law_ratchets_c_hat_to_its_cap_on_the_realistic_px4_mock(
         tmp_path):
-    # measured 2026-12-15, seeds 0-3: Ĉy 5.0 (cap) every time, tilt breach at t = 31.6-39.4 s,
-    # RMSE up to it 0.123-0.182 m (real: Ĉy 5.0, breach at 34.3 s, 0.146 m)
+    # measured 2026-12-15 (attitude delay 0.12 s), seeds 0-3: Ĉy 5.0 (cap) every time, tilt
+    # breach at t = 43.7-48.0 s, RMSE up to it 0.132-0.153 m (real: Ĉy 5.0, breach at
+    # t = 34.3-43.7 s in 4 runs, 0.146 m); the mission's land ends at 52.6 s
     real = await _fly(tmp_path / "r", controller=PAPER)
     assert real["c_hat_max"] >= 0.95 * C_HAT_CAP
-    assert real["reason"] is ExitReason.SAFETY_BREACH and real["t_end"] < 45.0
+    assert real["reason"] is ExitReason.SAFETY_BREACH and real["t_end"] < 50.0
     # the ideal mock hid it: Ĉ never left its start value of 0.1
     ideal = await _fly(tmp_path / "i", controller=PAPER, realism=False)
     assert ideal["reason"] is ExitReason.FINISHED and ideal["c_hat_max"] < 0.2
 
 
 async def test_that_todays_gain_law_keeps_c_hat_off_its_cap_and_tracks_as_on_real_px4(tmp_path):
-    # measured 2026-12-15, seeds 0-4: finished, Ĉ at most 0.68-1.09, RMSE 0.155-0.174 m
+    # measured 2026-12-15, seeds 0-1: finished, Ĉ at most 0.17-0.37, RMSE 0.099-0.101 m
     res = await _fly(tmp_path)
     assert res["reason"] is ExitReason.FINISHED
     assert res["c_hat_max"] < 0.5 * C_HAT_CAP
     real = REAL_RMSE_M[("px4", "attitude")]
+    assert real / 1.5 <= res["rmse"] <= real * 1.5
+
+
+async def test_that_the_proposed_xy_gains_track_the_realistic_px4_mock_as_on_real_px4(tmp_path):
+    # the old defaults, the other half of the differential check. Measured 2026-12-15, seeds
+    # 0-1: finished, Ĉ at most 0.83-1.13, RMSE 0.154-0.162 m (real PX4: 0.188 m)
+    res = await _fly(tmp_path, controller=_proposed_gains(tmp_path))
+    assert res["reason"] is ExitReason.FINISHED
+    assert res["c_hat_max"] < 0.5 * C_HAT_CAP
+    real = REAL_RMSE_M[("px4", "proposed")]
     assert real / 1.5 <= res["rmse"] <= real * 1.5
 
 
@@ -118,11 +142,22 @@ async def test_that_todays_rates_level_flies_the_realistic_px4_mock_as_real_px4(
 
 
 async def test_that_the_realistic_ardupilot_mock_tracks_as_real_ardupilot(tmp_path):
-    # measured 2026-12-15, seeds 0-1: finished, RMSE 0.0177-0.0197 m; Ĉz reaches its cap during
+    # with the proposed x/y gains (the gains real ArduPilot flew most: 0.016 m, 8 runs).
+    # Measured 2026-12-15, seeds 0-1: finished, RMSE 0.0177-0.0197 m; Ĉz reaches its cap during
     # the 2.4 s ground spool-up and leaks away, as on real ArduPilot (Ĉ max 0.099 / 0.099 / 5.0)
-    res = await _fly(tmp_path, autopilot="ardupilot")
+    res = await _fly(tmp_path, autopilot="ardupilot", controller=_proposed_gains(tmp_path))
     assert res["reason"] is ExitReason.FINISHED
-    real = REAL_RMSE_M[("ardupilot", "attitude")]
+    real = REAL_RMSE_M[("ardupilot", "proposed")]
     assert real / 1.5 <= res["rmse"] <= real * 1.5
     ideal = await _fly(tmp_path / "i", autopilot="ardupilot", realism=False)
     assert ideal["rmse"] < real / 5.0  # the ideal mock: 0.0009 m, 18x better than the real one
+
+
+@pytest.mark.xfail(strict=True, reason="known mock gap (2026-12-15): with today's faster x/y gains "
+                   "real ArduPilot tracked to 0.0044 m, the realistic ArduPilot mock to "
+                   "0.012-0.013 m (seeds 0-1): its estimate-error model is a floor the real "
+                   "EKF does not have; strict, so fixing the model makes this test fail")
+async def test_that_the_realistic_ardupilot_mock_tracks_todays_gains_as_real_ardupilot(tmp_path):
+    res = await _fly(tmp_path, autopilot="ardupilot")
+    real = REAL_RMSE_M[("ardupilot", "attitude")]
+    assert res["reason"] is ExitReason.FINISHED and real / 1.5 <= res["rmse"] <= real * 1.5

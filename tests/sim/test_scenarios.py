@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from proposed_gains import proposed_xy
 
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.control import trajectories as tr
@@ -79,9 +80,10 @@ def test_that_hover_at_the_reference_stays_exactly_there():
 
 def test_that_q_minus_one_raises_the_switching_gain_where_the_surface_is_below_alpha():
     import dataclasses
-    c_neg = dataclasses.replace(C, asmc=dataclasses.replace(C.asmc, q_sign=-1))
+    c_pos = proposed_xy(C)  # measured with the proposed x/y gains (the final gains below)
+    c_neg = dataclasses.replace(c_pos, asmc=dataclasses.replace(c_pos.asmc, q_sign=-1))
     scen = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
-    pos = run_scenario(scen, "asmc", V, C)
+    pos = run_scenario(scen, "asmc", V, c_pos)
     neg = run_scenario(scen, "asmc", V, c_neg)
     # On C the x and y surfaces stay below α = 1, where (σ/α)^(qδ) is larger for q = −1: Ĉ rises
     # faster and decays slower, so Ĉ(q = −1) ≥ Ĉ(q = +1) at every step (measured: the final x

@@ -96,10 +96,12 @@ def test_that_tuning_never_worsens_the_training_objective_and_writes_a_valid_con
     assert tuned.asmc.channel("y").k1 == pytest.approx(x[0])     # y tied to x
     # the objective reported is the one the written config actually scores (not just the
     # optimiser's bookkeeping), and the search found better gains than the start: measured on
-    # 2026-12-15 (seeded, deterministic) 0.1637 -> 0.04747; bound: at most 3x the measured result
+    # 2026-12-15 (seeded, deterministic) 0.06053 -> 0.04747 from today's defaults (from the proposed
+    # x/y gains: 0.1637 -> 0.04747, the same optimum); the start is 1.28x the optimum, so the
+    # bound on the result is the measured value + 10 %, below the start
     assert T.score(tuned, tune, flights, V, SC, 12.0).objective == pytest.approx(j, rel=1e-9)
-    assert before == pytest.approx(0.16372, rel=1e-3)
-    assert j <= 3 * 0.04747 < before
+    assert before == pytest.approx(0.06053, rel=1e-3)
+    assert j <= 1.1 * 0.04747 < before
 
 
 @pytest.mark.e2e   # the CLI in its own process
