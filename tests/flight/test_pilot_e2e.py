@@ -131,7 +131,8 @@ def mock_factory(tmp_path):
 OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
 # Steady-state RMSE on the realistic mock (configs/realism.yaml), 3 runs of each flight at speed-up
 # 3 on 2026-12-15 (another engineer's suite alongside), min-max [m]: px4 attitude 0.1310-0.1313,
-# px4 rates 0.1420-0.1457, ardupilot attitude 0.0158-0.0159, ardupilot rates
+# px4 rates 0.1420-0.1457 (speed-up 3; at speed-up 1, as flown since: 0.1421-0.1447),
+# ardupilot attitude 0.0158-0.0159, ardupilot rates
 # 0.0160-0.0161, px4 benchmark 0.1370-0.1413, px4 pid 0.3935-0.3942 (the estimate error is
 # seeded, so runs differ only by where the client's replies land). Bounds: 1.5x the largest (the
 # real SITL numbers are within 1.5x of these: README "Mock against real SITL"). Scenario C, on the
@@ -172,7 +173,13 @@ def steady_rmse(log_dir: Path) -> float:
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
 async def test_that_the_rising_circle_is_tracked_near_the_measured_rmse(mock_factory, tmp_path,
                                                                         autopilot, level, capsys):
-    mock = mock_factory(autopilot)
+    # PX4's rates level at real time, as real PX4 flew it: the speed-up multiplies this computer's
+    # reply latency in vehicle time, and the realistic PX4 mock's rates level limit-cycles into a
+    # tilt breach once replies land ~20 ms late (2026-12-15: in simulated time 16 ms flew, 20 ms
+    # did not, tests/mock_simlink.py latency_ticks; at --speedup 3 under a loaded suite it breached
+    # once in 4 runs)
+    slow = autopilot is AutopilotKind.PX4 and level is CommandLevel.RATES
+    mock = mock_factory(autopilot, speedup=1.0 if slow else None)
     result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
     rmse = steady_rmse(tmp_path / "log")
     assert result.reason is ExitReason.FINISHED, result.detail
