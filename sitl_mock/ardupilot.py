@@ -1,7 +1,7 @@
 """ArduPilot Copter personality: mode numbers, parameters and GUIDED rules as Copter 4.7 SITL showed.
 
 Mode: one number in ``DO_SET_MODE.param2`` (or SET_MODE.custom_mode) and in HEARTBEAT
-``custom_mode``. Rules recorded from the real Copter (SPEC §6):
+``custom_mode``. Rules recorded from the real Copter (docs/mavlink.md, "ArduPilot Copter"):
 
 * SET_ATTITUDE_TARGET acts only in GUIDED / GUIDED_NOGPS. ``q`` must be unit within 1e-3, the
   body-rate ignore bits must be all set or all clear, otherwise the message is ignored. A target

@@ -1,7 +1,7 @@
 """PX4 personality: mode encoding, parameters and command rules as PX4 v1.16 SITL showed them.
 
 Mode: ``DO_SET_MODE(param1 = CUSTOM_MODE_ENABLED, param2 = main, param3 = sub)``; HEARTBEAT
-``custom_mode = main << 16 | sub << 24``. Rules recorded from the real PX4 (SPEC §6):
+``custom_mode = main << 16 | sub << 24``. Rules recorded from the real PX4 (docs/mavlink.md, "PX4"):
 
 * DO_SET_MODE to OFFBOARD is accepted while disarmed with no setpoint stream, but arming in
   OFFBOARD is refused (TEMPORARILY_REJECTED, no STATUSTEXT) until SET_ATTITUDE_TARGET /

@@ -171,7 +171,7 @@ class TelemetryBuilder:
         sp = ap.setpoint
         actual = ap.thrust_n_to_norm(ap.st.thrust_n)
         if ap.nav is Nav.EXTERNAL and sp is not None and sp.kind is not SetpointKind.POSITION:
-            # PX4 reports the commanded thrust; ArduPilot the actual throttle output (SPEC §6)
+            # PX4 reports the commanded thrust; ArduPilot the actual throttle output (docs/mavlink.md, ArduPilot Copter)
             thrust = sp.thrust_norm if ap.kind.value == "px4" else actual
             mask = 7 if sp.kind is SetpointKind.ATTITUDE else 128
             rates = frames.rates_flu_to_frd_rad_s(sp.rates_flu_rad_s)
