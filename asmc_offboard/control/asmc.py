@@ -87,9 +87,8 @@ def _inner_update(cs, cp, chp, xm, phi_d, theta_d, psi_d, thrust_n, kind, dt, at
     finish_command(cs, cp, thrust_n, u2, u3, u4, w, u)
 
 
-class OuterAsmc:
-    """The position loop + converter: the ASMC by default, or the paper's sign(s) benchmark or the
-    PID cascade's position/velocity loops (`kind`)."""
+class _PackedLoop:
+    """What both loops share: the controller packed for the compiled kernels, and its kind."""
 
     def __init__(self, controller: ControllerConfig, nominal: VehicleParams,
                  kind: ControllerKind = ControllerKind.ASMC) -> None:
@@ -98,6 +97,15 @@ class OuterAsmc:
         self._chp = pack_channels(controller)
         self.kind = ControllerKind(kind)
         self._kind = self.kind.code
+
+
+class OuterAsmc(_PackedLoop):
+    """The position loop + converter: the ASMC by default, or the paper's sign(s) benchmark or the
+    PID cascade's position/velocity loops (`kind`)."""
+
+    def __init__(self, controller: ControllerConfig, nominal: VehicleParams,
+                 kind: ControllerKind = ControllerKind.ASMC) -> None:
+        super().__init__(controller, nominal, kind)
         self._xm = np.zeros(L.NX)
         self._out = np.zeros(6)
         self.reset()
@@ -130,17 +138,13 @@ class OuterAsmc:
             drag_1_s=self._cs[L.CS_DRAG:L.CS_DRAG + 3].copy())
 
 
-class InnerAsmc:
+class InnerAsmc(_PackedLoop):
     """The attitude loop: command filter + three sliding channels → torques (docs/control-law.md, inner), or
     the benchmark's sign(s) channels, or the PID cascade's attitude P → rate PID (`kind`)."""
 
     def __init__(self, controller: ControllerConfig, nominal: VehicleParams,
                  kind: ControllerKind = ControllerKind.ASMC) -> None:
-        from asmc_offboard.config.packing import pack_channels, pack_controller
-        self._cp = pack_controller(controller, nominal)
-        self._chp = pack_channels(controller)
-        self.kind = ControllerKind(kind)
-        self._kind = self.kind.code
+        super().__init__(controller, nominal, kind)
         self.inertia_kg_m2 = np.array([nominal.ixx_kg_m2, nominal.iyy_kg_m2, nominal.izz_kg_m2])
         self._xm = np.zeros(L.NX)
         self._att = np.zeros(9)
