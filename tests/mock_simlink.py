@@ -103,6 +103,13 @@ class MockSimLink(SimLink):
                          self.ap.custom_mode(), landed, self.n)
 
     # --- commands ----------------------------------------------------------------------------
+    async def request_message_interval(self, message, rate_hz, timeout_s=3.0):
+        """SET_MESSAGE_INTERVAL as the mock's stream scheduler takes it: the LOCAL_POSITION_NED
+        rate paces next_telemetry() (the session asks for the level's telemetry rate)."""
+        if message == "LOCAL_POSITION_NED":
+            self._sched.set_rate_hz(LPOS, float(rate_hz), self.sim.t_s)
+            self.period = 1.0 / float(rate_hz)
+
     async def get_param(self, name, timeout_s=3.0):
         return self.ap.params.get(name)
 

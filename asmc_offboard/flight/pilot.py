@@ -268,12 +268,12 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
             "offboard_config": offboard.source, "controller": ControllerKind(kind).value}
     need = min_control_rate_hz(controller, level, offboard, kind)
     meta["min_control_rate_hz"] = round(need.min_rate_hz, 2)
-    telemetry_rate_hz = offboard.session.telemetry_rate_hz
+    telemetry_rate_hz = offboard.telemetry_rate_hz(level)
     log = FlightLog(log_dir, meta).open() if log_dir is not None else None
     try:
         # a serial link: stream at what its baud rate carries, or refuse before anything is
         # asked of the vehicle (no stream request, no mode change, no arming)
-        plan = plan_serial_link(link.url, offboard, need,
+        plan = plan_serial_link(link.url, telemetry_rate_hz, need,
                                 signed=getattr(link, "signing", None) is not None)
         if plan is not None:
             telemetry_rate_hz = plan.rate_hz

@@ -87,14 +87,15 @@ def min_control_rate_hz(controller: ControllerConfig, level: CommandLevel,
     return ControlRateNeed(lam / MAX_PHASE_PER_SAMPLE_RAD, loop, lam)
 
 
-def plan_serial_link(url: str, offboard: OffboardConfig, need: ControlRateNeed,
+def plan_serial_link(url: str, telemetry_rate_hz: float, need: ControlRateNeed,
                      signed: bool = False) -> LinkPlan | None:
-    """The link budget of a serial URL (None for UDP / TCP): the telemetry rate that fits.
+    """The link budget of a serial URL (None for UDP / TCP): the telemetry rate that fits, at most
+    the configured `telemetry_rate_hz` (OffboardConfig.telemetry_rate_hz(level)).
     Raises LinkTooSlow (naming the baud rate and the rates) when the link cannot carry the loop."""
     baud = serial_baud(url)
     if baud is None:
         return None
-    plan = plan_link(baud, offboard.session.telemetry_rate_hz, need.min_rate_hz, signed)
+    plan = plan_link(baud, telemetry_rate_hz, need.min_rate_hz, signed)
     if not plan.carries_loop:
         raise LinkTooSlow(plan.refusal(need.explain()))
     return plan

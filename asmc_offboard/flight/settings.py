@@ -44,7 +44,15 @@ class OffboardConfig:
     # flies slower gains there (empty = the controller's own)
     rates_outer_gains: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
     rates_filter_omega_rad_s: float | None = None  # rates level: the inner command filter's ω
+    # rates level: its own telemetry (= control) rate; None = session.telemetry_rate_hz
+    rates_telemetry_rate_hz: float | None = None
     source: str = ""
+
+    def telemetry_rate_hz(self, level: CommandLevel) -> float:
+        """The telemetry rate asked for, and so the control rate, at this command level."""
+        if level is CommandLevel.RATES and self.rates_telemetry_rate_hz is not None:
+            return self.rates_telemetry_rate_hz
+        return self.session.telemetry_rate_hz
 
 
 def load_offboard(path: str | Path | None = None, **session_overrides: object) -> OffboardConfig:
@@ -59,7 +67,7 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
     thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
     rat = sec.section("rates")
     rat.reject_unknown({"time_constant_s", "rate_max_rad_s", "inner_gains", "outer_gains",
-                        "command_filter_omega_rad_s"})
+                        "command_filter_omega_rad_s", "telemetry_rate_hz"})
     lead = sec.section("attitude_lead") if "attitude_lead" in sec.data else None
     if lead is not None:
         lead.reject_unknown({"enabled", "filter_omega_rad_s", "time_constant_s"})
@@ -94,6 +102,8 @@ def load_offboard(path: str | Path | None = None, **session_overrides: object) -
         rates_outer_gains=_channel_gains(rat, "outer_gains", ("x", "y", "z")),
         rates_filter_omega_rad_s=(rat.number("command_filter_omega_rad_s", 1.0, 200.0)
                                   if "command_filter_omega_rad_s" in rat.data else None),
+        rates_telemetry_rate_hz=(rat.number("telemetry_rate_hz", 5.0, 1000.0)
+                                 if "telemetry_rate_hz" in rat.data else None),
         source=str(path),
     )
 

@@ -172,8 +172,9 @@ def test_that_the_loop_minimum_comes_from_the_controller_gains():
     # z: k1 + C2 + C_hat_max / Phi = 4 + 3 + 5 / 1 = 12 rad/s, at most 0.5 rad per sample
     assert att.loop == "z channel" and att.fastest_rad_s == 12.0 and att.min_rate_hz == 24.0
     rates = min_control_rate_hz(ctrl, CommandLevel.RATES, off)
-    # the rates level's own roll gains (configs/offboard.yaml): 6 + 8 + 4 / 1 = 18 rad/s
-    assert rates.loop == "roll channel (rates level)" and rates.min_rate_hz == 36.0
+    # the rates level's own roll gains (configs/offboard.yaml): 6 + 8 + 4 / 1 = 18 rad/s; its
+    # command filter, 30 rad/s, is faster and sets the minimum: 30 / 0.5 = 60 Hz
+    assert rates.loop == "command filter (rates level)" and rates.min_rate_hz == 60.0
     # the benchmark's sign(s) chatters at any rate: only its linear part, 4 + 3 = 7 -> 14 Hz
     assert min_control_rate_hz(ctrl, CommandLevel.ATTITUDE, off,
                                ControllerKind.BENCHMARK).min_rate_hz == 14.0
@@ -196,12 +197,12 @@ def test_that_faster_gains_need_a_faster_loop():
 def test_that_a_serial_url_too_slow_for_the_rates_level_is_refused_before_connecting_the_loop():
     ctrl, off = load_controller(), load_offboard()
     need = min_control_rate_hz(ctrl, CommandLevel.RATES, off)
-    with pytest.raises(LinkTooSlow, match=r"57600-baud.*>= 36 Hz \(roll channel"):
-        plan_serial_link("/dev/ttyUSB0,57600", off, need)
+    with pytest.raises(LinkTooSlow, match=r"57600-baud.*>= 60 Hz \(command filter"):
+        plan_serial_link("/dev/ttyUSB0,57600", off.telemetry_rate_hz(CommandLevel.RATES), need)
     att = min_control_rate_hz(ctrl, CommandLevel.ATTITUDE, off)
-    assert plan_serial_link("/dev/ttyUSB0,57600", off, att).rate_hz == 32.0
-    assert plan_serial_link("/dev/ttyACM0,921600", off, need).rate_hz == off.session.telemetry_rate_hz
-    assert plan_serial_link("udpin:127.0.0.1:14540", off, need) is None
+    assert plan_serial_link("/dev/ttyUSB0,57600", off.session.telemetry_rate_hz, att).rate_hz == 32.0
+    assert plan_serial_link("/dev/ttyACM0,921600", 100.0, need).rate_hz == 100.0
+    assert plan_serial_link("udpin:127.0.0.1:14540", 100.0, need) is None
 
 
 # ----------------------------------------------------------------------------- measured check

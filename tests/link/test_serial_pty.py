@@ -232,7 +232,7 @@ def test_that_57600_baud_refuses_the_rates_level_before_arming(tmp_path):
         tlog = f.log / TLOG_NAME
     assert rc == 2, out[-3000:]
     assert "57600-baud serial link carries at most 32" in out
-    assert ">= 36 Hz (roll channel (rates level)" in out and "not arming" in out
+    assert ">= 60 Hz (command filter (rates level)" in out and "not arming" in out
     assert meta["exit_reason"] == "error" and "LinkTooSlow" in meta["exit_detail"]
     assert vehicle_armed_ever(tlog) == (False, False)
 

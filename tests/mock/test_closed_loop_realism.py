@@ -12,7 +12,10 @@ Real-SITL numbers (PX4 v1.16.0 SIH, ArduPilot Copter 4.7-dev; README "Real autop
   (2026-12-15; README 0.15-0.22 m); Ĉ at most 1.40.
 - PX4, the paper's gain law (configs/controller_paper.yaml): Ĉy at its cap of 5, tilt breach at
   t = 34.3 s (2026-12-15; 36 s and 43.7 s on 2026-12-14), RMSE up to the breach 0.146 m.
-- PX4, rates level: 0.156-0.206 m (2026-12-14). With the rates-level constants before commit
+- PX4, rates level (100 Hz, 30 rad/s command filter, the controller's x/y gains): 0.093, 0.088,
+  0.092 m (2026-12-15). At 50 Hz with a 10 rad/s command filter those x/y gains whirled into a tilt
+  breach 3-5 s into the takeoff (2 of 2); with the proposed x/y gains there 0.156-0.206 m
+  (2026-12-14). With the rates-level constants before commit
   f6e626f (rate-loop time constants 0.03 / 0.03 / 0.06 s, the controller's own inner gains, the
   40 rad/s command filter) it diverged 0.84 s after the start.
 - ArduPilot: 0.016 m with the proposed x/y gains, 0.0044 m with today's (2026-12-15, one run).
@@ -39,7 +42,7 @@ from asmc_offboard.mission import load_mission
 pytestmark = pytest.mark.fast
 MISSION = CONFIG_DIR / "missions" / "rising_circle.yaml"
 PAPER = CONFIG_DIR / "controller_paper.yaml"
-REAL_RMSE_M = {("px4", "attitude"): 0.094, ("px4", "rates"): 0.187,
+REAL_RMSE_M = {("px4", "attitude"): 0.094, ("px4", "rates"): 0.091,
                ("ardupilot", "attitude"): 0.0044,
                ("px4", "proposed"): 0.188, ("ardupilot", "proposed"): 0.016}
 PROPOSED_XY = {"k1": 2.0, "k2": 1.0, "c2": 2.0, "gamma": 0.5}  # the x/y gains before 2026-12-15
@@ -113,6 +116,7 @@ def _old_rates_offboard(tmp_path: Path) -> Path:
     rates["rate_max_rad_s"] = [3.8, 3.8, 3.5]
     rates.pop("inner_gains", None)
     rates.pop("command_filter_omega_rad_s", None)
+    rates.pop("telemetry_rate_hz", None)  # then: the session's 50 Hz
     path = tmp_path / "offboard_old_rates.yaml"
     path.write_text(yaml.safe_dump(doc))
     return path
@@ -133,8 +137,22 @@ async def test_that_the_old_rates_level_constants_diverge_on_the_realistic_px4_m
     assert ideal["reason"] is ExitReason.FINISHED
 
 
+async def test_that_the_rates_level_at_50_hz_whirls_the_controllers_xy_gains_into_a_breach(tmp_path):
+    # the rates level as it was until 2026-12-15 (50 Hz, a 10 rad/s inner command filter) with the
+    # controller's own x/y gains: real PX4 breached on tilt 3-5 s into the takeoff (2 of 2), a
+    # growing roll/pitch whirl at ~1.1 Hz. Measured here 2026-12-15: breach at t = 2.9 s (seed 0)
+    doc = yaml.safe_load((CONFIG_DIR / "offboard.yaml").read_text())
+    rates = doc["offboard"]["rates"]
+    rates.pop("telemetry_rate_hz")
+    rates["command_filter_omega_rad_s"] = 10.0
+    path = tmp_path / "offboard_50hz.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    res = await _fly(tmp_path / "r", level="rates", offboard_path=path)
+    assert res["reason"] is ExitReason.SAFETY_BREACH and res["t_end"] < 10.0
+
+
 async def test_that_todays_rates_level_flies_the_realistic_px4_mock_as_real_px4(tmp_path):
-    # measured 2026-12-15, seeds 0-1: finished, RMSE 0.155-0.167 m
+    # measured 2026-12-15, seeds 0-1: finished, RMSE 0.098 / 0.098 m (real PX4 0.088-0.093 m)
     res = await _fly(tmp_path, level="rates")
     assert res["reason"] is ExitReason.FINISHED
     real = REAL_RMSE_M[("px4", "rates")]

@@ -94,11 +94,11 @@ def test_that_57600_baud_flies_the_rising_circle_at_the_rate_the_link_carries(tm
 
 
 def test_that_57600_baud_refuses_the_rates_level_before_arming(tmp_path):
-    """The rates level's roll loop needs 36 Hz; 57600 baud carries 32: refused before any request
-    is made of the vehicle."""
+    """The rates level (its 30 rad/s command filter) needs 60 Hz; 57600 baud carries 32: refused
+    before any request is made of the vehicle."""
     rc, out, _data, meta, _relay = fly_serial(tmp_path, 57600, level="rates")
     assert rc == 2, out[-3000:]
-    assert "57600-baud serial link carries at most 32" in out and ">= 36 Hz" in out
+    assert "57600-baud serial link carries at most 32" in out and ">= 60 Hz" in out
     assert "not arming" in out
     assert meta["exit_reason"] == "error" and "LinkTooSlow" in meta["exit_detail"]
     assert meta.get("phases") is None   # no session ran: no stream request, no mode, no arming
