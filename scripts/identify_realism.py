@@ -12,7 +12,9 @@ autopilot's estimate, flight.tlog, meta.json). It prints, per flight, one JSON o
 * ``thrust_drag``: the hover thrust and linear drag from a + g e3 = (T / hover) g b3 - k v, least
   squares over the flying phase (velocity differentiated, both sides low-passed alike);
 * with ``--truth`` (a truth.tlog recorded beside the flight by scripts/sitl_probe.py --fly: PX4
-  SIH HIL_STATE_QUATERNION, ArduPilot SIMSTATE): the estimate error (estimate - truth) per axis,
+  SIH HIL_STATE_QUATERNION, ArduPilot SIMSTATE; or, for ArduPilot, the dataflash log that script
+  keeps, ``dataflash/*.BIN``: SITL's SIM2 / SIM truth on the autopilot's clock, the exact one):
+  the estimate error (estimate - truth) per axis,
   position and velocity on the heading axes (forward, left, up), attitude on roll / pitch / yaw,
   fitted two ways: ``acf``, white + first-order Gauss-Markov from the autocorrelation (with the
   PSD at 0.1, 1 and 5 Hz for the record), and ``psd``, Gauss-Markov + a low-pass + white fitted
@@ -206,6 +208,29 @@ def read_truth(tlog: Path, wall_to_boot) -> dict[str, np.ndarray]:
     return {"t": a[:, 0], "pos": a[:, 1:4], "vel": a[:, 4:7], "att": a[:, 7:10]}
 
 
+def read_truth_dataflash(binlog: Path) -> dict[str, np.ndarray]:
+    """ArduPilot SITL's truth from its own dataflash log (scripts/sitl_probe.py --fly keeps it):
+    SIM2 (position from home and velocity, NED, doubles, every scheduler tick) and SIM (the
+    attitude quaternion), both stamped with AP_HAL::micros64, the clock LOCAL_POSITION_NED's and
+    ATTITUDE_QUATERNION's time_boot_ms are read from: no wall-clock mapping, no quantisation."""
+    from pymavlink import DFReader
+    log = DFReader.DFReader_binary(str(binlog))
+    pos, att = [], []
+    while True:
+        msg = log.recv_match(type=["SIM2", "SIM"])
+        if msg is None:
+            break
+        if msg.get_type() == "SIM2":
+            pos.append((msg.TimeUS * 1e-6, msg.PN, msg.PE, msg.PD, msg.VN, msg.VE, msg.VD))
+        else:
+            att.append((msg.TimeUS * 1e-6, *_quat_to_euler(msg.Q1, msg.Q2, msg.Q3, msg.Q4)))
+    p, a = np.array(pos), np.array(att)
+    # SIM is logged with the EKF (10-50 Hz): put the attitude on SIM2's time base
+    euler = np.stack([np.interp(p[:, 0], a[:, 0], np.unwrap(a[:, 1 + i]) if i == 2 else a[:, 1 + i])
+                      for i in range(3)], axis=1)
+    return {"t": p[:, 0], "pos": p[:, 1:4], "vel": p[:, 4:7], "att": euler}
+
+
 def gauss_markov(e: np.ndarray, dt: float, max_lag_s: float = 5.0) -> dict[str, float]:
     """white + first-order Gauss-Markov fitted to the autocorrelation of e (mean removed)."""
     e = e - np.mean(e)
@@ -244,10 +269,16 @@ def gauss_markov(e: np.ndarray, dt: float, max_lag_s: float = 5.0) -> dict[str, 
             "psd_0.1_1_5_hz": [f"{band(x):.3g}" for x in (0.1, 1.0, 5.0)]}
 
 
-def gm_psd_fit(e: np.ndarray, dt: float, f_lo: float = 0.05, f_hi: float = 5.0) -> dict:
+def gm_psd_fit(e: np.ndarray, dt: float, f_lo: float = 0.05, f_hi: float = 5.0,
+               realised_std: bool = False, smooth_max_s: float = 1.0) -> dict:
     """Gauss-Markov correlation time tau_s, low-pass smooth_s and white std fitted to the Welch
     PSD of e in log space over [f_lo, f_hi] Hz (the band a 50 Hz position loop reacts to), with
-    the process's std held at the error's measured std (so the variance is the log's too)."""
+    the process's std held at the error's measured std (so the variance is the log's too).
+
+    ``realised_std=False`` (the fit of the first numbers, 2026-12-14/15) holds the Gauss-Markov
+    std ``sigma`` at it, before the low-pass, so the low-passed process the mock draws has the
+    smaller std sigma * sqrt(tau / (tau + smooth)); ``True`` holds the low-passed process's std at
+    the measured one (``sigma`` is then the larger std before the low-pass that gives it)."""
     from scipy.optimize import least_squares
     from scipy.signal import welch
 
@@ -261,6 +292,8 @@ def gm_psd_fit(e: np.ndarray, dt: float, f_lo: float = 0.05, f_hi: float = 5.0) 
     def parts(x):
         tau, sm, w = np.exp(x)
         sig2 = max(var - w ** 2, 1e-12)
+        if realised_std:
+            sig2 *= (tau + sm) / tau
         return sig2, tau, sm, w
 
     def model(x):
@@ -270,16 +303,26 @@ def gm_psd_fit(e: np.ndarray, dt: float, f_lo: float = 0.05, f_hi: float = 5.0) 
     x0 = np.log([1.0, 0.02, math.sqrt(var) * 0.05 + 1e-9])
     r = least_squares(lambda x: np.log(model(x)) - np.log(p), x0,
                       bounds=(np.log([0.02, 1e-3, 1e-9]),
-                              np.log([60.0, 1.0, math.sqrt(var) + 2e-9])))
+                              np.log([60.0, smooth_max_s, math.sqrt(var) + 2e-9])))
     sig2, tau, sm, w = parts(r.x)
     return {"sigma": round(math.sqrt(sig2), 5), "tau_s": round(float(tau), 3),
             "smooth_s": round(float(sm), 3), "white": round(float(w), 5),
             "log_psd_rms": round(float(np.sqrt(np.mean(r.fun ** 2))), 3)}
 
 
+def position_motion_terms(err: np.ndarray, true_vel: np.ndarray,
+                          true_acc: np.ndarray) -> tuple[float, float]:
+    """The part of a position estimate's error that follows the true motion: least squares
+    err = -lag_s * true_vel + accel_s2 * true_acc + rest (means removed); (lag_s, accel_s2)."""
+    X = np.stack([true_vel - np.mean(true_vel), true_acc - np.mean(true_acc)], axis=1)
+    coef, *_ = np.linalg.lstsq(X, err - np.mean(err), rcond=None)
+    return -float(coef[0]), float(coef[1])
+
+
 def estimate_error(flight_tlog: Path, truth_tlog: Path) -> dict[str, dict]:
     est = read_estimate(flight_tlog)
-    tru = read_truth(truth_tlog, est["wall_to_boot"])
+    tru = (read_truth_dataflash(truth_tlog) if truth_tlog.suffix.upper() == ".BIN"
+           else read_truth(truth_tlog, est["wall_to_boot"]))
     dt = 0.02
     out: dict[str, dict] = {}
     t0 = max(est["t_pos"][0], tru["t"][0]) + 1.0
@@ -306,6 +349,24 @@ def estimate_error(flight_tlog: Path, truth_tlog: Path) -> dict[str, dict]:
         out[name] = {ax: {"acf": gauss_markov(v, dt), "psd": gm_psd_fit(v, dt)}
                      for ax, v in zip(("forward", "left", "up"), (fwd, left, up))
                      if np.isfinite(v).all()}
+        if not np.isfinite(tru["vel"][:, 0]).all():
+            continue
+        # "psd_std": the fit the mock's low-passed process reproduces (its std is the measured
+        # one; up to 3 Hz, above which ArduPilot's error is below 1e-8 m^2/Hz but for SITL's
+        # 5 Hz GPS line); for the position after taking out the part that follows the true
+        # motion, ``lag_s`` and ``accel_s2`` (error = -lag_s * v + accel_s2 * a; horizontal
+        # only: the climb is at constant speed and the height error < 1 cm)
+        tv = np.stack([np.interp(tg, tru["t"], tru["vel"][:, i]) for i in range(3)])
+        ta = np.stack([first_order(np.gradient(x, dt), 0.1, dt) for x in tv])
+        heading = [(c * q[0] + s * q[1], -(-s * q[0] + c * q[1]), -q[2]) for q in (tv, ta)]
+        for i, (ax, v) in enumerate(zip(("forward", "left", "up"), (fwd, left, up))):
+            if key == "pos" and ax != "up":
+                hv, ha = heading[0][i], heading[1][i]
+                lag, acc = position_motion_terms(v, hv, ha)
+                out[name][ax].update(lag_s=round(lag, 4), accel_s2=round(acc, 4))
+                v = v + lag * hv - acc * ha
+            out[name][ax]["psd_std"] = gm_psd_fit(v, dt, f_hi=3.0, realised_std=True,
+                                                  smooth_max_s=5.0)
     att = {}
     for i, ax in enumerate(("roll", "pitch", "yaw")):
         ue = np.unwrap(est["att"][:, i]) if i == 2 else est["att"][:, i]
@@ -314,7 +375,8 @@ def estimate_error(flight_tlog: Path, truth_tlog: Path) -> dict[str, dict]:
         d = (d + math.pi) % (2 * math.pi) - math.pi
         # NED/FRD -> ENU/FLU: roll keeps its sign, pitch and yaw flip
         d = d if i == 0 else -d
-        att[ax] = {"acf": gauss_markov(d, dt), "psd": gm_psd_fit(d, dt)}
+        att[ax] = {"acf": gauss_markov(d, dt), "psd": gm_psd_fit(d, dt),
+                   "psd_std": gm_psd_fit(d, dt, f_hi=3.0, realised_std=True, smooth_max_s=5.0)}
     out["att_rad"] = att
     return out
 
@@ -376,7 +438,8 @@ def identify(folder: Path, truth: Path | None) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("flights", nargs="+", type=Path)
-    ap.add_argument("--truth", type=Path, default=None, help="truth.tlog beside the (one) flight")
+    ap.add_argument("--truth", type=Path, default=None,
+                    help="truth.tlog, or ArduPilot's dataflash .BIN, beside the (one) flight")
     ap.add_argument("--replay", choices=("realistic", "ideal"), default=None,
                     help="replay each flight's setpoints through the mock and fit its response")
     ap.add_argument("--realism", type=Path, default=None, help="realism file for --replay")

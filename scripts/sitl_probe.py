@@ -20,7 +20,11 @@ targets in climb-rate mode (thrust 0.5 holds); LAND; wait for the disarm.
 
 With ``--fly MISSION`` it flies the mission with ``asmc-offboard fly`` instead (log in
 ``OUT/flight``) while recording the truth beside it (ArduPilot: SIMSTATE on a second link,
-``--serial1 udpclient:127.0.0.1:14561``), for `scripts/identify_realism.py`.
+``--serial1 udpclient:127.0.0.1:14561``), for `scripts/identify_realism.py`. ArduPilot's own
+dataflash log is kept too (``OUT/dataflash/*.BIN``): its SIM2 / SIM records are SITL's truth on the
+autopilot's clock, the clock of LOCAL_POSITION_NED's ``time_boot_ms``, so estimate - truth needs no
+wall-clock mapping and has no quantisation; use it (``identify_realism.py --truth X.BIN``), not the
+SIMSTATE record, whose 1e-7 deg steps and arrival jitter read as centimetres of "estimate error".
 """
 
 from __future__ import annotations
@@ -313,7 +317,8 @@ def fly_with_truth(autopilot: str, out: Path, mission: Path, extra: list[str]) -
     else:
         cls = ArduPilotSitl
         sitl = ArduPilotSitl(log_path=out / "ardupilot.sitl.log",
-                             extra_args=["--serial1", "udpclient:127.0.0.1:14561"])
+                             extra_args=["--serial1", "udpclient:127.0.0.1:14561"],
+                             keep_dataflash=out / "dataflash")
         truth_url, msg_id = "udpin:127.0.0.1:14561", ml.MAVLINK_MSG_ID_SIMSTATE
     stop = threading.Event()
     rec = threading.Thread(target=_record_truth, args=(truth_url, out / "truth.tlog", msg_id, stop),

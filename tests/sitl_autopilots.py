@@ -154,10 +154,13 @@ class ArduPilotSitl(Autopilot):
     HOME = "-35.363261,149.165230,584,353"
 
     def __init__(self, log_path: Path | None = None, extra_params: dict[str, float] | None = None,
-                 extra_args: list[str] | None = None) -> None:
+                 extra_args: list[str] | None = None, keep_dataflash: Path | None = None) -> None:
         super().__init__(log_path)
         self.extra_params = extra_params or {}
         self.extra_args = extra_args or []
+        # copy the dataflash logs (logs/*.BIN: SITL's SIM / SIM2 ground truth and the EKF on the
+        # autopilot's own clock) here before the working folder is removed
+        self.keep_dataflash = keep_dataflash
         self.workdir: Path | None = None
 
     @staticmethod
@@ -187,6 +190,10 @@ class ArduPilotSitl(Autopilot):
 
     def _cleanup(self) -> None:
         if self.workdir is not None:
+            if self.keep_dataflash is not None:
+                self.keep_dataflash.mkdir(parents=True, exist_ok=True)
+                for binlog in sorted((self.workdir / "logs").glob("*.BIN")):
+                    shutil.copy2(binlog, self.keep_dataflash / binlog.name)
             shutil.rmtree(self.workdir, ignore_errors=True)
             self.workdir = None
 

@@ -309,3 +309,19 @@ def test_that_the_identification_recovers_a_known_delay_lag_and_gauss_markov_pro
     gm = ir.gm_psd_fit(e, 0.02)
     assert gm["sigma"] == pytest.approx(0.2, rel=0.15)
     assert gm["tau_s"] == pytest.approx(2.0, rel=0.3)
+    # a low-passed process (what configs/realism.yaml's ArduPilot numbers are): "psd_std" gives
+    # back the std before the low-pass, so the mock's process has the measured std
+    smooth = Channel(sigma=(0.2,) * 3, tau_s=(2.0,) * 3, white=(0.0,) * 3, smooth_s=(1.0,) * 3)
+    err = EstimateError({"pos_m": smooth, "vel_m_s": zero, "att_rad": zero}, 0.02, seed=2)
+    e = np.array([err.step()[0] for _ in range(60_000)])
+    assert np.std(e) == pytest.approx(0.2 * math.sqrt(2.0 / 3.0), rel=0.15)
+    gm = ir.gm_psd_fit(e, 0.02, f_hi=3.0, realised_std=True, smooth_max_s=5.0)
+    assert gm["sigma"] == pytest.approx(0.2, rel=0.2)
+    assert gm["smooth_s"] == pytest.approx(1.0, rel=0.5)
+    # a position that trails a moving truth by 18 ms and follows its acceleration, plus a slow error
+    t = np.arange(0.0, 60.0, 0.02)
+    truth_v = 0.5 * np.cos(0.5 * t) + 0.1 * np.sin(2.1 * t)
+    truth_a = -0.25 * np.sin(0.5 * t) + 0.21 * np.cos(2.1 * t)
+    est_err = -0.018 * truth_v + 0.03 * truth_a + 0.005 * np.sin(0.05 * t + 1.0)
+    lag, acc = ir.position_motion_terms(est_err, truth_v, truth_a)
+    assert lag == pytest.approx(0.018, abs=0.001) and acc == pytest.approx(0.03, abs=0.002)
