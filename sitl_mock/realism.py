@@ -10,8 +10,11 @@ came from):
   attitude and rate controllers as seen from the link);
 * the collective thrust lags the command by the motors' time constant (SIH_T_TAU);
 * the state the autopilot reports is the truth plus an estimate error: per axis a first-order
-  Gauss-Markov process (std ``sigma``, correlation time ``tau_s``) plus white noise, position and
-  velocity on the vehicle's heading axes (forward, left, up), attitude on roll / pitch / yaw;
+  Gauss-Markov process (std ``sigma``, correlation time ``tau_s``), low-passed (``smooth_s``),
+  plus white noise, position and velocity on the vehicle's heading axes (forward, left, up),
+  attitude on roll / pitch / yaw; the reported position may also follow the true motion
+  (- ``lag_s`` x true velocity + ``accel_s2`` x true acceleration, as ArduPilot's EKF position
+  did against SITL's truth);
 * the true thrust curve: ``thrust_n = thrust_norm / hover_norm * m g`` with the *true* hover
   thrust, which differs from the autopilot's hover parameter as it did on the real vehicles;
 * ArduPilot only: the ground spool-up before a GUIDED attitude-target takeoff (``spool_up_s``).
@@ -57,12 +60,16 @@ class Response:
 class Channel:
     """Estimate error of one quantity on three axes: Gauss-Markov std and correlation time, white
     std, and the time constant of a low-pass after the Gauss-Markov process (0: none; the real
-    estimators' error spectra fall faster than first order above ~1 Hz)."""
+    estimators' error spectra fall faster than first order above ~1 Hz; the low-passed process's
+    std is ``sigma * sqrt(tau_s / (tau_s + smooth_s))``). Position only, the part that follows the
+    true motion: it reports truth - lag_s * true velocity + accel_s2 * true acceleration."""
 
     sigma: tuple[float, float, float]
     tau_s: tuple[float, float, float]
     white: tuple[float, float, float]
     smooth_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    lag_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -133,7 +140,14 @@ def load_realism(personality: str, path: Path | str | None = None) -> RealismMod
                                 tau_s=_triple(c.get("tau_s"), f"{w}.tau_s", 1e-3, 1e3),
                                 white=_triple(c.get("white", 0.0), f"{w}.white", 0.0, 10.0),
                                 smooth_s=_triple(c.get("smooth_s", 0.0), f"{w}.smooth_s", 0.0,
+                                                 5.0),
+                                lag_s=_triple(c.get("lag_s", 0.0), f"{w}.lag_s", 0.0, 0.5),
+                                accel_s2=_triple(c.get("accel_s2", 0.0), f"{w}.accel_s2", -1.0,
                                                  1.0))
+        for motion in ("lag_s", "accel_s2"):
+            if key != "pos_m" and any(getattr(channels[key], motion)):
+                raise RealismError(f"{w}.{motion}: {c.get(motion)!r}; allowed: only under pos_m "
+                                   "(the position's error that follows the true motion)")
     tele = _section(sec, "telemetry", where)
     return RealismModel(
         attitude=_response(_section(sec, "attitude", where), f"{where}.attitude"),
@@ -227,6 +241,9 @@ class RealisticSim:
         self._att = _Shaper(model.attitude, tick_s, wrap_last=True)
         self._rate = _Shaper(model.rates, tick_s, wrap_last=False)
         self._error = EstimateError(model.estimate, tick_s, seed)
+        self._pos_lag_s = np.array(model.estimate["pos_m"].lag_s, dtype=float)
+        self._pos_accel_s2 = np.array(model.estimate["pos_m"].accel_s2, dtype=float)
+        self._vel_noise = bool(sim.noise_std.get("vel_m_s"))
         self._kind = "off"
         self._target = np.zeros(3)
         self._thrust_cmd_n = 0.0
@@ -329,7 +346,17 @@ class RealisticSim:
         def heading_to_enu(v: np.ndarray) -> np.ndarray:  # (forward, left, up) -> ENU
             return np.array((c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]))
 
-        est = replace(st, pos_enu_m=st.pos_enu_m + heading_to_enu(e[0:3]),
+        pos_err = e[0:3]
+        if self._pos_lag_s.any():  # the truth lag_s ago: truth - lag_s * true velocity
+            v = (self.inner.state(noisy=False).vel_enu_m_s if self._vel_noise  # not --noise's
+                 else st.vel_enu_m_s)
+            pos_err = pos_err - self._pos_lag_s * np.array((c * v[0] + s * v[1],
+                                                            -s * v[0] + c * v[1], v[2]))
+        if self._pos_accel_s2.any():  # + accel_s2 * true acceleration
+            a = st.acc_enu_m_s2
+            pos_err = pos_err + self._pos_accel_s2 * np.array((c * a[0] + s * a[1],
+                                                               -s * a[0] + c * a[1], a[2]))
+        est = replace(st, pos_enu_m=st.pos_enu_m + heading_to_enu(pos_err),
                       vel_enu_m_s=st.vel_enu_m_s + heading_to_enu(e[3:6]),
                       euler_rad=st.euler_rad + e[6:9])
         self._cached = (st.t_s, est)

@@ -92,6 +92,11 @@ class VehicleSim:
         self._rng = np.random.default_rng(self._seed)
 
     @property
+    def noise_std(self) -> dict[str, float]:
+        """The white measurement noise `state()` adds (a copy; empty: none)."""
+        return dict(self._noise)
+
+    @property
     def t_s(self) -> float:
         """Simulated time [s] (an integer number of physics steps)."""
         return self._steps * self.dt_s

@@ -238,6 +238,42 @@ def test_that_the_estimate_error_has_the_configured_std_and_correlation_time():
     assert np.array_equal(seq(3), seq(3)) and not np.allclose(seq(3), seq(4))
 
 
+def test_that_the_reported_position_follows_the_true_motion_as_configured():
+    # ArduPilot's EKF position trailed SITL's truth by 16-21 ms and followed its acceleration
+    # (configs/realism.yaml): the mock reports truth - lag_s * v + accel_s2 * a (true v and a),
+    # on the heading axes (forward, left, up)
+    from dataclasses import replace
+
+    from asmc_offboard.config import load_vehicle
+    from asmc_offboard.sim.vehicle_sim import VehicleSim
+    from sitl_mock.realism import RealisticSim
+
+    zero = Channel(sigma=(0.0,) * 3, tau_s=(1.0,) * 3, white=(0.0,) * 3)
+    moving = replace(zero, lag_s=(0.02, 0.05, 0.0), accel_s2=(0.03, -0.01, 0.0))
+    model = replace(load_realism("ardupilot"),
+                    estimate={"pos_m": moving, "vel_m_s": zero, "att_rad": zero})
+    vehicle = load_vehicle()
+    sim = RealisticSim(VehicleSim(vehicle), model, TICK, seed=0)
+    yaw = math.radians(30.0)
+    sim.reset(pos_enu_m=(0.0, 0.0, 20.0), yaw_rad=yaw)
+    hover_n = vehicle.mass_kg * 9.80665
+    for _ in range(500):  # 1 s tilted: the vehicle moves forward and sideways
+        sim.command_attitude(0.1, -0.15, yaw, hover_n / math.cos(0.15))
+        sim.advance(TICK)
+    true, est = sim.state(noisy=False), sim.state()
+    c, s = math.cos(true.euler_rad[2]), math.sin(true.euler_rad[2])
+
+    def heading(w) -> np.ndarray:
+        return np.array((c * w[0] + s * w[1], -s * w[0] + c * w[1]))
+
+    v, a = heading(true.vel_enu_m_s), heading(true.acc_enu_m_s2)
+    assert np.all(np.abs(v) > 0.1) and np.all(np.abs(a) > 0.1)
+    expected = -np.array((0.02, 0.05)) * v + np.array((0.03, -0.01)) * a
+    assert heading(est.pos_enu_m - true.pos_enu_m) == pytest.approx(expected, abs=1e-9)
+    assert est.pos_enu_m[2] == true.pos_enu_m[2]
+    assert np.array_equal(est.vel_enu_m_s, true.vel_enu_m_s)
+
+
 def test_that_the_same_seed_flies_the_same_realistic_flight():
     def fly(seed: int) -> np.ndarray:
         ap, sim, _ = build_autopilot(MockOptions(autopilot="px4", seed=seed, ready_after_s=0.0))
@@ -272,6 +308,11 @@ def test_that_a_realism_file_with_a_bad_value_is_refused_with_file_and_key(tmp_p
         load_realism("px4", p)
     with pytest.raises(RealismError, match="personality 'inav'"):
         load_realism("inav")
+    p.write_text((T.FIXTURES.parent.parent / "configs" / "realism.yaml").read_text()
+                 .replace("vel_m_s: {sigma", "vel_m_s: {lag_s: 0.1, sigma", 1))
+    with pytest.raises(RealismError, match=r"px4.estimate.vel_m_s.lag_s: 0.1; allowed: only "
+                                           r"under pos_m"):
+        load_realism("px4", p)
     for who in ("px4", "ardupilot"):
         m = load_realism(who)
         assert 0.3 < m.hover_norm < 0.6 and m.source
