@@ -5,7 +5,9 @@
 
 Flies ``asmc-offboard fly configs/missions/rising_circle.yaml`` at the attitude level on the
 bundled mock (realistic by default: configs/realism.yaml; its own process, real sockets), once per
-seed (``--mock-arg=--seed=S``), for each autopilot and controller config, and prints per case the
+seed (``--mock-arg=--seed=S``), for each autopilot and controller config (``proposed``:
+configs/controller.yaml with the proposed x/y gains, the defaults until 2026-12-15, written to
+``OUT``), and prints per case the
 mock's steady-state RMSE (the same `flight.log.steady_state_mask` as `fly`'s summary; up to the
 breach when a flight ends in one), its outcome, and the ratio to the real-SITL number in `REAL`
 (measured on this machine, PX4 v1.16.0 SIH and ArduPilot Copter 4.7-dev, see the README). The
@@ -27,19 +29,35 @@ from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_st
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSION = ROOT / "configs" / "missions" / "rising_circle.yaml"
-NEW, PAPER = "configs/controller.yaml", "configs/controller_paper.yaml"
+NEW, PAPER, PROPOSED = "configs/controller.yaml", "configs/controller_paper.yaml", "proposed"
+PROPOSED_XY = {"k1": 2.0, "k2": 1.0, "c2": 2.0, "gamma": 0.5}  # the x/y gains before 2026-12-15
 FACTOR = 1.5
 
-# (autopilot, controller) -> (real RMSE [m], outcome, where it came from)
+# (autopilot, controller) -> (real RMSE [m], outcome, where it came from); real time, pymavlink
 REAL = {
-    ("px4", NEW): (0.188, "tilt breach at t = 51.6 s (in the land segment)",
-                   "2026-12-15 scripts/sitl_probe.py px4 --fly (README: 0.15-0.21 m in 9 runs)"),
+    ("px4", NEW): (0.094, "finished", "2026-12-15, 3 runs: 0.089, 0.097, 0.096 m (README)"),
+    ("px4", PROPOSED): (0.188, "tilt breach at t = 51.6 s (in the land segment)",
+                        "2026-12-15 scripts/sitl_probe.py px4 --fly (README: 0.15-0.22 m in 12 runs)"),
     ("px4", PAPER): (0.146, "tilt breach at t = 34.3 s, Ĉy at its cap 5",
                      "2026-12-15 scripts/sitl_probe.py px4 --fly --config controller_paper"),
-    ("ardupilot", NEW): (0.0162, "finished", "2026-12-15 scripts/sitl_probe.py ardupilot --fly"),
+    ("ardupilot", NEW): (0.0044, "finished",
+                         "2026-12-15, 3 runs: 0.0044, 0.0045, 0.0043 m (sitl_probe.py --fly)"),
+    ("ardupilot", PROPOSED): (0.0162, "finished", "2026-12-15 scripts/sitl_probe.py ardupilot --fly"),
     ("ardupilot", PAPER): (0.0164, "finished",
                            "2026-12-15 scripts/sitl_probe.py ardupilot --fly --config controller_paper"),
 }
+
+
+def proposed_config(out: Path) -> Path:
+    """configs/controller.yaml with the proposed x/y gains, written into ``out``."""
+    import yaml
+
+    doc = yaml.safe_load((ROOT / NEW).read_text(encoding="utf-8"))
+    for axis in ("x", "y"):
+        doc["asmc"]["channels"][axis].update(PROPOSED_XY)
+    path = out / "controller_proposed_xy.yaml"
+    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    return path
 
 
 def fly_once(autopilot: str, controller: str, seed: int, speedup: float, log: Path) -> dict:
@@ -60,7 +78,8 @@ def fly_once(autopilot: str, controller: str, seed: int, speedup: float, log: Pa
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--autopilot", nargs="+", default=["px4", "ardupilot"])
-    ap.add_argument("--controller", nargs="+", default=[NEW, PAPER])
+    ap.add_argument("--controller", nargs="+", default=[NEW, PROPOSED, PAPER],
+                    help=f"controller config files, or '{PROPOSED}'")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--speedup", type=float, default=2.0)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "mock_vs_sitl")
@@ -78,9 +97,11 @@ def main(argv: list[str] | None = None) -> int:
         for who in a.autopilot:
             for cfg in a.controller:
                 runs = []
+                path = str(proposed_config(a.out)) if cfg == PROPOSED else cfg
                 for seed in a.seeds:
                     log = a.out / f"{who}-{Path(cfg).stem}-seed{seed}"
-                    res = fly_once(who, cfg, seed, a.speedup, log)
+                    res = fly_once(who, path, seed, a.speedup, log)
+                    res["controller"] = cfg
                     jl.write(json.dumps(res) + "\n")
                     runs.append(res)
                 rm = [r["ss_rmse_m"] for r in runs]

@@ -5,7 +5,7 @@
 #                (PX4 v1.16.0 SIH sihsim_quadx, ArduPilot Copter 4.7-dev 90700977 SITL --model +):
 #                /tmp/camp_base, /tmp/camp4, /tmp/camp_rates (2026-12-14) and flights with the
 #                simulator's ground truth recorded beside them (scripts/sitl_probe.py --fly,
-#                2026-12-15);
+#                2026-12-15; ArduPilot's from its own dataflash log);
 #   "replay"     `identify_realism.py --replay realistic FLIGHT` replays the real flight's setpoints
 #                through the mock and fits the same response: the numbers below are what the mock
 #                ADDS to its own inner loop (the ASMC attitude loop / rate loop at 1 kHz, alone a
@@ -20,7 +20,8 @@
 # estimate: the error of what the autopilot reports (estimate - truth), per axis a first-order
 #   Gauss-Markov process (sigma, tau_s) low-passed by smooth_s, plus white noise (std per sample
 #   of the 500 Hz autopilot tick); position and velocity on the heading axes (forward, left, up),
-#   attitude on (roll, pitch, yaw) [rad].
+#   attitude on (roll, pitch, yaw) [rad]. Position only, the part that follows the true motion:
+#   - lag_s [s] * true velocity + accel_s2 [s^2] * true acceleration (0 if absent).
 # telemetry.quantum_s: streams leave only on this grid of sim time (0: on any 2 ms tick).
 px4:
   source: PX4 v1.16.0 SIH (src/modules/simulation/simulator_sih/sih.cpp, sih_params.c)
@@ -99,15 +100,25 @@ ardupilot:
   # (SIM_Frame.cpp mdrag_coef 0.2) seen as linear at these speeds
   drag_1_s: 0.26
   estimate:
-    # identified: the rising circle on real ArduPilot, 2026-12-15 (RMSE 0.0162 m), with SITL's
-    # SIMSTATE truth beside it on a second link; "psd" fit. SIMSTATE carries latitude / longitude
-    # (1e-7 deg: 1.1 cm steps, 0.32 cm std of quantisation, taken out of the white part) and
-    # attitude only: the up axis takes the forward numbers; velocity (no truth) is the std of
-    # d/dt(estimated position) - estimated velocity, 0.2 s smoothed, which on PX4 came within 25 %
-    # of its truth-based sigma. smooth_s 1.0 is the fit's bound (no corner below 5 Hz).
-    pos_m:   {sigma: [0.0125, 0.006, 0.0125], tau_s: [2.2, 2.1, 2.2], smooth_s: [1.0, 0.001, 1.0], white: [0.0039, 0.0059, 0.0039]}
-    vel_m_s: {sigma: [0.008, 0.015, 0.004], tau_s: [2.0, 2.0, 2.0], white: [0.0, 0.0, 0.0]}
-    att_rad: {sigma: [0.0006, 0.0009, 0.015], tau_s: [8.9, 25.0, 13.4], smooth_s: [1.0, 1.0, 0.025], white: [0.00002, 0.00001, 0.0008]}
+    # identified 2026-12-15 from 2 rising circles with today's defaults (RMSE 0.0045 / 0.0043 m)
+    # against SITL's own truth in ArduPilot's dataflash log: SIM2 position / velocity and SIM
+    # attitude on the autopilot's clock (scripts/sitl_probe.py --fly keeps the log;
+    # identify_realism.py FLIGHT --truth dataflash/00000001.BIN, "psd_std" fit up to 3 Hz; the
+    # mean of the two flights, which agree within 20 %). Against that truth the EKF's error is
+    # smooth (sample to sample < 0.1 mm: no white part), 0.8-1.3 cm horizontally and all below
+    # ~0.5 Hz (its PSD at 0.5 Hz is 1e-3 of that at 0.05 Hz), < 1 cm up, and not random: lag_s /
+    # accel_s2 are the part that follows the true motion (least squares, error = -lag_s v +
+    # accel_s2 a: 16-21 ms, 0.014-0.034 s^2 in both flights), and the rest still correlates
+    # 0.98-0.99 between the two flights; sigma / tau_s / smooth_s fit that rest's spectrum (sigma
+    # is the Gauss-Markov std before the low-pass, so the low-passed error has the measured std). The numbers before 2026-12-15
+    # came from SITL's SIMSTATE message recorded on a second link: its 1e-7 deg (1.1 cm) steps
+    # and arrival jitter read as 4-6 mm of white error per sample (and the up axis borrowed the
+    # forward numbers), which gave the mock a floor of 0.012 m where real ArduPilot flew today's
+    # gains to 0.0044 m. The velocity error is mostly a slowly varying bias (-1.5 / -1.9 cm/s N / E
+    # during the circle in both flights).
+    pos_m:   {sigma: [0.0158, 0.0088, 0.0076], tau_s: [2.3, 1.58, 48.0], smooth_s: [2.3, 1.58, 1.03], white: [0.0, 0.0, 0.00001], lag_s: [0.0168, 0.0202, 0.0], accel_s2: [0.0335, 0.0156, 0.0]}
+    vel_m_s: {sigma: [0.0218, 0.0120, 0.0056], tau_s: [4.0, 2.57, 60.0], smooth_s: [4.0, 2.57, 1.57], white: [0.0, 0.00002, 0.00005]}
+    att_rad: {sigma: [0.00061, 0.00091, 0.0149], tau_s: [8.4, 23.2, 13.3], smooth_s: [0.19, 0.25, 0.037], white: [0.00002, 0.00003, 0.0011]}
   telemetry:
     # identified: 50 Hz delivered 20 ms apart (2577 of 2627 intervals; 25 each at 19 / 21 ms)
     quantum_s: 0.0

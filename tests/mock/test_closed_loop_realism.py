@@ -18,7 +18,8 @@ Real-SITL numbers (PX4 v1.16.0 SIH, ArduPilot Copter 4.7-dev; README "Real autop
   (2026-12-14). With the rates-level constants before commit
   f6e626f (rate-loop time constants 0.03 / 0.03 / 0.06 s, the controller's own inner gains, the
   40 rad/s command filter) it diverged 0.84 s after the start.
-- ArduPilot: 0.016 m with the proposed x/y gains, 0.0044 m with today's (2026-12-15, one run).
+- ArduPilot: 0.0044 / 0.0045 / 0.0043 m with today's gains (2026-12-15, 3 runs), 0.016 m with the
+  proposed x/y gains, 0.0164 m with the paper's gain law (Ĉ of x / y stays near 0, Ĉz at its cap).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ pytestmark = pytest.mark.fast
 MISSION = CONFIG_DIR / "missions" / "rising_circle.yaml"
 PAPER = CONFIG_DIR / "controller_paper.yaml"
 REAL_RMSE_M = {("px4", "attitude"): 0.094, ("px4", "rates"): 0.091,
-               ("ardupilot", "attitude"): 0.0044,
+               ("ardupilot", "attitude"): 0.0044, ("ardupilot", "paper"): 0.0164,
                ("px4", "proposed"): 0.188, ("ardupilot", "proposed"): 0.016}
 PROPOSED_XY = {"k1": 2.0, "k2": 1.0, "c2": 2.0, "gamma": 0.5}  # the x/y gains before 2026-12-15
 
@@ -161,8 +162,9 @@ async def test_that_todays_rates_level_flies_the_realistic_px4_mock_as_real_px4(
 
 async def test_that_the_realistic_ardupilot_mock_tracks_as_real_ardupilot(tmp_path):
     # with the proposed x/y gains (the gains real ArduPilot flew most: 0.016 m, 8 runs).
-    # Measured 2026-12-15, seeds 0-1: finished, RMSE 0.0177-0.0197 m; Ĉz reaches its cap during
-    # the 2.4 s ground spool-up and leaks away, as on real ArduPilot (Ĉ max 0.099 / 0.099 / 5.0)
+    # Measured 2026-12-15 with the dataflash-identified estimate error, seeds 0-3: finished, RMSE
+    # 0.0133 / 0.0107 / 0.0148 / 0.0158 m; Ĉz reaches its cap during the 2.4 s ground spool-up
+    # and leaks away, as on real ArduPilot (Ĉ max 0.099 / 0.099 / 5.0)
     res = await _fly(tmp_path, autopilot="ardupilot", controller=_proposed_gains(tmp_path))
     assert res["reason"] is ExitReason.FINISHED
     real = REAL_RMSE_M[("ardupilot", "proposed")]
@@ -171,11 +173,21 @@ async def test_that_the_realistic_ardupilot_mock_tracks_as_real_ardupilot(tmp_pa
     assert ideal["rmse"] < real / 5.0  # the ideal mock: 0.0009 m, 18x better than the real one
 
 
-@pytest.mark.xfail(strict=True, reason="known mock gap (2026-12-15): with today's faster x/y gains "
-                   "real ArduPilot tracked to 0.0044 m, the realistic ArduPilot mock to "
-                   "0.012-0.013 m (seeds 0-1): its estimate-error model is a floor the real "
-                   "EKF does not have; strict, so fixing the model makes this test fail")
 async def test_that_the_realistic_ardupilot_mock_tracks_todays_gains_as_real_ardupilot(tmp_path):
+    # real ArduPilot: 0.0044 / 0.0045 / 0.0043 m. The mock gave 0.012-0.013 m until its estimate
+    # error was identified against the dataflash truth (configs/realism.yaml: the SIMSTATE-based
+    # one had 4-6 mm of white error per sample that the real EKF does not have). Measured
+    # 2026-12-15, seeds 0-3: finished, RMSE 0.0041 / 0.0031 / 0.0043 / 0.0046 m
     res = await _fly(tmp_path, autopilot="ardupilot")
     real = REAL_RMSE_M[("ardupilot", "attitude")]
+    assert res["reason"] is ExitReason.FINISHED and real / 1.5 <= res["rmse"] <= real * 1.5
+
+
+async def test_that_the_papers_gain_law_tracks_the_realistic_ardupilot_mock_as_real_ardupilot(
+        tmp_path):
+    # real ArduPilot finished the rising circle with the paper's law at 0.0164 m (2026-12-15),
+    # Ĉx / Ĉy near 0 and Ĉz near its cap in the steady part. Measured 2026-12-15, seeds 0-1:
+    # finished, RMSE 0.0133 / 0.0107 m (x / y as with the proposed gains: Ĉx, Ĉy stay near 0)
+    res = await _fly(tmp_path, autopilot="ardupilot", controller=PAPER)
+    real = REAL_RMSE_M[("ardupilot", "paper")]
     assert res["reason"] is ExitReason.FINISHED and real / 1.5 <= res["rmse"] <= real * 1.5
