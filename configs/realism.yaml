@@ -114,7 +114,7 @@ ardupilot:
     # came from SITL's SIMSTATE message recorded on a second link: its 1e-7 deg (1.1 cm) steps
     # and arrival jitter read as 4-6 mm of white error per sample (and the up axis borrowed the
     # forward numbers), which gave the mock a floor of 0.012 m where real ArduPilot flew today's
-    # gains to 0.0044 m. The velocity error is mostly a slowly varying bias (-1.5 / -1.9 cm/s N / E
+    # gains to 0.0044 m. The velocity error is mostly a slowly varying bias (-1.4 / -1.7 cm/s N / E
     # during the circle in both flights).
     pos_m:   {sigma: [0.0158, 0.0088, 0.0076], tau_s: [2.3, 1.58, 48.0], smooth_s: [2.3, 1.58, 1.03], white: [0.0, 0.0, 0.00001], lag_s: [0.0168, 0.0202, 0.0], accel_s2: [0.0335, 0.0156, 0.0]}
     vel_m_s: {sigma: [0.0218, 0.0120, 0.0056], tau_s: [4.0, 2.57, 60.0], smooth_s: [4.0, 2.57, 1.57], white: [0.0, 0.00002, 0.00005]}

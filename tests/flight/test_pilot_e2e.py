@@ -133,8 +133,9 @@ OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
 # Steady-state RMSE on the realistic mock (configs/realism.yaml), 3 runs of each flight at speed-up
 # 3 on 2026-12-15 (another engineer's suite alongside), min-max [m]: px4 attitude 0.1310-0.1313,
 # px4 rates 0.1420-0.1457 (speed-up 3; at speed-up 1, as flown since: 0.1421-0.1447),
-# ardupilot attitude 0.00391 (3 of 3), ardupilot rates 0.01106-0.01111 (both re-measured with
-# the dataflash-identified ArduPilot estimate error, 2026-12-15, 3 runs; before: 0.0159 / 0.0161),
+# ardupilot attitude 0.00391 (3 of 3), ardupilot rates 0.00376 (3 of 3; the 100 Hz rates level of
+# e5af668) (both re-measured with the dataflash-identified ArduPilot estimate error, 2026-12-15;
+# before: 0.0159 / 0.0161),
 # px4 benchmark 0.1370-0.1413, px4 pid 0.3935-0.3942 (the estimate error is
 # seeded, so runs differ only by where the client's replies land). Bounds: 1.5x the largest (the
 # real SITL numbers are within 1.5x of these: README "Mock against real SITL"). Scenario C, on the
@@ -143,7 +144,7 @@ OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
 RMSE_BOUND_M = {(AutopilotKind.PX4, CommandLevel.ATTITUDE): 1.5 * 0.1313,
                 (AutopilotKind.PX4, CommandLevel.RATES): 1.5 * 0.1457,
                 (AutopilotKind.ARDUPILOT, CommandLevel.ATTITUDE): 1.5 * 0.00391,
-                (AutopilotKind.ARDUPILOT, CommandLevel.RATES): 1.5 * 0.0111}
+                (AutopilotKind.ARDUPILOT, CommandLevel.RATES): 1.5 * 0.00376}
 BASELINE_BOUND_M = {ControllerKind.BENCHMARK: 1.5 * 0.1413, ControllerKind.PID: 1.5 * 0.3942}
 SCENARIO_C_BOUND_M = min(0.10, 3 * 0.03973)
 
