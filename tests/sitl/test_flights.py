@@ -8,10 +8,10 @@ Run them, one autopilot at a time, on an otherwise idle machine (docs/sitl.md):
 
     .venv/bin/python -m pytest -m sitl -v
 
-Bounds: tied to what these flights measured (README "Real autopilots", 2026-12-14). ArduPilot
-meets the project's target (<= 0.02 m at the attitude level); PX4 SIH does not yet reach its
-target of 0.10 m (measured 0.15-0.23 m: its estimate is noisy on the body roll axis, docs/sitl.md),
-so its bound guards the measured level against regressions instead.
+Bounds: the project's targets, which these flights meet (README "Real autopilots", 2026-12-15,
+3 runs each): rising circle at the attitude level PX4 <= 0.10 m (measured 0.089-0.097 m with
+pymavlink and MAVSDK), ArduPilot <= 0.02 m (0.0043-0.0045 m); the rates level within 1.5x of
+those (PX4 0.088-0.093 m, ArduPilot 0.0044 m); the 300 s PX4 hover max |e| <= 0.3 m (0.234-0.248 m).
 """
 
 from __future__ import annotations
@@ -74,9 +74,9 @@ def summary(name: str, rc: int, data: dict, meta: dict) -> str:
             f"{c_end[2]:.2f}, rows {len(data['t_boot_s'])}")
 
 
-# attitude level, steady-state RMSE: PX4 measured 0.150-0.228 m over 7 flights, ArduPilot
-# 0.016 m (its SITL estimate is almost noise-free); the rates level within 1.5x of these
-ATTITUDE_BOUND_M = {"px4": 0.25, "ardupilot": 0.02}
+# attitude level, steady-state RMSE, the targets: PX4 measured 0.089-0.097 m over 6 flights,
+# ArduPilot 0.0043-0.0045 m (its SITL estimate is almost noise-free); the rates level within 1.5x
+ATTITUDE_BOUND_M = {"px4": 0.10, "ardupilot": 0.02}
 
 CASES = [
     pytest.param(Px4Sitl, "attitude", "pymavlink", id="px4-attitude-pymavlink"),
@@ -139,6 +139,6 @@ def test_that_a_five_minute_hover_on_px4_keeps_the_switching_gain_low(tmp_path):
     caps = {a: load_controller().asmc.channel(a).c_hat_max for a in "xyz"}
     for a in "xyz":
         assert c_end[a] < 0.5 * caps[a], (a, c_end[a], caps[a])
-    # measured 0.41 m (RMS 0.16 m) on 2026-12-14; the project's target of 0.3 m is not met yet
-    # (PX4 SIH's noisy roll-axis estimate, docs/sitl.md): this bound guards the measured level
-    assert err[hold].max() <= 0.5
+    # the target; measured 0.234 / 0.246 / 0.248 m (RMS 0.083-0.085 m) on 2026-12-15
+    # (benchmarks/missions/hover_300s.yaml, scripts/hover_report.py); 0.41 m with the proposed gains
+    assert err[hold].max() <= 0.3
