@@ -2,8 +2,8 @@
 """Mutation check of the safety code: does a test fail when a safety decision is broken?
 
 Each mutation flips one comparison (or drops one call) in asmc_offboard/flight/safety.py, the pilot's use
-of it (flight/pilot.py) or the session's hand-back / stale-telemetry / link-loss decisions
-(session.py), one at a time, and runs the tests that cover that code. A mutation is *killed* when
+of it (flight/pilot.py) or the session's stale-telemetry / link-loss decisions (session.py), its
+hand-back (handback.py, the table in types.py) and its setpoint streams (stream.py), one at a time, and runs the tests that cover that code. A mutation is *killed* when
 at least one of them fails (or times out). Every mutation must be killed.
 
 The mutations are applied to a private copy of the repository (by default the committed HEAD,
@@ -57,12 +57,15 @@ def _m(id_, file, find, replace, what, tests=None):
     default = {"asmc_offboard/flight/safety.py": SAFETY_TESTS,
                "asmc_offboard/flight/session.py": SESSION_TESTS,
                "asmc_offboard/flight/types.py": SESSION_TESTS,  # the hand-back table
+               "asmc_offboard/flight/handback.py": SESSION_TESTS,
+               "asmc_offboard/flight/stream.py": SESSION_TESTS,
                "asmc_offboard/flight/pilot.py": PILOT_TESTS}[file]
     return Mutation(id_, file, find, replace, what, tuple(tests or default))
 
 
 S, SE, OB = "asmc_offboard/flight/safety.py", "asmc_offboard/flight/session.py", "asmc_offboard/flight/pilot.py"
 TY = "asmc_offboard/flight/types.py"
+HB, ST = "asmc_offboard/flight/handback.py", "asmc_offboard/flight/stream.py"
 MUTATIONS: list[Mutation] = [
     # ---- safety.py: the limits themselves
     _m("fence-lo-inclusive", S, "if p < lo or p > hi:", "if p <= lo or p > hi:",
@@ -113,7 +116,7 @@ MUTATIONS: list[Mutation] = [
     _m("pilot-no-thrust-antiwindup", OB,
        "self.outer.hold_integrators()  # anti-windup: hold ∫e and Γ̂ while thrust saturates",
        "pass", "thrust saturation does not hold the outer integrators"),
-    # ---- session.py: decisions and hand-back
+    # ---- session.py, handback.py, stream.py: decisions and hand-back
     _m("session-breach-ignored", SE, "if out.breach is not None:", "if False:",
        "a breach reported by the pilot does not end the flight"),
     _m("session-stale-not-detected", SE, "self._stale()\n                break",
@@ -136,51 +139,51 @@ MUTATIONS: list[Mutation] = [
        "ExitReason.INTERRUPTED: FlightMode.HOLD,", "Ctrl-C hands back into HOLD"),
     _m("handback-error-hold", TY, "ExitReason.ERROR: FlightMode.LAND,",
        "ExitReason.ERROR: FlightMode.HOLD,", "an exception hands back into HOLD"),
-    _m("handback-skipped", SE, "if not armed and not self._armed_by_us:\n            return",
+    _m("handback-skipped", HB, "if not armed and not armed_by_us:\n            return",
        "if True:\n            return", "no hand-back at all"),
-    _m("lost-excludes-stale", SE,
+    _m("lost-excludes-stale", HB,
        "lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)",
        "lost = reason in (ExitReason.LINK_LOST,)", "stale telemetry handled as a live link"),
-    _m("lost-never", SE, "lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)",
+    _m("lost-never", HB, "lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)",
        "lost = False", "a lost link handled as a live one"),
-    _m("lost-healthy-kept", SE, "link.set_healthy(False)", "pass",
+    _m("lost-healthy-kept", HB, "link.set_healthy(False)", "pass",
        "companion heartbeat not stopped after a link loss"),
-    _m("handback-no-hover-stream", SE,
-       "if not lost:\n            stream = asyncio.create_task(",
-       "if False:\n            stream = asyncio.create_task(",
+    _m("handback-no-hover-stream", HB,
+       "if not lost:\n            stream = SetpointStream(",
+       "if False:\n            stream = SetpointStream(",
        "no hover setpoints while the hand-back mode is confirmed"),
-    _m("handback-set-mode-dropped", SE,
+    _m("handback-set-mode-dropped", HB,
        "await link.set_mode(mode, timeout_s=0.5 if lost else opt.command_timeout_s,\n"
        "                                confirm=not lost)", "pass",
        "the hand-back mode is never requested"),
-    _m("handback-confirm-always", SE, "confirm=not lost)", "confirm=True)",
+    _m("handback-confirm-always", HB, "confirm=not lost)", "confirm=True)",
        "after a link loss the hand-back waits for a confirmation"),
-    _m("handback-long-timeout", SE, "timeout_s=0.5 if lost else opt.command_timeout_s",
+    _m("handback-long-timeout", HB, "timeout_s=0.5 if lost else opt.command_timeout_s",
        "timeout_s=opt.command_timeout_s", "after a link loss the hand-back waits the full timeout"),
-    _m("hover-idle-thrust", SE,
-       "return AttitudeTarget(sp.level, thrust if armed else self.options.idle_thrust_norm, sp.q_enu_flu)",
-       "return AttitudeTarget(sp.level, self.options.idle_thrust_norm, sp.q_enu_flu)",
+    _m("hover-idle-thrust", ST,
+       "return AttitudeTarget(sp.level, thrust if armed else idle_thrust_norm, sp.q_enu_flu)",
+       "return AttitudeTarget(sp.level, idle_thrust_norm, sp.q_enu_flu)",
        "hand-back stream sends idle instead of hover thrust"),
-    _m("land-wait-dropped", SE, "await self._wait_disarmed(opt.land_timeout_s)", "pass",
+    _m("land-wait-dropped", HB, "await self._wait_disarmed(opt.land_timeout_s)", "pass",
        "no wait for the disarm after LAND"),
-    _m("land-wait-every-reason", SE,
+    _m("land-wait-every-reason", HB,
        "and reason in (ExitReason.FINISHED, ExitReason.INTERRUPTED)):", "):",
        "waits for the disarm after an error or link loss too"),
-    _m("land-wait-disarm-unseen", SE,
+    _m("land-wait-disarm-unseen", HB,
        "if tel is not None and not tel.armed:\n                return",
        "if False:\n                return", "the land wait never sees the disarm"),
     _m("ctrlc-first-aborts-wait", SE, "if self.phase is Phase.HANDING_BACK:\n"
-       "            self._abort_wait = True", "if True:\n            self._abort_wait = True",
+       "            self._handback.abort_wait()", "if True:\n            self._handback.abort_wait()",
        "the first Ctrl-C already aborts the land wait"),
-    _m("ctrlc-second-ignored", SE,
+    _m("ctrlc-second-ignored", HB,
        "while time.monotonic() < deadline and not self._abort_wait:",
        "while time.monotonic() < deadline:", "a second Ctrl-C does not cut the land wait"),
     _m("engage-ctrlc-ignored", SE, "if self._stop_reason is not None:\n"
        "            self.result.reason = self._stop_reason",
        "if False:\n            self.result.reason = self._stop_reason",
        "Ctrl-C while engaging does not stop the arming"),
-    _m("engage-stale-ignored", SE,
-       "engaging = self.phase in (Phase.STREAMING, Phase.ENGAGING, Phase.ARMING)",
+    _m("engage-stale-ignored", ST,
+       "engaging = self.phase() in ENGAGING_PHASES",
        "engaging = False", "stale telemetry while engaging does not abort"),
     _m("hover-range-inclusive", SE, "if not 0.0 < self.hover_thrust_norm < 1.0:",
        "if not 0.0 <= self.hover_thrust_norm <= 1.0:", "hover thrust 0 or 1 accepted"),

@@ -1,7 +1,7 @@
 """In-flight safety checks: geofence, tilt, speed and minimum altitude.
 
 Pure functions of the measured state (no I/O, no clock): the pilot calls ``check_limits`` every
-cycle. A breach ends offboard into hold (session.py); stale telemetry is the session's to judge
+cycle. A breach ends offboard into hold (handback.py); stale telemetry is the session's to judge
 (it ends the flight as a link loss).
 """
 

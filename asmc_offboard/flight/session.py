@@ -24,7 +24,9 @@ State machine (``Phase``)::
 - HANDING_BACK picks the mode from ``HANDBACK`` by exit reason, keeps a hover setpoint streaming
   while it asks for it (so the autopilot's offboard-loss failsafe does not race the request), and
   after LAND (a finished mission or Ctrl-C) waits, bounded by ``land_timeout_s``, for the vehicle
-  to disarm; a second Ctrl-C stops that wait.
+  to disarm; a second Ctrl-C stops that wait (flight/handback.py).
+
+The setpoint streams before and after the flight are `SetpointStream`s (flight/stream.py).
 """
 
 from __future__ import annotations
@@ -35,20 +37,14 @@ import time
 from collections.abc import Callable
 from typing import Self
 
-from asmc_offboard.errors import (
-    AsmcError,
-    CommandRejected,
-    ConfigError,
-    ImplausibleTelemetry,
-    LinkTimeout,
-)
+from asmc_offboard.errors import CommandRejected, ConfigError, ImplausibleTelemetry, LinkTimeout
+from asmc_offboard.flight.handback import HandBack, exit_reason
 from asmc_offboard.flight.log import FlightLog
 from asmc_offboard.flight.rate_need import check_streamed_rate, streamed_rate_hz
 from asmc_offboard.flight.status import count_or_na, link_record, security_status, status_to_stderr
+from asmc_offboard.flight.stream import SetpointStream, idle_setpoint, send_setpoint
 from asmc_offboard.flight.types import (
-    HANDBACK,
     AttitudeTarget,
-    CommandLevel,
     ExitReason,
     Phase,
     Pilot,
@@ -57,9 +53,8 @@ from asmc_offboard.flight.types import (
     SessionOptions,
     SessionResult,
 )
-from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry
-from asmc_offboard.link.modes import AutopilotKind, FlightMode, offboard_mode
+from asmc_offboard.link.modes import AutopilotKind, offboard_mode
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
 # MAV_RESULT DENIED, UNSUPPORTED, FAILED for "stop this stream": the autopilot does not send it
@@ -85,7 +80,7 @@ class OffboardSession:
         self._last_output: PilotOutput | None = None
         self._last_status_s = 0.0
         self._armed_by_us = False
-        self._abort_wait = False
+        self._handback = HandBack(link, options, self.result)
 
     # ------------------------------------------------------------------ state
 
@@ -102,18 +97,18 @@ class OffboardSession:
     def interrupt(self, reason: ExitReason = ExitReason.INTERRUPTED) -> None:
         """Ask the flight loop to end at the next sample (safe from a signal handler)."""
         if self.phase is Phase.HANDING_BACK:
-            self._abort_wait = True  # a second Ctrl-C: stop waiting for the landing
+            self._handback.abort_wait()  # a second Ctrl-C: stop waiting for the landing
         if self._stop_reason is None:
             self._stop_reason = reason
 
-    def _check_engage(self, stream: asyncio.Task | None = None) -> None:
+    def _check_engage(self, stream: SetpointStream | None = None) -> None:
         """Between the steps of engaging: stop on an interrupt, surface a failed stream."""
         if self._stop_reason is not None:
             self.result.reason = self._stop_reason
             self.result.detail = self.result.detail or f"stopped during {self.phase.value}"
             raise SessionInterrupted(self.result.detail)
-        if stream is not None and stream.done():
-            stream.result()   # re-raises the keep-alive's failure (e.g. stale telemetry)
+        if stream is not None:
+            stream.check()   # re-raises the stream's failure (e.g. stale telemetry)
 
     # ------------------------------------------------------------------ context manager
 
@@ -131,20 +126,12 @@ class OffboardSession:
         if self.phase is Phase.DONE:
             return False
         if self.result.reason is None:
-            if exc_type is None:
-                self.result.reason = ExitReason.FINISHED
-            elif issubclass(exc_type, (KeyboardInterrupt, asyncio.CancelledError)):
-                self.result.reason = ExitReason.INTERRUPTED
-            elif issubclass(exc_type, ImplausibleTelemetry):
-                self.result.reason = ExitReason.SAFETY_BREACH  # as in flight: never fly on it
-            elif issubclass(exc_type, LinkTimeout):
-                self.result.reason = ExitReason.LINK_LOST
-            else:
-                self.result.reason = ExitReason.ERROR
+            self.result.reason = exit_reason(exc_type)
             if exc is not None and not self.result.detail:
                 self.result.detail = f"{type(exc).__name__}: {exc}"
         try:
-            await self._hand_back()
+            self._enter(Phase.HANDING_BACK)
+            await self._handback.run(self._last_sample, self._armed_by_us, self.hover_thrust_norm)
         finally:
             self._enter(Phase.DONE)
             if self.log is not None:
@@ -206,73 +193,6 @@ class OffboardSession:
         await self.link.set_param("GUID_OPTIONS", value | GUID_OPTIONS_THRUST_BIT,
                                   opt.command_timeout_s)
 
-    def _idle_setpoint(self, tel: Telemetry | None) -> AttitudeTarget:
-        yaw = tel.yaw_rad if tel is not None else 0.0
-        q = tuple(float(v) for v in euler_to_quat((0.0, 0.0, yaw)))
-        return AttitudeTarget(CommandLevel.ATTITUDE, self.options.idle_thrust_norm, q_enu_flu=q)
-
-    def _hover_setpoint(self, tel: Telemetry | None) -> AttitudeTarget:
-        sp = self._idle_setpoint(tel)
-        thrust = self.hover_thrust_norm if math.isfinite(self.hover_thrust_norm) else 0.5
-        armed = tel is not None and tel.armed
-        return AttitudeTarget(sp.level, thrust if armed else self.options.idle_thrust_norm, sp.q_enu_flu)
-
-    async def _send(self, sp: AttitudeTarget) -> None:
-        if sp.level is CommandLevel.RATES and sp.rates_flu_rad_s is not None:
-            await self.link.send_rates_target(sp.rates_flu_rad_s, sp.thrust_norm)
-        elif sp.level is CommandLevel.ATTITUDE and sp.q_enu_flu is not None:
-            await self.link.send_attitude_target(sp.q_enu_flu, sp.thrust_norm)
-        else:  # AttitudeTarget.__post_init__ makes this unreachable; a check, not an assert (-O)
-            raise ValueError(f"a {sp.level.value} setpoint without its {sp.level.value}")
-
-    async def _keepalive(self, make: Callable[[Telemetry | None], AttitudeTarget], stop: asyncio.Event,
-                         started: asyncio.Event | None = None, duration_s: float = 0.0) -> None:
-        """Send make(sample) on every fresh sample until `stop` is set; set `started` once
-        ``duration_s`` of vehicle time has been streamed."""
-        t0: float | None = None
-        while not stop.is_set():
-            try:
-                tel = await self.link.next_telemetry(timeout_s=self.options.stale_after_s)
-            except LinkTimeout as exc:
-                tel = self._last_sample  # keep streaming the last known setpoint, bounded:
-                engaging = self.phase in (Phase.STREAMING, Phase.ENGAGING, Phase.ARMING)
-                if engaging and isinstance(exc, ImplausibleTelemetry):
-                    raise  # e.g. two telemetry streams: no origin can be trusted, never arm
-                if engaging and tel is not None and \
-                        self.link.telemetry_age_s() > 2.0 * self.options.stale_after_s:
-                    raise LinkTimeout(f"telemetry went stale ({self.link.telemetry_age_s():.2f} s)"
-                                      f" during {self.phase.value}: not engaging")
-                await asyncio.sleep(0.02)
-                if tel is None:
-                    continue
-            if stop.is_set():
-                break
-            self._last_sample = tel
-            await self._send(make(tel))
-            if t0 is None:
-                t0 = tel.time_boot_s
-            if started is not None and tel.time_boot_s - t0 >= duration_s:
-                started.set()
-
-    @staticmethod
-    async def _stop_stream(task: asyncio.Task, stop: asyncio.Event) -> BaseException | None:
-        """Stop a keep-alive task, returning its exception if it failed.
-
-        A flag as well as cancel(): on Python 3.11 ``asyncio.wait_for`` can swallow a
-        cancellation that arrives as its inner wait completes (frequent at high telemetry
-        rates), so cancel() alone may leave the stream running; the flag ends it at the next
-        sample. Bounded: gives up after ~2 s (the task is then left cancelled-pending).
-        """
-        stop.set()
-        for _ in range(20):
-            if task.done():
-                break
-            task.cancel()
-            await asyncio.wait({task}, timeout=0.1)
-        if task.done() and not task.cancelled():
-            return task.exception()
-        return None
-
     async def _engage(self) -> None:
         link, opt = self.link, self.options
         self._enter(Phase.STREAMING)
@@ -284,17 +204,18 @@ class OffboardSession:
         def idle(tel: Telemetry | None) -> AttitudeTarget:
             if tel is not None and (not samples or tel.time_boot_s > samples[-1][0]):
                 samples.append((tel.time_boot_s, tel.received_monotonic_s))  # not a re-send
-            return self._idle_setpoint(tel)
+            return idle_setpoint(tel, opt.idle_thrust_norm)
 
-        streamed, stop = asyncio.Event(), asyncio.Event()
-        stream = asyncio.create_task(self._keepalive(idle, stop, streamed, opt.stream_before_s))
+        stream = SetpointStream(link, idle, opt.stale_after_s, lambda: self.phase,
+                                last_sample=self._last_sample,
+                                duration_s=opt.stream_before_s).start()
         try:
             # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (docs/mavlink.md)
             wall = opt.ready_timeout_s + 3.0 * opt.stream_before_s
             give_up = time.monotonic() + wall
-            waiter = asyncio.ensure_future(streamed.wait())
+            waiter = asyncio.ensure_future(stream.started.wait())
             try:
-                while not streamed.is_set():   # in slices, so Ctrl-C or a failed stream ends it
+                while not stream.started.is_set():   # in slices, so Ctrl-C or a failed stream ends it
                     self._check_engage(stream)
                     if time.monotonic() > give_up:
                         raise LinkTimeout(f"no telemetry to stream setpoints against within "
@@ -315,11 +236,12 @@ class OffboardSession:
             self._enter(Phase.ARMING)
             await self._arm_with_retry(stream)
         finally:
-            failure = await self._stop_stream(stream, stop)
+            failure = await stream.stop()
+            self._last_sample = stream.last_sample
         if failure is not None:
             raise failure
 
-    async def _arm_with_retry(self, stream: asyncio.Task | None = None) -> None:
+    async def _arm_with_retry(self, stream: SetpointStream | None = None) -> None:
         deadline = time.monotonic() + self.options.arm_timeout_s
         while True:
             self._check_engage(stream)
@@ -363,7 +285,7 @@ class OffboardSession:
             if out.breach is not None:
                 self.result.reason, self.result.detail = ExitReason.SAFETY_BREACH, out.breach
                 break
-            await self._send(out.setpoint)
+            await send_setpoint(link, out.setpoint)
             self._maybe_status(tel, out)
             if out.finished:
                 self.result.reason = ExitReason.FINISHED
@@ -394,47 +316,3 @@ class OffboardSession:
             f" err={out.pos_err_m:6.3f}m thrust={out.setpoint.thrust_norm:5.3f}"
             f" link: {st.rx_rate_hz:5.0f} msg/s age={st.telemetry_age_s * 1000:4.0f}ms"
             f" lost={count_or_na(st.rx_lost)}" + security_status(st))
-
-    # ------------------------------------------------------------------ hand back
-
-    async def _hand_back(self) -> None:
-        self._enter(Phase.HANDING_BACK)
-        reason = self.result.reason or ExitReason.ERROR
-        link, opt = self.link, self.options
-        tel = self._last_sample or link.latest_telemetry()
-        armed = tel is not None and tel.armed
-        if not armed and not self._armed_by_us:
-            return  # never flew: nothing to hand back
-        mode = HANDBACK[reason]
-        self.result.handback_mode = mode
-        lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)
-        if lost:
-            link.set_healthy(False)  # stop the companion heartbeat: the controller is not healthy
-        stream, stop = None, asyncio.Event()
-        if not lost:
-            stream = asyncio.create_task(self._keepalive(self._hover_setpoint, stop))
-        try:
-            await link.set_mode(mode, timeout_s=0.5 if lost else opt.command_timeout_s,
-                                confirm=not lost)
-            self.result.handback_ok = True
-        except (AsmcError, ValueError, OSError) as exc:  # a dead socket must not mask the cause
-            self.result.notes.append(f"hand-back to {mode.value} failed: {exc}")
-        finally:
-            if stream is not None:
-                await self._stop_stream(stream, stop)
-        if (self.result.handback_ok and mode is FlightMode.LAND
-                and reason in (ExitReason.FINISHED, ExitReason.INTERRUPTED)):
-            await self._wait_disarmed(opt.land_timeout_s)
-
-    async def _wait_disarmed(self, timeout_s: float) -> None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and not self._abort_wait:
-            try:
-                tel = await self.link.next_telemetry(timeout_s=min(1.0, timeout_s))
-            except LinkTimeout:
-                tel = self.link.latest_telemetry()
-            if tel is not None and not tel.armed:
-                return
-        self.result.notes.append(f"still armed {timeout_s:g} s after LAND")
-
-
