@@ -57,3 +57,22 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("e2e") is None and item.get_closest_marker("sitl") is None:
             item.add_marker(pytest.mark.fast)
+
+
+@pytest.fixture
+def mock_factory(tmp_path):
+    """make(autopilot, scenario=None, ideal=False, speedup=None): a mock vehicle in its own
+    process (tests/e2e_flight.py), logging into tmp_path; every one made is stopped afterwards."""
+    from e2e_flight import Mock
+
+    mocks: list[Mock] = []
+
+    def make(autopilot, scenario: str | None = None, ideal: bool = False,
+             speedup: float | None = None) -> Mock:
+        m = Mock(autopilot, tmp_path, scenario, ideal, speedup)
+        mocks.append(m)
+        return m
+
+    yield make
+    for m in mocks:
+        m.stop()

@@ -1,4 +1,5 @@
-"""Helpers for the sitl_mock tests: free ports, the mock in its own process, a pymavlink client.
+"""Helpers for the sitl_mock tests: free ports, the mock in its own process, a pymavlink client,
+a personality on a simulated vehicle without sockets.
 
 Imported by tests/mock/ (pytest puts tests/ on sys.path). Everything binds 127.0.0.1
 only, every wait is bounded, and the subprocess is always killed on exit.
@@ -193,6 +194,17 @@ class Client:
                         k, _, v = tok.partition("=")
                         out[k] = int(v)
         return out
+
+
+def autopilot_on_sim(cls, ready_after_s: float = 0.0, profile=None):
+    """(a personality ``cls`` (Px4Autopilot, CopterAutopilot) on a fresh ideal VehicleSim, the
+    sim): no sockets and no clock; the caller steps both tick by tick."""
+    from asmc_offboard.config import load_vehicle
+    from asmc_offboard.sim.vehicle_sim import VehicleSim
+
+    vehicle = load_vehicle()
+    sim = VehicleSim(vehicle, profile=profile)
+    return cls(sim, vehicle, cls.make_params(), ready_after_s), sim
 
 
 def quat_from_euler_ned(roll: float, pitch: float, yaw: float) -> list[float]:

@@ -6,7 +6,7 @@ wall clock: each `next_telemetry()` advances the autopilot tick by tick to the n
 of a 50 Hz LOCAL_POSITION_NED stream (on PX4's 8 ms grid with the realism model), and every
 setpoint is wire-encoded and handed to the personality's SET_ATTITUDE_TARGET handler at the
 current tick. The same seed and configs therefore give the same flight bit for bit, so closed-loop
-regression tests on it are deterministic (the socket e2e flights in tests/flight/test_pilot_e2e.py are not:
+regression tests on it are deterministic (the socket e2e flights in tests/flight/test_*_e2e.py are not:
 the client's latency moves the sample at which a setpoint lands).
 """
 

@@ -2,7 +2,7 @@
 
 No sockets: this checks the pilot (dt from vehicle time, thrust mapping through the hover
 parameter, anti-windup, the rates-level torque -> body-rate conversion) before the end-to-end
-flights against the mock vehicle in tests/flight/test_pilot_e2e.py.
+flights against the mock vehicle in tests/flight/test_tracking_e2e.py and test_failsafe_e2e.py.
 """
 
 from __future__ import annotations

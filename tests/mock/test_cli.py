@@ -1,14 +1,20 @@
-"""The `sitl-mock` command line: a scripted run with a scenario, noise and a log, and bad input."""
+"""The `sitl-mock` command line: a scripted run with a scenario, noise and a log, bad input, and
+the validation of the options it builds (`MockOptions`)."""
 
 from __future__ import annotations
 
 import csv
 import json
+import math
 import subprocess
 import sys
 
 import pytest
 from conftest_mock import REPO, free_port
+
+from sitl_mock import cli
+from sitl_mock.options import MockOptions
+from sitl_mock.telemetry import Home
 
 
 @pytest.mark.e2e
@@ -40,3 +46,28 @@ def test_that_bad_cli_input_exits_2_with_a_clear_message(args, message):
                          capture_output=True, timeout=30)
     assert out.returncode == 2
     assert message in out.stderr.decode()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"speedup": 0.0}, "speedup"),
+    ({"scenario": "D"}, "scenario = 'D'; allowed none, A, B, C"),
+    ({"connect": ("serial:/dev/ttyS0",)}, "scheme one of"),
+    ({"connect": ("udpout:127.0.0.1:99999",)}, "port 99999"),
+    ({"tick_s": 0.0025}, "whole physics steps"),
+    ({"noise_std": {"wind": 1.0}}, "noise_std"),
+])
+def test_that_bad_options_name_the_key_and_the_allowed_values(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        MockOptions(**kwargs)
+
+
+def test_that_the_cli_reports_bad_arguments_and_exits_2(capsys):
+    assert cli.main(["--connect", "bogus"]) == 2
+    assert "bogus" in capsys.readouterr().err
+    assert cli.main(["--home", "91,0,0"]) == 2
+    assert "lat in [-90, 90]" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["--autopilot", "inav"])
+    assert Home.parse("1,2,3").geodetic(0.0, 0.0) == (1.0, 2.0)
+    lat, _ = Home.parse("0,0,0").geodetic(1000.0, 0.0)
+    assert lat == pytest.approx(math.degrees(1000.0 / 6_378_137.0))
