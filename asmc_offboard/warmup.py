@@ -17,6 +17,12 @@ def warm_up() -> float:
     """Exercise every compiled entry point once; returns the seconds it took."""
     t0 = time.perf_counter()
     from asmc_offboard.config import load_controller, load_vehicle
+    from asmc_offboard.config.bundled import (
+        DEFAULT_CONTROLLER,
+        DEFAULT_SCENARIOS,
+        DEFAULT_SWEEP,
+        DEFAULT_VEHICLE,
+    )
     from asmc_offboard.control.asmc import InnerAsmc, OuterAsmc
     from asmc_offboard.control.trajectories import rising_circle
     from asmc_offboard.sim.scenarios import load_scenario
@@ -24,13 +30,16 @@ def warm_up() -> float:
     from asmc_offboard.sim.sweep import fly_batch, load_sweep_config, sample_flights
     from asmc_offboard.sim.vehicle_sim import InnerLoopKind, VehicleSim
 
-    vehicle, ctrl = load_vehicle(), load_controller()
-    scen = dataclasses.replace(load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg), duration_s=0.01)
+    # the bundled configs: an entry point (python -m asmc_offboard.warmup), named explicitly
+    vehicle, ctrl = load_vehicle(DEFAULT_VEHICLE), load_controller(DEFAULT_CONTROLLER)
+    scen = dataclasses.replace(load_scenario("C", DEFAULT_SCENARIOS, nominal_mass_kg=vehicle.mass_kg),
+                               duration_s=0.01)
     for kind in ControllerKind:
         run_scenario(scen, kind, vehicle, ctrl)
-    fly_batch("asmc", sample_flights(load_sweep_config(), scen, vehicle, 2, 0), ctrl, vehicle, scen)
+    fly_batch("asmc", sample_flights(load_sweep_config(DEFAULT_SWEEP), scen, vehicle, 2, 0), ctrl,
+              vehicle, scen)
     for inner in InnerLoopKind:
-        sim = VehicleSim(vehicle, inner=inner)
+        sim = VehicleSim(vehicle, ctrl, inner=inner)
         for command in (lambda: sim.command_position((0, 0, 1)),
                         lambda: sim.command_attitude(0, 0, 0, 6.0),
                         lambda: sim.command_body_rates((0, 0, 0), 6.0),

@@ -29,8 +29,11 @@ CONTROLLERS = ("asmc", "benchmark", "pid")
 
 def _setup():
     from asmc_offboard.config import load_controller, load_vehicle
+    from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_SCENARIOS, DEFAULT_VEHICLE
     from asmc_offboard.sim.scenarios import load_scenario
-    return load_vehicle(), load_controller(), load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
+    vehicle = load_vehicle(DEFAULT_VEHICLE)  # the bundled configs, named explicitly
+    return (vehicle, load_controller(DEFAULT_CONTROLLER),
+            load_scenario("C", DEFAULT_SCENARIOS, nominal_mass_kg=vehicle.mass_kg))
 
 
 def time_scenario(seconds: float | None, repeat: int) -> dict:

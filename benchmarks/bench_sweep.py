@@ -16,6 +16,12 @@ import time
 import numba
 
 from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config.bundled import (
+    DEFAULT_CONTROLLER,
+    DEFAULT_SCENARIOS,
+    DEFAULT_SWEEP,
+    DEFAULT_VEHICLE,
+)
 from asmc_offboard.sim import sweep as S
 from asmc_offboard.sim.scenarios import load_scenario
 
@@ -29,8 +35,10 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    vehicle, ctrl, scen = load_vehicle(), load_controller(), load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
-    ranges = S.load_sweep_config()
+    # the bundled configs, named explicitly
+    vehicle, ctrl = load_vehicle(DEFAULT_VEHICLE), load_controller(DEFAULT_CONTROLLER)
+    scen = load_scenario("C", DEFAULT_SCENARIOS, nominal_mass_kg=vehicle.mass_kg)
+    ranges = S.load_sweep_config(DEFAULT_SWEEP)
     steps = int(round(scen.duration_s / scen.dt_s))
     flights = S.sample_flights(ranges, scen, vehicle, max(args.sizes + [args.single_flights]), args.seed)
     S.fly_batch(args.controller, flights.subset([0]), ctrl, vehicle, scen, duration_s=0.01)  # compile

@@ -324,12 +324,16 @@ def replay_on_mock(folder: Path, realism: bool = True, realism_path: Path | None
     the autopilot holds them) open loop through the mock's physics and realism model, sample the
     mock's estimate at the real sample times and fit the same responses: the model is right when
     they come back as the real flight's."""
+    from sitl_mock.cli import bundled_configs
     from sitl_mock.options import MockOptions
     from sitl_mock.vehicle import build_autopilot
 
     f = load_csv(folder / "flight.csv")
     meta = json.loads((folder / "meta.json").read_text())
-    opts = MockOptions(autopilot=meta["autopilot"], realism=realism, realism_path=realism_path)
+    configs = bundled_configs()  # what sitl-mock flies; --realism names another realism file
+    if realism_path is not None:
+        configs["realism_path"] = realism_path
+    opts = MockOptions(**configs, autopilot=meta["autopilot"], realism=realism)
     ap, sim, _ = build_autopilot(opts)
     m = flying(f)
     t = f["t_boot_s"][m]

@@ -18,6 +18,12 @@ import signal
 import sys
 from pathlib import Path
 
+from asmc_offboard.config.bundled import (
+    DEFAULT_CONTROLLER,
+    DEFAULT_REALISM,
+    DEFAULT_SCENARIOS,
+    DEFAULT_VEHICLE,
+)
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.sim.vehicle_sim import InnerLoopKind
 from sitl_mock.options import NOISE_KEYS, SCENARIOS, MockOptions
@@ -91,17 +97,27 @@ def _position_jump(text: str) -> tuple[float, float]:
     return at, dx
 
 
+def bundled_configs() -> dict[str, Path]:
+    """The bundled default configs as `MockOptions` fields: what `sitl-mock` flies (the one place
+    the mock resolves defaults; an in-process mock passes them, or its own, explicitly)."""
+    return {"vehicle_path": DEFAULT_VEHICLE, "controller_path": DEFAULT_CONTROLLER,
+            "scenarios_path": DEFAULT_SCENARIOS, "realism_path": DEFAULT_REALISM}
+
+
 def options_from_args(a: argparse.Namespace) -> MockOptions:
     key = load_key(a.signing_key) if a.signing_key is not None else None
     wait = {"auto": None, "yes": True, "no": False}[a.wait_for_client]
-    return MockOptions(
+    configs = bundled_configs()
+    if a.realism is not None:
+        configs["realism_path"] = a.realism
+    return MockOptions(**configs,
         autopilot=AutopilotKind(a.autopilot), connect=tuple(a.connect or ()), speedup=a.speedup,
         scenario=a.scenario, inner=InnerLoopKind(a.inner), seed=a.seed,
         noise_std=a.noise or {}, signing_key=key,
         home=Home.parse(a.home) if a.home else None, ready_after_s=a.ready_after,
         tick_s=a.tick_ms / 1000.0, wait_for_client=wait, log_path=a.log,
         log_every_s=a.log_every, system_id=a.sysid, max_sim_s=a.duration,
-        position_jump=a.position_jump, realism=not a.ideal, realism_path=a.realism)
+        position_jump=a.position_jump, realism=not a.ideal)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,7 +18,7 @@ DEFAULT_READY_AFTER_S = {AutopilotKind.PX4: 2.0, AutopilotKind.ARDUPILOT: 5.0}
 NOISE_KEYS = ("pos_m", "vel_m_s", "att_rad", "rate_rad_s")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class MockOptions:
     """Configuration of a `MockVehicle`.
 
@@ -28,6 +28,10 @@ class MockOptions:
     default, PX4 2 s, ArduPilot 5 s; the real SITLs took ~10 s and ~40 s).
     ``wait_for_client``: hold the clock at 0 until a client is heard (ArduPilot SITL does this;
     default on for ArduPilot when every link is a server link).
+    The config files the vehicle flies are named explicitly (the command line passes the bundled
+    ones, `sitl_mock.cli.bundled_configs`): ``vehicle_path`` (its model), ``controller_path``
+    (the gains of its own attitude loop and position cascade), ``scenarios_path`` (needed unless
+    ``scenario`` is "none") and ``realism_path`` (needed with ``realism``).
     """
 
     autopilot: AutopilotKind = AutopilotKind.PX4
@@ -54,6 +58,9 @@ class MockOptions:
     # the realism model (sitl_mock/realism.py, configs/realism.yaml): on by default; False is the
     # ideal vehicle (no drag, lag, estimate error or telemetry grid) of `sitl-mock --ideal`
     realism: bool = True
+    vehicle_path: Path
+    controller_path: Path
+    scenarios_path: Path | None = None
     realism_path: Path | None = None
 
     def __post_init__(self) -> None:
@@ -66,6 +73,12 @@ class MockOptions:
             raise ValueError(f"speedup = {self.speedup!r}; allowed 0.01 .. 1000")
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario = {self.scenario!r}; allowed {', '.join(SCENARIOS)}")
+        if self.scenario != "none" and self.scenarios_path is None:
+            raise ValueError(f"scenario = {self.scenario!r} needs scenarios_path (the file that "
+                             "defines it, e.g. configs/scenarios.yaml)")
+        if self.realism and self.realism_path is None:
+            raise ValueError("realism needs realism_path (the realism model, e.g. "
+                             "configs/realism.yaml); realism=False is the ideal vehicle")
         unknown = set(self.noise_std) - set(NOISE_KEYS)
         if unknown or any(not (v >= 0.0 and math.isfinite(v)) for v in self.noise_std.values()):
             raise ValueError(f"noise_std {self.noise_std!r}: keys from {', '.join(NOISE_KEYS)}, "

@@ -31,10 +31,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from asmc_offboard.config.bundled import default_config
 from asmc_offboard.sim.vehicle_sim import VehicleSim, VehicleState
 
-DEFAULT_PATH = default_config("realism.yaml")
 PERSONALITIES = ("px4", "ardupilot")
 _ESTIMATE_KEYS = ("pos_m", "vel_m_s", "att_rad")
 
@@ -112,9 +110,9 @@ def _response(d: dict, where: str) -> Response:
                     rate_limit=_triple(d.get("rate_limit", 0.0), f"{where}.rate_limit", 0.0, 100.0))
 
 
-def load_realism(personality: str, path: Path | str | None = None) -> RealismModel:
+def load_realism(personality: str, path: Path | str) -> RealismModel:
     """The realism model of ``personality`` (px4 | ardupilot) from ``path`` (configs/realism.yaml)."""
-    path = Path(path) if path is not None else DEFAULT_PATH
+    path = Path(path)
     if personality not in PERSONALITIES:
         raise RealismError(f"{path}: personality {personality!r}; allowed: px4, ardupilot")
     try:

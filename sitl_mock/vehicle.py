@@ -3,7 +3,7 @@
 Use it in-process::
 
     with MockVehicle(MockOptions(autopilot="px4", connect=("udpout:127.0.0.1:14540",),
-                                 speedup=10)) as v:
+                                 speedup=10, **bundled_configs())) as v:   # sitl_mock.cli
         ...            # a client talks to it over the socket; v.counters(), v.events()
 
 or through the CLI (`sitl_mock.cli`), which calls `run()` in the main thread.
@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Self
 
-from asmc_offboard.config import load_vehicle
+from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.sim.vehicle_sim import VehicleSim
 from sitl_mock.ardupilot import CopterAutopilot
@@ -51,13 +51,14 @@ _STOP_JOIN_TIMEOUT_S = 5.0
 
 
 def _make_sim(opts: MockOptions) -> tuple[VehicleSim | RealisticSim, RealismModel | None]:
-    vehicle = load_vehicle()
+    vehicle = load_vehicle(opts.vehicle_path)
     profile = None
     if opts.scenario != "none":
         from asmc_offboard.sim.scenarios import load_scenario
-        profile = load_scenario(opts.scenario, nominal_mass_kg=vehicle.mass_kg).profile
+        profile = load_scenario(opts.scenario, opts.scenarios_path,
+                                nominal_mass_kg=vehicle.mass_kg).profile
     model = (load_realism(opts.autopilot.value, opts.realism_path) if opts.realism else None)
-    sim = VehicleSim(vehicle, inner=opts.inner, profile=profile, dt_s=opts.physics_dt_s,
+    sim = VehicleSim(vehicle, load_controller(opts.controller_path), inner=opts.inner, profile=profile, dt_s=opts.physics_dt_s,
                      seed=opts.seed, noise_std=dict(opts.noise_std) or None,
                      drag_1_s=model.drag_1_s if model is not None else 0.0)
     if model is not None:

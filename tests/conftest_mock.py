@@ -199,11 +199,12 @@ class Client:
 def autopilot_on_sim(cls, ready_after_s: float = 0.0, profile=None):
     """(a personality ``cls`` (Px4Autopilot, CopterAutopilot) on a fresh ideal VehicleSim, the
     sim): no sockets and no clock; the caller steps both tick by tick."""
-    from asmc_offboard.config import load_vehicle
+    from bundled_configs import bundled_controller, bundled_vehicle
+
     from asmc_offboard.sim.vehicle_sim import VehicleSim
 
-    vehicle = load_vehicle()
-    sim = VehicleSim(vehicle, profile=profile)
+    vehicle = bundled_vehicle()
+    sim = VehicleSim(vehicle, bundled_controller(), profile=profile)
     return cls(sim, vehicle, cls.make_params(), ready_after_s), sim
 
 

@@ -18,19 +18,19 @@ import signal
 import subprocess
 from pathlib import Path
 
+from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
+
 from asmc_offboard.cli.fly_cmd import connect_with_retry, mock_command
-from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.flight.pilot import fly_mission
-from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel
 from asmc_offboard.link.loopback import stop_process
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.mission import compile_mission
 
-CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
-OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
+CONTROLLER, VEHICLE = bundled_controller(), bundled_vehicle()
+OFFBOARD = bundled_offboard(status_period_s=0.0, set_guid_options=True)
 SPEEDUP = 3.0
 AUTOPILOTS = [AutopilotKind.PX4, AutopilotKind.ARDUPILOT]
 ROOT = Path(__file__).resolve().parents[1]

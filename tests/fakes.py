@@ -18,8 +18,8 @@ import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from bundled_configs import bundled_controller, bundled_vehicle
 
-from asmc_offboard.config import load_vehicle
 from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.frames import euler_to_quat, quat_to_euler
 from asmc_offboard.link.base import CommandAck, Link, LinkStats, Telemetry
@@ -214,8 +214,8 @@ class SimLink(Link):
                  land_disarms: bool = True, on_sample: Callable[[int], None] | None = None) -> None:
         self.url, self.autopilot = "sim:", AutopilotKind.PX4
         self.target_system = self.target_component = 1
-        self.vehicle = load_vehicle()
-        self.sim = VehicleSim(self.vehicle, profile=profile)
+        self.vehicle = bundled_vehicle()
+        self.sim = VehicleSim(self.vehicle, bundled_controller(), profile=profile)
         self.hover, self.period = hover, 1.0 / rate_hz
         self.frame_offset = np.asarray(frame_offset, dtype=float)
         self.tamper, self.silent_after_s = tamper, silent_after_s

@@ -16,6 +16,7 @@ import asyncio
 import time
 
 import numpy as np
+from bundled_configs import bundled_mock_options
 from fakes import SimLink
 
 from asmc_offboard import frames
@@ -23,7 +24,6 @@ from asmc_offboard.errors import CommandRejected
 from asmc_offboard.link.base import CommandAck, Telemetry
 from asmc_offboard.link.modes import AutopilotKind, decode_mode, encode_mode
 from asmc_offboard.link.pymavlink_backend import ATTITUDE_TYPE_MASK, RATES_TYPE_MASK
-from sitl_mock.options import MockOptions
 from sitl_mock.protocol import mavlink as ml
 from sitl_mock.streams import StreamScheduler
 from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
@@ -41,7 +41,8 @@ class MockSimLink(SimLink):
         super().__init__(rate_hz=rate_hz)
         self.kind = AutopilotKind(autopilot)
         self.autopilot = self.kind
-        opts = MockOptions(autopilot=self.kind, realism=realism, seed=seed, ready_after_s=0.0)
+        opts = bundled_mock_options(autopilot=self.kind, realism=realism, seed=seed,
+                                    ready_after_s=0.0)
         self.ap, self.sim, model = build_autopilot(opts)
         self.hover = self.ap.hover_norm()
         quantum = model.telemetry_quantum_s if model is not None else 0.0

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.cli.extras import optional
-from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
-from asmc_offboard.config.bundled import mission_path
+from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, mission_path
 from asmc_offboard.mission import Mission, load_mission
 
 

@@ -19,8 +19,13 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
-from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
-from asmc_offboard.config.bundled import mission_path
+from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config.bundled import (
+    DEFAULT_CONTROLLER,
+    DEFAULT_OFFBOARD,
+    DEFAULT_VEHICLE,
+    mission_path,
+)
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.errors import ConfigError, LinkTimeout, SigningRequired
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
@@ -73,7 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="seconds to wait for the vehicle's HEARTBEAT (default 15; 90 for the "
                         "embedded mock, whose first start may compile its numba kernels)")
     p.add_argument("--offboard-config", type=Path, default=None,
-                   help="session settings (default configs/offboard.yaml)")
+                   help="session settings (default: the bundled offboard.yaml)")
     p.add_argument("--config", type=Path, default=None,
                    help="controller config (default: the bundled controller.yaml)")
     p.add_argument("--vehicle", type=Path, default=None,
@@ -169,12 +174,12 @@ def check_signing(link: Link, signing: SigningConfig | None) -> None:
 async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
     mission = load_mission(mission_path(args.mission))
     level = CommandLevel(args.level)
-    # the bundled mock starts with GUID_OPTIONS = 0 as ArduPilot does; when fly starts it, the
-    # first run should just fly, so fly may set the bit on its own mock
-    offboard = load_offboard(args.offboard_config,
+    # the defaults are resolved here, at the command line, and nowhere below it
+    # (the bundled mock starts with GUID_OPTIONS = 0 as ArduPilot does; when fly starts it, the
+    # first run should just fly, so fly may set the bit on its own mock)
+    offboard = load_offboard(args.offboard_config or DEFAULT_OFFBOARD,
                              set_guid_options=args.set_guid_options or args.connect is None,
                              **({"status_period_s": 0.0} if args.quiet else {}))
-    # the defaults are resolved here, at the command line, and nowhere below it
     controller = load_controller(args.config or DEFAULT_CONTROLLER)
     vehicle = load_vehicle(args.vehicle or DEFAULT_VEHICLE)
     expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None

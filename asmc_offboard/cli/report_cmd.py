@@ -21,6 +21,7 @@ import numpy as np
 
 from asmc_offboard.cli.extras import draw
 from asmc_offboard.config import load_controller
+from asmc_offboard.config.bundled import DEFAULT_CONTROLLER
 from asmc_offboard.errors import AsmcError
 from asmc_offboard.flight.log import (
     SEGMENT_KIND_CODES,
@@ -44,7 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the first trajectory segment, or 10 s)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON document")
     p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--config", type=Path, default=None, help="controller config (benchmark C1)")
+    p.add_argument("--config", type=Path, default=None, help="controller config, for the benchmark's C1 (default: the bundled "
+                        "controller.yaml)")
     p.set_defaults(func=run)
 
 
@@ -117,7 +119,7 @@ def segment_table(data: dict[str, np.ndarray]) -> list[dict]:
 
 def run(args: argparse.Namespace) -> int:
     data, meta = read_flight_log(args.log)
-    ctrl = load_controller(args.config)
+    ctrl = load_controller(args.config or DEFAULT_CONTROLLER)  # resolved here, at the CLI
     c1 = np.array([ctrl.asmc.channel(c).c1 for c in ("x", "y", "z", "roll", "pitch", "yaw")])
     flight = logged_flight(data, c1)
     ss_from = args.steady_state_from if args.steady_state_from is not None \

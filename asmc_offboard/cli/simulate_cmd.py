@@ -9,6 +9,7 @@ from pathlib import Path
 
 from asmc_offboard.cli.extras import draw
 from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_SCENARIOS, DEFAULT_VEHICLE
 from asmc_offboard.sim import metrics as M
 from asmc_offboard.sim.report_data import flight_metrics
 from asmc_offboard.sim.scenarios import SCENARIO_NAMES, load_scenario
@@ -24,17 +25,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                    choices=[k.value for k in ControllerKind], help="controllers to fly (default: asmc benchmark)")
     p.add_argument("--out", type=Path, default=Path("out/simulate"), help="output folder")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON document")
-    p.add_argument("--vehicle", type=Path, default=None, help="vehicle config (default configs/vehicle_os4.yaml)")
-    p.add_argument("--config", type=Path, default=None, help="controller config (default configs/controller.yaml)")
-    p.add_argument("--scenarios-file", type=Path, default=None, help="scenario definitions (default configs/scenarios.yaml)")
+    p.add_argument("--vehicle", type=Path, default=None, help="vehicle config (default: the bundled vehicle_os4.yaml)")
+    p.add_argument("--config", type=Path, default=None, help="controller config (default: the bundled controller.yaml)")
+    p.add_argument("--scenarios-file", type=Path, default=None, help="scenario definitions (default: the bundled scenarios.yaml)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    vehicle = load_vehicle(args.vehicle)
-    ctrl = load_controller(args.config)
-    scen = load_scenario(args.scenario, args.scenarios_file, nominal_mass_kg=vehicle.mass_kg)
+    # the defaults are resolved here, at the command line, and nowhere below it
+    vehicle = load_vehicle(args.vehicle or DEFAULT_VEHICLE)
+    ctrl = load_controller(args.config or DEFAULT_CONTROLLER)
+    scen = load_scenario(args.scenario, args.scenarios_file or DEFAULT_SCENARIOS,
+                         nominal_mass_kg=vehicle.mass_kg)
     from tqdm import tqdm  # only here: a progress bar is no part of flying
 
     results, table_rows = {}, {}

@@ -13,6 +13,12 @@ import numpy as np
 
 from asmc_offboard.cli.extras import draw
 from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config.bundled import (
+    DEFAULT_CONTROLLER,
+    DEFAULT_SCENARIOS,
+    DEFAULT_SWEEP,
+    DEFAULT_VEHICLE,
+)
 from asmc_offboard.sim import sweep as S
 from asmc_offboard.sim.scenarios import SCENARIO_NAMES, load_scenario
 from asmc_offboard.sim.simulate import ControllerKind
@@ -30,9 +36,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    choices=[k.value for k in ControllerKind])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("out/sweep"))
-    p.add_argument("--ranges", type=Path, default=None, help="ranges file (default configs/sweep.yaml)")
-    p.add_argument("--config", type=Path, default=None, help="controller config (default configs/controller.yaml)")
-    p.add_argument("--vehicle", type=Path, default=None)
+    p.add_argument("--ranges", type=Path, default=None, help="ranges file (default: the bundled sweep.yaml)")
+    p.add_argument("--config", type=Path, default=None, help="controller config (default: the bundled controller.yaml)")
+    p.add_argument("--vehicle", type=Path, default=None,
+                   help="vehicle config (default: the bundled vehicle_os4.yaml)")
     p.add_argument("--duration", type=float, default=None, help="override the scenario duration [s]")
     p.add_argument("--json", action="store_true", help="print sweep.json on stdout")
     p.add_argument("--no-plots", action="store_true")
@@ -55,10 +62,11 @@ def run(args: argparse.Namespace) -> int:
         return 2
     from tqdm import tqdm  # only here: a progress bar is no part of flying
 
-    vehicle = load_vehicle(args.vehicle)
-    ctrl = load_controller(args.config)
-    scen = load_scenario(args.scenario, nominal_mass_kg=vehicle.mass_kg)
-    ranges = S.load_sweep_config(args.ranges)
+    # the defaults are resolved here, at the command line, and nowhere below it
+    vehicle = load_vehicle(args.vehicle or DEFAULT_VEHICLE)
+    ctrl = load_controller(args.config or DEFAULT_CONTROLLER)
+    scen = load_scenario(args.scenario, DEFAULT_SCENARIOS, nominal_mass_kg=vehicle.mass_kg)
+    ranges = S.load_sweep_config(args.ranges or DEFAULT_SWEEP)
     flights = S.sample_flights(ranges, scen, vehicle, args.n, args.seed)
     stats, per_flight, wall = {}, {}, {}
     with tqdm(total=args.n * len(args.controller), desc="sweep", unit="flight", delay=1.0,

@@ -9,11 +9,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from asmc_offboard.cli.extras import optional
-from asmc_offboard.config import (
+from asmc_offboard.config import load_controller, load_vehicle, read_yaml
+from asmc_offboard.config.bundled import (
     DEFAULT_CONTROLLER,
-    load_controller,
-    load_vehicle,
-    read_yaml,
+    DEFAULT_SCENARIOS,
+    DEFAULT_SWEEP,
+    DEFAULT_TUNE,
+    DEFAULT_VEHICLE,
 )
 from asmc_offboard.sim import sweep as S
 from asmc_offboard.sim.scenarios import SCENARIO_NAMES, load_scenario
@@ -30,9 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the tuning flights and the optimiser")
     p.add_argument("--holdout-seed", type=int, default=None, help="seed of the held-out flights (default seed+1)")
     p.add_argument("--duration", type=float, default=None, help="override the scenario duration [s]")
-    p.add_argument("--config", type=Path, default=None, help="starting controller config")
-    p.add_argument("--tune-config", type=Path, default=None, help="default configs/tune.yaml")
-    p.add_argument("--ranges", type=Path, default=None, help="default configs/sweep.yaml")
+    p.add_argument("--config", type=Path, default=None, help="starting controller config (default: the bundled controller.yaml)")
+    p.add_argument("--tune-config", type=Path, default=None, help="tuning set-up (default: the bundled tune.yaml)")
+    p.add_argument("--ranges", type=Path, default=None, help="ranges file (default: the bundled sweep.yaml)")
     p.add_argument("--out", type=Path, default=Path("out/tune/controller_tuned.yaml"),
                    help="where to write the tuned controller config")
     p.add_argument("--json", action="store_true")
@@ -46,13 +48,14 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm  # only here: a progress bar is no part of flying
 
     T = optional("asmc_offboard.sim.tune", "tuning")
-    vehicle = load_vehicle()
+    # the defaults are resolved here, at the command line, and nowhere below it
+    vehicle = load_vehicle(DEFAULT_VEHICLE)
     base_path = args.config or DEFAULT_CONTROLLER
     base = read_yaml(base_path)
     before_ctrl = load_controller(base_path)
-    tune = T.load_tune_config(args.tune_config, base)
-    scen = load_scenario(args.scenario, nominal_mass_kg=vehicle.mass_kg)
-    ranges = S.load_sweep_config(args.ranges)
+    tune = T.load_tune_config(args.tune_config or DEFAULT_TUNE, base)
+    scen = load_scenario(args.scenario, DEFAULT_SCENARIOS, nominal_mass_kg=vehicle.mass_kg)
+    ranges = S.load_sweep_config(args.ranges or DEFAULT_SWEEP)
     train = S.sample_flights(ranges, scen, vehicle, args.n, args.seed)
     hold_seed = args.seed + 1 if args.holdout_seed is None else args.holdout_seed
     held = S.sample_flights(ranges, scen, vehicle, args.n, hold_seed)

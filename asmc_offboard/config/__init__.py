@@ -1,7 +1,8 @@
 """Parameters as data: YAML files under `configs/`, loaded once into validated frozen dataclasses.
 
 Every loader checks each key's presence, type and range and raises `ConfigError` naming the file,
-the dotted key and what is allowed (docs/architecture.md). No gains live in code.
+the dotted key and what is allowed (docs/architecture.md). No gains live in code. Every loader
+takes the file it reads: the bundled defaults (bundled.py) are resolved at the command lines only.
 """
 
 from __future__ import annotations
@@ -13,13 +14,7 @@ from typing import Any
 
 import yaml
 
-from asmc_offboard.config.bundled import config_dir, default_config
 from asmc_offboard.errors import ConfigError
-
-CONFIG_DIR = config_dir()  # the bundled defaults (package data, see bundled.py)
-DEFAULT_VEHICLE = default_config("vehicle_os4.yaml")
-DEFAULT_CONTROLLER = default_config("controller.yaml")
-DEFAULT_SCENARIOS = default_config("scenarios.yaml")
 
 INF = math.inf
 
@@ -164,8 +159,8 @@ class VehicleParams:
         return 4.0 * self.thrust_coeff * self.omega_max_rad_s**2
 
 
-def load_vehicle(path: str | Path | None = None) -> VehicleParams:
-    path = Path(path) if path else DEFAULT_VEHICLE
+def load_vehicle(path: str | Path) -> VehicleParams:
+    path = Path(path)
     sec = Section(read_yaml(path), path, "").section("vehicle")
     known = {f.name for f in fields(VehicleParams)}
     sec.reject_unknown(known)
@@ -342,6 +337,6 @@ def controller_from_dict(data: dict[str, Any], source: str) -> ControllerConfig:
                             source=str(source))
 
 
-def load_controller(path: str | Path | None = None) -> ControllerConfig:
-    path = Path(path) if path else DEFAULT_CONTROLLER
+def load_controller(path: str | Path) -> ControllerConfig:
+    path = Path(path)
     return controller_from_dict(read_yaml(path), str(path))

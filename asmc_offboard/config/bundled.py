@@ -39,6 +39,17 @@ def default_config(name: str) -> Path:
     return _root() / name
 
 
+# The bundled default of each config, for the command lines (and the tests) to pass explicitly:
+# no loader falls back on one (docs/architecture.md, rule 1).
+DEFAULT_VEHICLE = default_config("vehicle_os4.yaml")
+DEFAULT_CONTROLLER = default_config("controller.yaml")
+DEFAULT_SCENARIOS = default_config("scenarios.yaml")
+DEFAULT_OFFBOARD = default_config("offboard.yaml")
+DEFAULT_SWEEP = default_config("sweep.yaml")
+DEFAULT_TUNE = default_config("tune.yaml")
+DEFAULT_REALISM = default_config("realism.yaml")
+
+
 def bundled_missions() -> dict[str, Path]:
     """Bundled mission name (file stem) -> its file."""
     folder = _root() / MISSIONS

@@ -8,17 +8,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from asmc_offboard.config import (
-    CONFIG_DIR,
-    ControllerConfig,
-    Section,
-    read_yaml,
-)
+from asmc_offboard.config import ControllerConfig, Section, read_yaml
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.flight.types import CommandLevel, SessionOptions
 from asmc_offboard.link.modes import AutopilotKind
-
-DEFAULT_OFFBOARD = CONFIG_DIR / "offboard.yaml"
 
 
 @dataclass(frozen=True)
@@ -47,9 +40,10 @@ class OffboardConfig:
     source: str = ""
 
 
-def load_offboard(path: str | Path | None = None, **session_overrides: object) -> OffboardConfig:
-    """Load and validate the offboard settings; ConfigError names file, key and range."""
-    path = Path(path) if path else DEFAULT_OFFBOARD
+def load_offboard(path: str | Path, **session_overrides: object) -> OffboardConfig:
+    """Load and validate the offboard settings at ``path``; ConfigError names file, key and
+    range. ``session_overrides`` replace fields of the session's options (e.g. a CLI flag)."""
+    path = Path(path)
     sec = Section(read_yaml(path), path, "").section("offboard")
     sec.reject_unknown({"telemetry_rate_hz", "stream_before_s", "stale_after_s",
                         "command_timeout_s", "arm_timeout_s", "land_timeout_s", "ready_timeout_s",

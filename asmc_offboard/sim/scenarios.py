@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from asmc_offboard.config import DEFAULT_SCENARIOS, Section, read_yaml
+from asmc_offboard.config import Section, read_yaml
 from asmc_offboard.control import trajectories as tr
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.sim.profiles import AXES, AxisDisturbance, PlantProfile
@@ -73,11 +73,11 @@ def _profile(sec: Section, nominal_mass_kg: float) -> PlantProfile:
                         disturbance=dist)
 
 
-def load_scenario(name: str, path: str | Path | None = None, *,
-                  nominal_mass_kg: float) -> Scenario:
-    """Scenario A, B or C. nominal_mass_kg (the vehicle config's mass: the caller resolves it) is
-    the plant mass where the file gives no schedule."""
-    path = Path(path) if path else DEFAULT_SCENARIOS
+def load_scenario(name: str, path: str | Path, *, nominal_mass_kg: float) -> Scenario:
+    """Scenario A, B or C from the scenario definitions at ``path`` (configs/scenarios.yaml).
+    nominal_mass_kg (the vehicle config's mass: the caller resolves it) is the plant mass where
+    the file gives no schedule."""
+    path = Path(path)
     root = Section(read_yaml(path), path, "")
     root.reject_unknown({"physics_dt_s", "steady_state_from_s", "scenarios"})
     dt = root.number("physics_dt_s", 1e-5, 0.01)

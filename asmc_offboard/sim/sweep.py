@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from asmc_offboard.config import CONFIG_DIR, ControllerConfig, Section, VehicleParams, read_yaml
+from asmc_offboard.config import ControllerConfig, Section, VehicleParams, read_yaml
 from asmc_offboard.config.packing import pack_channels, pack_controller, pack_vehicle
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.closed_loop import empty_outputs, simulate_batch
@@ -21,7 +21,6 @@ from asmc_offboard.errors import ConfigError
 from asmc_offboard.sim.scenarios import Scenario
 from asmc_offboard.sim.simulate import ControllerKind
 
-DEFAULT_SWEEP = CONFIG_DIR / "sweep.yaml"
 FAILURE_NAMES = {L.FAIL_DIVERGED: "diverged", L.FAIL_TILT: "tilt", L.FAIL_ROTOR: "rotor_limit"}
 
 
@@ -53,8 +52,9 @@ def _range(sec: Section, name: str, lo: float, hi: float) -> tuple[float, float]
     return a, b
 
 
-def load_sweep_config(path: str | Path | None = None) -> SweepRanges:
-    path = Path(path) if path else DEFAULT_SWEEP
+def load_sweep_config(path: str | Path) -> SweepRanges:
+    """The randomised ranges (configs/sweep.yaml) at ``path``."""
+    path = Path(path)
     root = Section(read_yaml(path), path, "")
     root.reject_unknown({"sweep"})
     s = root.section("sweep")

@@ -17,8 +17,6 @@ import yaml
 from scipy.optimize import differential_evolution
 
 from asmc_offboard.config import (
-    CONFIG_DIR,
-    DEFAULT_CONTROLLER,
     ControllerConfig,
     Section,
     VehicleParams,
@@ -28,8 +26,6 @@ from asmc_offboard.config import (
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.sim import sweep as S
 from asmc_offboard.sim.scenarios import Scenario
-
-DEFAULT_TUNE = CONFIG_DIR / "tune.yaml"
 
 
 @dataclass(frozen=True)
@@ -49,9 +45,10 @@ class TuneConfig:
     source: str
 
 
-def load_tune_config(path: str | Path | None = None,
-                     base: dict[str, Any] | None = None) -> TuneConfig:
-    path = Path(path) if path else DEFAULT_TUNE
+def load_tune_config(path: str | Path, base: dict[str, Any]) -> TuneConfig:
+    """The tuning set-up (configs/tune.yaml) at ``path``; every tuned key must be a number of
+    ``base``, the controller config (as parsed YAML) the search starts from."""
+    path = Path(path)
     root = Section(read_yaml(path), path, "")
     root.reject_unknown({"tune"})
     t = root.section("tune")
@@ -61,7 +58,6 @@ def load_tune_config(path: str | Path | None = None,
     raw = t.data.get("parameters")
     if not isinstance(raw, list) or not raw:
         raise ConfigError(str(path), "tune.parameters", "must be a non-empty list of {key, bounds}")
-    base = base if base is not None else read_yaml(DEFAULT_CONTROLLER)
     params = []
     for i, item in enumerate(raw):
         sec = Section(item, path, f"tune.parameters[{i}]")

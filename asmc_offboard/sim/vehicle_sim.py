@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from asmc_offboard.config import ControllerConfig, VehicleParams, load_controller
+from asmc_offboard.config import ControllerConfig, VehicleParams
 from asmc_offboard.config.packing import pack_channels, pack_controller, pack_vehicle
 from asmc_offboard.core import layout as L
 from asmc_offboard.core import vehicle_kernel as K
@@ -47,12 +47,16 @@ class VehicleState:
 
 
 class VehicleSim:
-    """The Eq. 8 vehicle with a held command, advanced in fixed physics steps (default 1 kHz)."""
+    """The Eq. 8 vehicle with a held command, advanced in fixed physics steps (default 1 kHz).
 
-    def __init__(self, vehicle: VehicleParams, inner: InnerLoopKind = InnerLoopKind.ASMC,
+    ``controller`` holds the gains and limits the vehicle's own loops fly (its inner ASMC or
+    PID, its position cascade); ``vehicle`` is the true plant's nominal model.
+    """
+
+    def __init__(self, vehicle: VehicleParams, controller: ControllerConfig,
+                 inner: InnerLoopKind = InnerLoopKind.ASMC,
                  profile: PlantProfile | None = None, dt_s: float = 1e-3, seed: int = 0,
-                 noise_std: dict[str, float] | None = None,
-                 controller: ControllerConfig | None = None, drag_1_s: float = 0.0) -> None:
+                 noise_std: dict[str, float] | None = None, drag_1_s: float = 0.0) -> None:
         if not 1e-5 <= dt_s <= 0.01:
             raise ValueError(f"dt_s = {dt_s} s is out of range; allowed: [1e-5, 0.01]")
         if not 0.0 <= drag_1_s <= 10.0:
@@ -61,7 +65,7 @@ class VehicleSim:
         self.inner = InnerLoopKind(inner)
         self.profile = profile or PlantProfile.nominal(vehicle.mass_kg)
         self.dt_s = float(dt_s)
-        cfg = controller or load_controller()
+        cfg = controller
         self._vp = pack_vehicle(vehicle)
         self._vp[L.VP_KDV] = float(drag_1_s)  # linear drag -drag_1_s * v on the true plant
         self._pr = self.profile.pack()

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+from bundled_configs import bundled_controller, bundled_scenario, bundled_vehicle
 
 pytestmark = pytest.mark.e2e   # each test runs the CLI in its own process
 
@@ -32,9 +33,7 @@ def test_that_simulate_prints_json_and_writes_metrics_and_figures(tmp_path):
 
 
 def test_that_simulate_table_prints_the_values_the_library_computes(tmp_path):
-    from asmc_offboard.config import load_controller, load_vehicle
     from asmc_offboard.sim.report_data import flight_metrics
-    from asmc_offboard.sim.scenarios import load_scenario
     from asmc_offboard.sim.simulate import run_scenario
     proc = run_cli("simulate", "--scenario", "C", "--controller", "asmc", "pid", "--out",
                    str(tmp_path), "--no-plots")
@@ -45,7 +44,7 @@ def test_that_simulate_table_prints_the_values_the_library_computes(tmp_path):
         if len(parts) >= 3 and parts[0] in ("asmc", "pid") and parts[1] in ("x", "y", "z", "3d"):
             rows[parts[0], parts[1]] = parts[2:]
     assert set(rows) == {(c, a) for c in ("asmc", "pid") for a in ("x", "y", "z", "3d")}
-    scen, vehicle, ctrl = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg), load_vehicle(), load_controller()
+    scen, vehicle, ctrl = bundled_scenario("C"), bundled_vehicle(), bundled_controller()
     for name in ("asmc", "pid"):
         m = flight_metrics(run_scenario(scen, name, vehicle, ctrl), scen.steady_state_from_s)
         # the 3-D row: full-flight RMSE, then the steady-state RMSE (4 decimals as printed)

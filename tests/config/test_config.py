@@ -6,10 +6,11 @@ from pathlib import Path
 
 import pytest
 import yaml
+from bundled_configs import bundled_controller, bundled_scenario, bundled_vehicle
 
-from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
+from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_VEHICLE
 from asmc_offboard.errors import ConfigError
-from asmc_offboard.sim.scenarios import load_scenario
 
 
 def write(tmp_path: Path, data, name="cfg.yaml") -> Path:
@@ -31,8 +32,8 @@ def controller_with(channel, **changes):
 
 
 def test_that_default_configs_load_with_spec_values():
-    v = load_vehicle()
-    c = load_controller()
+    v = bundled_vehicle()
+    c = bundled_controller()
     assert (v.mass_kg, v.arm_m, v.izz_kg_m2, v.thrust_coeff) == (0.65, 0.23, 1.3e-2, 3.13e-5)
     z = c.asmc.channel("z")
     assert (z.k1, z.k2, z.c2, z.gamma, z.gamma_max) == (4.0, 4.0, 3.0, 0.2, 4.0)
@@ -87,4 +88,4 @@ def test_that_unreadable_and_invalid_files_are_reported(tmp_path):
 
 def test_that_unknown_scenario_lists_the_defined_ones():
     with pytest.raises(ConfigError, match="defined: A, B, C"):
-        load_scenario("D", nominal_mass_kg=load_vehicle().mass_kg)
+        bundled_scenario("D")

@@ -12,8 +12,9 @@ import pytest
 from setuptools import find_packages
 
 from asmc_offboard.cli import main
-from asmc_offboard.config import DEFAULT_CONTROLLER, load_controller
+from asmc_offboard.config import load_controller
 from asmc_offboard.config.bundled import (
+    DEFAULT_CONTROLLER,
     DEFAULTS_PACKAGE,
     bundled_missions,
     config_dir,

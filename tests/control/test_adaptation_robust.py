@@ -11,16 +11,17 @@ import math
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller, bundled_vehicle
 from proposed_gains import proposed_xy
 
-from asmc_offboard.config import load_controller, load_vehicle
+from asmc_offboard.config import load_controller
 from asmc_offboard.config.packing import pack_channels
 from asmc_offboard.control.asmc import OuterAsmc
 from asmc_offboard.control.trajectories import RefSample
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.sliding import adapt_c_hat, adapt_c_hat_robust, channel_step
 
-ROOT_CFG = proposed_xy(load_controller())  # the measured values below were taken with them
+ROOT_CFG = proposed_xy(bundled_controller())  # the measured values below were taken with them
 PAPER = pack_channels(load_controller("configs/controller_paper.yaml"))[L.CH_X]
 ROBUST = pack_channels(ROOT_CFG)[L.CH_X]
 
@@ -107,7 +108,7 @@ def test_that_the_adaptive_drag_term_learns_a_linear_drag():
     for a in ("x", "y"):
         chans[a] = dataclasses.replace(chans[a], drag_gamma=0.5, drag_max_1_s=3.0)
     cfg = dataclasses.replace(cfg, asmc=dataclasses.replace(cfg.asmc, channels=chans))
-    veh = load_vehicle()
+    veh = bundled_vehicle()
     errs = {}
     for name, c in (("off", ROOT_CFG), ("on", cfg)):
         outer = OuterAsmc(c, veh)

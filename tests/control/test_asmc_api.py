@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller, bundled_vehicle
 
-from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.control.asmc import InnerAsmc, OuterAsmc
 from asmc_offboard.control.trajectories import rising_circle, setpoint
 from asmc_offboard.sim.vehicle_sim import InnerLoopKind, VehicleSim
 
-V = load_vehicle()
-C = load_controller()
+V = bundled_vehicle()
+C = bundled_controller()
 
 
 def test_that_hover_at_reference_commands_weight_and_level():
@@ -38,7 +38,7 @@ def test_that_rejecting_nonpositive_dt():
 def fly_circle(level: str, seconds: float = 20.0) -> float:
     """Outer ASMC at 100 Hz on the plant; 'attitude': the vehicle's inner ASMC tracks the angles,
     'torque': InnerAsmc at 1 kHz computes torques. Returns the steady-state RMSE (t ≥ 10 s)."""
-    sim = VehicleSim(V, inner=InnerLoopKind.ASMC)
+    sim = VehicleSim(V, C, inner=InnerLoopKind.ASMC)
     outer, inner = OuterAsmc(C, V), InnerAsmc(C, V)
     ref = rising_circle()
     sq = []
@@ -70,7 +70,7 @@ def test_that_outer_and_inner_asmc_objects_fly_the_rising_circle(level):
 
 def test_that_inner_asmc_tracks_a_roll_step_through_its_filter():
     inner = InnerAsmc(C, V)
-    sim = VehicleSim(V)
+    sim = VehicleSim(V, C)
     sim.reset(pos_enu_m=(0, 0, 10.0))
     w = V.mass_kg * V.g_m_s2
     for _ in range(1000):

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_vehicle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from asmc_offboard.config import load_vehicle
 from asmc_offboard.config.packing import pack_vehicle
 from asmc_offboard.core import dynamics as D
 from asmc_offboard.core.converter import clip_acceleration, convert
 
-V = load_vehicle()
+V = bundled_vehicle()
 VP = pack_vehicle(V)
 
 

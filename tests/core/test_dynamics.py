@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_scenario, bundled_vehicle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from asmc_offboard.config import load_vehicle
 from asmc_offboard.config.packing import pack_vehicle
 from asmc_offboard.core import dynamics as D
 from asmc_offboard.sim.profiles import PlantProfile
 
-V = load_vehicle()
+V = bundled_vehicle()
 L_, B, DR = V.arm_m, V.thrust_coeff, V.drag_coeff
 WMAX = V.omega_max_rad_s**2
 
@@ -83,8 +83,7 @@ def test_that_derivative_has_the_gyroscopic_and_coupling_terms():
 
 
 def test_that_mass_and_disturbance_profiles_follow_scenario_c():
-    from asmc_offboard.sim.scenarios import load_scenario
-    prof = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg).profile
+    prof = bundled_scenario("C").profile
     pr = prof.pack()
     assert D.plant_mass(pr, 0.0) == pytest.approx(0.83)
     assert D.plant_mass(pr, 15.0) == pytest.approx(0.74)

@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from proposed_gains import proposed_xy
 
-from asmc_offboard.config import load_controller
 from asmc_offboard.config.packing import pack_channels
 from asmc_offboard.core import layout as L
 from asmc_offboard.core.sliding import adapt_c_hat, channel_step, init_channel
 
-CHP = pack_channels(proposed_xy(load_controller()))  # the known answers assume these gains
+CHP = pack_channels(proposed_xy(bundled_controller()))  # the known answers assume these gains
 GX = CHP[L.CH_X]          # k1 = 2, k2 = 1, C2 = 2, γ = 0.5, Γmax = 3, Ĉmax = 5
 
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller, bundled_offboard
 
-from asmc_offboard.config import load_controller
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.flight.attitude_lead import AttitudeLead
 from asmc_offboard.flight.settings import (
@@ -73,9 +73,9 @@ def test_that_the_lead_time_constants_come_from_each_autopilots_parameters():
 
 
 def test_that_the_rates_level_flies_its_own_inner_gains_within_the_sampling_bound():
-    cfg = load_offboard()
-    ctrl = rates_level_controller(load_controller(), cfg.rates_inner_gains)
-    assert load_controller().asmc.channel("roll").k1 == 16.0           # the simulator's own
+    cfg = bundled_offboard()
+    ctrl = rates_level_controller(bundled_controller(), cfg.rates_inner_gains)
+    assert bundled_controller().asmc.channel("roll").k1 == 16.0           # the simulator's own
     for j, axis in enumerate(("roll", "pitch", "yaw")):
         g = ctrl.asmc.channel(axis)
         tau = cfg.rate_time_constant_s[j]
@@ -89,7 +89,7 @@ def test_that_an_inconsistent_rates_override_names_the_key(tmp_path):
         "roll:  {k1: 6.0", "roll:  {c_hat0: 9.0, k1: 6.0")
     p.write_text(text)
     with pytest.raises(ConfigError, match="roll.c_hat0"):
-        rates_level_controller(load_controller(), load_offboard(p).rates_inner_gains)
+        rates_level_controller(bundled_controller(), load_offboard(p).rates_inner_gains)
     p.write_text(text.replace("c_hat0: 9.0, ", "bogus: 1, "))
     with pytest.raises(ConfigError, match="bogus"):
         load_offboard(p)

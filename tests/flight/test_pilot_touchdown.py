@@ -9,20 +9,20 @@ from __future__ import annotations
 
 import time
 
-from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
+from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
+
 from asmc_offboard.flight.pilot import AsmcPilot
-from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import compile_mission
 
-CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
+CONTROLLER, VEHICLE = bundled_controller(), bundled_vehicle()
 
 MISSION = compile_mission({"segments": [{"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 1.0},
                                         {"kind": "hold", "duration_s": 1.0},
                                         {"kind": "land", "speed_m_s": 0.5}]}, "inline")
-OFFBOARD = load_offboard(status_period_s=0.0)
+OFFBOARD = bundled_offboard(status_period_s=0.0)
 
 
 def _tel(t, z, vz, landed=LandedState.IN_AIR):

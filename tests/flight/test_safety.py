@@ -18,21 +18,20 @@ import math
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
 from fakes import SimLink, replace_state
 from hypothesis import given
 from hypothesis import strategies as st
 
-from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.flight.log import read_flight_log
 from asmc_offboard.flight.pilot import AsmcPilot, fly_mission
 from asmc_offboard.flight.safety import BreachKind, check_limits, tilt_rad
-from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import SafetyLimits, SegmentKind, compile_mission
 
-CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
+CONTROLLER, VEHICLE = bundled_controller(), bundled_vehicle()
 
 LIM = SafetyLimits(geofence_x_m=(-2.0, 3.0), geofence_y_m=(-4.0, 1.5), geofence_z_m=(-0.5, 6.0),
                    max_tilt_rad=math.radians(30.0), max_speed_m_s=2.5, min_altitude_m=0.4)
@@ -181,7 +180,7 @@ def dataclass_replace(obj, **kw):
 
 # ----------------------------------------------------------------------------- the pilot
 
-OFFBOARD = load_offboard(status_period_s=0.0, stream_before_s=1.0)
+OFFBOARD = bundled_offboard(status_period_s=0.0, stream_before_s=1.0)
 HOVER_DOC = {"safety": {"geofence_enu_m": {"x": [-2, 3], "y": [-4, 1.5], "z": [-0.5, 6]},
                         "min_altitude_m": 0.4, "max_tilt_deg": 30, "max_speed_m_s": 2.5},
              "segments": [{"kind": "takeoff", "altitude_m": 1.0, "speed_m_s": 0.5},

@@ -11,19 +11,18 @@ import time
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
 from fakes import SimLink
 
-from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.flight.pilot import fly_mission
-from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
 from asmc_offboard.mission import compile_mission
 from asmc_offboard.sim.profiles import AxisDisturbance, PlantProfile
 
-CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
+CONTROLLER, VEHICLE = bundled_controller(), bundled_vehicle()
 
 CIRCLE = {"safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 6]}},
           "segments": [
@@ -33,7 +32,7 @@ CIRCLE = {"safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 
                "omega_rad_s": 0.5, "climb_m_s": 0.1, "duration_s": 16.0, "ramp_s": 2.0},
               {"kind": "land", "speed_m_s": 0.5}]}
 
-OFFBOARD = load_offboard(status_period_s=0.0, stream_before_s=1.0)
+OFFBOARD = bundled_offboard(status_period_s=0.0, stream_before_s=1.0)
 
 
 def steady_rmse(data):
@@ -248,7 +247,7 @@ async def test_that_a_second_sigint_stops_waiting_for_a_landing_that_never_disar
     holder: dict = {}
     # LAND never disarms; the first Ctrl-C at 6 s, the second 0.5 s of vehicle time later
     link = SimLink(land_disarms=False, on_sample=_send_at((600, 650), signal.SIGINT, holder))
-    opts = load_offboard(status_period_s=0.0, stream_before_s=1.0, land_timeout_s=120.0)
+    opts = bundled_offboard(status_period_s=0.0, stream_before_s=1.0, land_timeout_s=120.0)
     guard = _SignalGuard(signal.SIGINT)
     t0 = time.monotonic()
     try:

@@ -6,14 +6,13 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+from bundled_configs import bundled_controller, bundled_offboard
 from fakes import FakeLink
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from asmc_offboard.config import load_controller
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
 from asmc_offboard.flight.session import OffboardSession
-from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel, Phase, SessionOptions
 from asmc_offboard.link import budget
 from asmc_offboard.link.budget import (
@@ -167,7 +166,7 @@ def test_that_bad_plan_inputs_are_refused_naming_what_is_allowed(kwargs, match):
 
 
 def test_that_the_loop_minimum_comes_from_the_controller_gains():
-    ctrl, off = load_controller(), load_offboard()
+    ctrl, off = bundled_controller(), bundled_offboard()
     att = min_control_rate_hz(ctrl, CommandLevel.ATTITUDE, off)
     # z: k1 + C2 + C_hat_max / Phi = 4 + 3 + 5 / 1 = 12 rad/s, at most 0.5 rad per sample
     assert att.loop == "z channel" and att.fastest_rad_s == 12.0 and att.min_rate_hz == 24.0
@@ -185,7 +184,7 @@ def test_that_the_loop_minimum_comes_from_the_controller_gains():
 
 
 def test_that_faster_gains_need_a_faster_loop():
-    ctrl, off = load_controller(), load_offboard()
+    ctrl, off = bundled_controller(), bundled_offboard()
     x = dataclasses.replace(ctrl.asmc.channel("x"), k1=10.0, c2=10.0, c_hat_max=5.0, boundary=0.5)
     fast = dataclasses.replace(ctrl, asmc=dataclasses.replace(
         ctrl.asmc, channels={**ctrl.asmc.channels, "x": x}))
@@ -194,7 +193,7 @@ def test_that_faster_gains_need_a_faster_loop():
 
 
 def test_that_a_serial_url_too_slow_for_the_rates_level_is_refused_before_connecting_the_loop():
-    ctrl, off = load_controller(), load_offboard()
+    ctrl, off = bundled_controller(), bundled_offboard()
     need = min_control_rate_hz(ctrl, CommandLevel.RATES, off)
     with pytest.raises(LinkTooSlow, match=r"57600-baud.*>= 36 Hz \(roll channel"):
         plan_serial_link("/dev/ttyUSB0,57600", off, need)

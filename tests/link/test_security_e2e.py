@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
 from conftest_mock import free_port, mock_process
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as ml
@@ -24,21 +25,19 @@ from spoof import Spoofer, hold_latency_after_forgery_s, raw_sockets_allowed
 
 from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry
-from asmc_offboard.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
 from asmc_offboard.errors import ImplausibleTelemetry
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.flight.pilot import fly_mission
-from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.signing import SigningConfig, write_new_key
 from asmc_offboard.mission import compile_mission
 
-CONTROLLER, VEHICLE = load_controller(DEFAULT_CONTROLLER), load_vehicle(DEFAULT_VEHICLE)
+CONTROLLER, VEHICLE = bundled_controller(), bundled_vehicle()
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(180)]
 
 SPEEDUP = 3.0
-OFFBOARD = load_offboard(status_period_s=0.0, set_guid_options=True)
+OFFBOARD = bundled_offboard(status_period_s=0.0, set_guid_options=True)
 RMSE_BOUND_M = 0.006  # the unspoofed circle: ~0.002 m (see the module docstring)
 SHORT = {
     "name": "security-circle",

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_scenario
 from conftest_mock import autopilot_on_sim
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
-from asmc_offboard.config import load_vehicle
 from sitl_mock.ardupilot import CopterAutopilot, CopterMode
 from sitl_mock.autopilot import Nav
 from sitl_mock.px4 import OFFBOARD_STREAM_MIN_S, Px4Autopilot
@@ -173,9 +173,8 @@ def test_that_copter_rtl_climbs_to_rtl_alt_flies_home_lands_and_disarms_two_seco
 
 
 def test_that_scenario_c_payload_is_an_uncertainty_the_hover_thrust_does_not_know():
-    from asmc_offboard.sim.scenarios import load_scenario
 
-    profile = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg).profile  # 0.83 kg until 5 s; the autopilot assumes 0.65 kg
+    profile = bundled_scenario("C").profile  # 0.83 kg until 5 s; the autopilot assumes 0.65 kg
     results = {}
     for thrust in (0.5, 0.5 * 0.83 / 0.65 * 1.02):
         ap, sim = autopilot_on_sim(Px4Autopilot, profile=profile)

@@ -10,10 +10,10 @@ import subprocess
 import sys
 
 import pytest
+from bundled_configs import bundled_mock_options
 from conftest_mock import REPO, free_port
 
 from sitl_mock import cli
-from sitl_mock.options import MockOptions
 from sitl_mock.telemetry import Home
 
 
@@ -55,10 +55,13 @@ def test_that_bad_cli_input_exits_2_with_a_clear_message(args, message):
     ({"connect": ("udpout:127.0.0.1:99999",)}, "port 99999"),
     ({"tick_s": 0.0025}, "whole physics steps"),
     ({"noise_std": {"wind": 1.0}}, "noise_std"),
+    # the configs it flies are named, never assumed (sitl_mock.cli.bundled_configs names them)
+    ({"scenario": "C", "scenarios_path": None}, "scenario = 'C' needs scenarios_path"),
+    ({"realism_path": None}, "realism needs realism_path"),
 ])
 def test_that_bad_options_name_the_key_and_the_allowed_values(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        MockOptions(**kwargs)
+        bundled_mock_options(**kwargs)
 
 
 def test_that_the_cli_reports_bad_arguments_and_exits_2(capsys):

@@ -25,10 +25,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from bundled_configs import bundled_offboard, bundled_vehicle
 from mock_simlink import MockSimLink
 
 import asmc_offboard.flight.pilot as pilot_mod
-from asmc_offboard.config import CONFIG_DIR, DEFAULT_CONTROLLER, load_controller, load_vehicle
+from asmc_offboard.config import load_controller
+from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, config_dir
 from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.flight.pilot import fly_mission
 from asmc_offboard.flight.rate_need import ControlRateNeed
@@ -37,8 +39,8 @@ from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.mission import load_mission
 
 pytestmark = pytest.mark.fast
-MISSION = CONFIG_DIR / "missions" / "rising_circle.yaml"
-PAPER = CONFIG_DIR / "controller_paper.yaml"
+MISSION = config_dir() / "missions" / "rising_circle.yaml"
+PAPER = config_dir() / "controller_paper.yaml"
 REAL_RMSE_M = {("px4", "attitude"): 0.094, ("px4", "rates"): 0.187,
                ("ardupilot", "attitude"): 0.0044,
                ("px4", "proposed"): 0.188, ("ardupilot", "proposed"): 0.016}
@@ -61,10 +63,10 @@ async def _fly(tmp_path: Path, autopilot: str = "px4", controller: Path | None =
                seed: int = 0) -> dict:
     link = MockSimLink(autopilot, realism=realism, seed=seed)
     off = (load_offboard(offboard_path, status_period_s=0.0, set_guid_options=True)
-           if offboard_path else load_offboard(status_period_s=0.0, set_guid_options=True))
+           if offboard_path else bundled_offboard(status_period_s=0.0, set_guid_options=True))
     cfg = load_controller(controller or DEFAULT_CONTROLLER)
     result, _ = await fly_mission(link, load_mission(MISSION), CommandLevel(level), off,
-                                  tmp_path / "log", controller=cfg, vehicle=load_vehicle(),
+                                  tmp_path / "log", controller=cfg, vehicle=bundled_vehicle(),
                                   handle_signals=False)
     data, _ = read_flight_log(tmp_path / "log")
     mask = steady_state_mask(data)
@@ -107,7 +109,7 @@ async def test_that_the_proposed_xy_gains_track_the_realistic_px4_mock_as_on_rea
 
 def _old_rates_offboard(tmp_path: Path) -> Path:
     """configs/offboard.yaml with the rates level as it was before commit f6e626f."""
-    doc = yaml.safe_load((CONFIG_DIR / "offboard.yaml").read_text())
+    doc = yaml.safe_load((config_dir() / "offboard.yaml").read_text())
     rates = doc["offboard"]["rates"]
     rates["time_constant_s"] = [0.03, 0.03, 0.06]
     rates["rate_max_rad_s"] = [3.8, 3.8, 3.5]

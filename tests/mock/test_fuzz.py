@@ -10,6 +10,7 @@ import socket
 import time
 
 import pytest
+from bundled_configs import bundled_mock_options
 from conftest_mock import Client, free_port, mock_process
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
@@ -202,11 +203,11 @@ def _extreme_messages(rng: random.Random, names: tuple[str, ...], n: int) -> lis
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_that_well_formed_messages_with_extreme_values_never_break_the_vehicle(autopilot):
-    from sitl_mock import MockOptions, MockVehicle
+    from sitl_mock import MockVehicle
 
     port = free_port()
-    opts = MockOptions(autopilot=autopilot, connect=(f"udpin:127.0.0.1:{port}",), speedup=5,
-                       ready_after_s=0.2, wait_for_client=False)
+    opts = bundled_mock_options(autopilot=autopilot, connect=(f"udpin:127.0.0.1:{port}",),
+                                speedup=5, ready_after_s=0.2, wait_for_client=False)
     rng = random.Random(SEED + 2)
     with MockVehicle(opts) as v:
         c = Client(f"udpout:127.0.0.1:{port}")

@@ -6,19 +6,20 @@ from __future__ import annotations
 import time
 
 import pytest
+from bundled_configs import bundled_mock_options
 from conftest_mock import Client, free_port
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
-from sitl_mock import MockOptions, MockVehicle
+from sitl_mock import MockVehicle
 
 pytestmark = pytest.mark.e2e   # real UDP sockets on 127.0.0.1
 
 
 def test_that_an_in_process_vehicle_serves_two_links_and_stops_cleanly():
     p1, p2 = free_port(), free_port()
-    opts = MockOptions(autopilot="px4", connect=(f"udpout:127.0.0.1:{p1}",
-                                                 f"udpout:127.0.0.1:{p2}"),
-                       speedup=5, ready_after_s=0.2)
+    opts = bundled_mock_options(autopilot="px4", connect=(f"udpout:127.0.0.1:{p1}",
+                                                          f"udpout:127.0.0.1:{p2}"),
+                                speedup=5, ready_after_s=0.2)
     c1, c2 = Client(f"udpin:127.0.0.1:{p1}"), Client(f"udpin:127.0.0.1:{p2}")
     try:
         with MockVehicle(opts) as v:
@@ -53,8 +54,8 @@ def test_that_sim_time_runs_speedup_times_wall_time():
     # With W = 3 s that is 2.0 ± 8 % (k = 0); idle, the ratio measured 2.00 with no re-anchor.
     # A vehicle paced at the wrong speed would re-anchor every 0.25 s (>= 12 times here).
     from sitl_mock.vehicle import REANCHOR_LAG_S as L
-    opts = MockOptions(autopilot="px4", connect=(f"udpout:127.0.0.1:{free_port()}",),
-                       speedup=2.0)
+    opts = bundled_mock_options(autopilot="px4", connect=(f"udpout:127.0.0.1:{free_port()}",),
+                                speedup=2.0)
     with MockVehicle(opts) as v:
         time.sleep(0.2)
         t0_wall, t0_sim, k0 = time.monotonic(), v.sim_time_s, v.overruns

@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 import transcripts as T
+from bundled_configs import bundled_mock_options, bundled_realism
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
 from sitl_mock.ardupilot import BOOT_READY_S, CopterMode
-from sitl_mock.options import MockOptions
 from sitl_mock.realism import Channel, EstimateError, RealismError, Response, _Shaper, load_realism
 from sitl_mock.streams import PX4_DEFAULT_RATES_HZ, StreamScheduler
 from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
@@ -69,7 +69,8 @@ def px4_real() -> dict:
 def _px4_flight(realism: bool) -> dict:
     """The transcript's sequence on the mock: 1.5 s of level setpoints, OFFBOARD, arm, thrust
     0.75 for 3 s, 0.5 for 2 s, stream stops, AUTO.LAND at the failsafe, until disarmed."""
-    ap, sim, _ = build_autopilot(MockOptions(autopilot="px4", realism=realism, ready_after_s=0.0))
+    ap, sim, _ = build_autopilot(bundled_mock_options(autopilot="px4", realism=realism,
+                                                      ready_after_s=0.0))
     out: dict = {}
     k = 0
     while sim.t_s < 80.0:
@@ -141,8 +142,8 @@ def test_that_px4_streams_altitude_and_highres_imu_without_being_asked(px4_real)
     assert counts[ml.MAVLINK_MSG_ID_ALTITUDE] / 20.0 == pytest.approx(real["ALTITUDE"], rel=0.15)
     assert counts[ml.MAVLINK_MSG_ID_HIGHRES_IMU] / 20.0 == pytest.approx(real["HIGHRES_IMU"],
                                                                          rel=0.15)
-    ap = build_autopilot(MockOptions(autopilot="px4"))[0]
-    tb = TelemetryBuilder(ap, MockOptions().resolved_home)
+    ap = build_autopilot(bundled_mock_options(autopilot="px4"))[0]
+    tb = TelemetryBuilder(ap, bundled_mock_options().resolved_home)
     alt = tb.build(ml.MAVLINK_MSG_ID_ALTITUDE)
     assert alt.get_type() == "ALTITUDE" and abs(alt.altitude_relative) < 0.5
 
@@ -152,7 +153,7 @@ def test_that_px4_samples_come_16_and_24_ms_apart_at_50_hz_as_real_px4(px4_real)
     t = np.array([m.time_boot_ms for _, m in tr.of("LOCAL_POSITION_NED", ours=False)])
     real_dt = np.diff(t[(t > 21000) & (t < 25000)])  # after the 50 Hz request
     sched = StreamScheduler({ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0}, SUPPORTED,
-                            quantum_s=load_realism("px4").telemetry_quantum_s)
+                            quantum_s=bundled_realism("px4").telemetry_quantum_s)
     sent = [k * 2 for k in range(2000) if sched.due(k * TICK)]
     mock_dt = np.diff(sent)
     assert set(np.unique(real_dt)) == {16, 24} == set(np.unique(mock_dt))
@@ -182,7 +183,7 @@ def test_that_a_copter_mode_set_before_ardupilot_ready_gives_way_to_stabilize(ar
     assert [m for _, m in real["modes"]][:3] == [0, 4, 0]  # ...the first one lost at boot
     assert real["modes"][3][1] == CopterMode.GUIDED and real["modes"][3][0] > BOOT_READY_S
     assert real["ready_s"] == pytest.approx(BOOT_READY_S, abs=0.11)  # 10 Hz ATTITUDE clock
-    ap, sim, _ = build_autopilot(MockOptions(autopilot="ardupilot"))
+    ap, sim, _ = build_autopilot(bundled_mock_options(autopilot="ardupilot"))
     assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
     while sim.t_s < BOOT_READY_S + 0.1:
         _tick(ap, sim)
@@ -200,9 +201,9 @@ def test_that_copter_arms_in_guided_and_takes_off_once_it_has_a_position(ardupil
     assert arm[-1] == takeoff[-1] == ml.MAV_RESULT_ACCEPTED
     # the mock's default boot-to-position is 5 s (docs/mock.md; the real 41.6 s takes
     # --ready-after 41.6): flown here with the real one
-    ap, sim, _ = build_autopilot(MockOptions(autopilot="ardupilot",
-                                             ready_after_s=real["first_lp_s"]))
-    tb = TelemetryBuilder(ap, MockOptions(autopilot="ardupilot").resolved_home)
+    ap, sim, _ = build_autopilot(bundled_mock_options(autopilot="ardupilot",
+                                                      ready_after_s=real["first_lp_s"]))
+    tb = TelemetryBuilder(ap, bundled_mock_options(autopilot="ardupilot").resolved_home)
     while sim.t_s < 3.0:
         _tick(ap, sim)
     assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
@@ -240,7 +241,8 @@ def test_that_the_estimate_error_has_the_configured_std_and_correlation_time():
 
 def test_that_the_same_seed_flies_the_same_realistic_flight():
     def fly(seed: int) -> np.ndarray:
-        ap, sim, _ = build_autopilot(MockOptions(autopilot="px4", seed=seed, ready_after_s=0.0))
+        ap, sim, _ = build_autopilot(bundled_mock_options(autopilot="px4", seed=seed,
+                                                          ready_after_s=0.0))
         ap.start_takeoff(2.0)
         ap.armed = True
         zs = []
@@ -271,9 +273,9 @@ def test_that_a_realism_file_with_a_bad_value_is_refused_with_file_and_key(tmp_p
     with pytest.raises(RealismError, match=r"r.yaml: px4.drag_1_s: -3; allowed: number in \[0, 10\]"):
         load_realism("px4", p)
     with pytest.raises(RealismError, match="personality 'inav'"):
-        load_realism("inav")
+        bundled_realism("inav")
     for who in ("px4", "ardupilot"):
-        m = load_realism(who)
+        m = bundled_realism(who)
         assert 0.3 < m.hover_norm < 0.6 and m.source
 
 

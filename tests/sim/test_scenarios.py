@@ -4,24 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller, bundled_scenario, bundled_vehicle
 from proposed_gains import proposed_xy
 
-from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.control import trajectories as tr
 from asmc_offboard.sim.profiles import PlantProfile
 from asmc_offboard.sim.report_data import flight_metrics
-from asmc_offboard.sim.scenarios import Scenario, load_scenario
+from asmc_offboard.sim.scenarios import Scenario
 from asmc_offboard.sim.simulate import ControllerKind, run_scenario
 
-V = load_vehicle()
-C = load_controller()
+V = bundled_vehicle()
+C = bundled_controller()
 
 
 @pytest.fixture(scope="module")
 def flights():
     out = {}
     for name in "ABC":
-        scen = load_scenario(name, nominal_mass_kg=load_vehicle().mass_kg)
+        scen = bundled_scenario(name)
         for ctrl in ("asmc", "benchmark", "pid"):
             res = run_scenario(scen, ctrl, V, C)
             out[name, ctrl] = (res, flight_metrics(res, scen.steady_state_from_s,
@@ -82,7 +82,7 @@ def test_that_q_minus_one_raises_the_switching_gain_where_the_surface_is_below_a
     import dataclasses
     c_pos = proposed_xy(C)  # measured with the proposed x/y gains (the final gains below)
     c_neg = dataclasses.replace(c_pos, asmc=dataclasses.replace(c_pos.asmc, q_sign=-1))
-    scen = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
+    scen = bundled_scenario("C")
     pos = run_scenario(scen, "asmc", V, c_pos)
     neg = run_scenario(scen, "asmc", V, c_neg)
     # On C the x and y surfaces stay below α = 1, where (σ/α)^(qδ) is larger for q = −1: Ĉ rises

@@ -9,19 +9,20 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller, bundled_scenario, bundled_sweep, bundled_vehicle
 
-from asmc_offboard.config import DEFAULT_CONTROLLER, load_controller, load_vehicle, read_yaml
+from asmc_offboard.config import load_controller, read_yaml
+from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_TUNE
 from asmc_offboard.core import layout as L
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.sim import sweep as S
 from asmc_offboard.sim import tune as T
-from asmc_offboard.sim.scenarios import load_scenario
 from asmc_offboard.sim.simulate import run_scenario
 
-V = load_vehicle()
-C = load_controller()
-SC = load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg)
-R = S.load_sweep_config()
+V = bundled_vehicle()
+C = bundled_controller()
+SC = bundled_scenario("C")
+R = bundled_sweep()
 
 
 @pytest.mark.parametrize("kind", ["asmc", "benchmark", "pid"])
@@ -43,7 +44,7 @@ def test_that_a_zero_range_sweep_flight_equals_the_scenario_path():
                                                    "noise_pos_m", "noise_vel_m_s", "noise_att_rad",
                                                    "noise_rate_rad_s", "control_jitter")},
                    inertia_scale=(1.0, 1.0), control_period_s=(0.001, 0.001))
-    scen_b = load_scenario("B", nominal_mass_kg=load_vehicle().mass_kg)
+    scen_b = bundled_scenario("B")
     flights = S.sample_flights(zero, scen_b, V, 1, seed=0)
     flights.pr[0, L.PR_M0] = V.mass_kg
     _, logs = S.fly_batch("asmc", flights, C, V, scen_b, log_every=1, duration_s=5.0)
@@ -83,7 +84,7 @@ def test_that_bad_ranges_are_rejected(tmp_path):
 
 def test_that_tuning_never_worsens_the_training_objective_and_writes_a_valid_config(tmp_path):
     base = read_yaml(DEFAULT_CONTROLLER)
-    tune = T.load_tune_config(None, base)
+    tune = T.load_tune_config(DEFAULT_TUNE, base)
     flights = S.sample_flights(R, SC, V, 4, seed=5)
     before = T.score(C, tune, flights, V, SC, 12.0).objective
     x, j, used = T.optimise(base, tune, flights, V, SC, budget=40, seed=0, duration_s=12.0)

@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller, bundled_scenario, bundled_vehicle
 
-from asmc_offboard.config import load_vehicle
-from asmc_offboard.sim.scenarios import load_scenario
 from asmc_offboard.sim.vehicle_sim import InnerLoopKind, VehicleSim
 
-V = load_vehicle()
+V, C = bundled_vehicle(), bundled_controller()
 
 
 @pytest.mark.parametrize("inner", list(InnerLoopKind))
 def test_that_position_mode_takes_off_and_holds(inner):
-    sim = VehicleSim(V, inner=inner)
+    sim = VehicleSim(V, C, inner=inner)
     sim.command_position((0.0, 0.0, 2.0))
     sim.advance(8.0)
     st = sim.state()
@@ -24,7 +23,7 @@ def test_that_position_mode_takes_off_and_holds(inner):
 
 
 def test_that_a_vehicle_with_motors_off_rests_on_the_ground():
-    sim = VehicleSim(V)
+    sim = VehicleSim(V, C)
     sim.command_motors_off()
     sim.advance(2.0)
     st = sim.state()
@@ -33,7 +32,7 @@ def test_that_a_vehicle_with_motors_off_rests_on_the_ground():
 
 def test_that_a_payload_makes_nominal_thrust_sink():
     # Scenario C's 0.83 kg plant with thrust for the nominal 0.65 kg: it cannot leave the ground.
-    sim = VehicleSim(V, profile=load_scenario("C", nominal_mass_kg=load_vehicle().mass_kg).profile)
+    sim = VehicleSim(V, C, profile=bundled_scenario("C").profile)
     sim.command_attitude(0.0, 0.0, 0.0, V.mass_kg * V.g_m_s2 * 1.1)
     sim.advance(1.0)
     assert sim.state().on_ground and sim.state().mass_kg == pytest.approx(0.83)
@@ -41,7 +40,7 @@ def test_that_a_payload_makes_nominal_thrust_sink():
 
 @pytest.mark.parametrize("inner", list(InnerLoopKind))
 def test_that_attitude_targets_are_tracked(inner):
-    sim = VehicleSim(V, inner=inner)
+    sim = VehicleSim(V, C, inner=inner)
     sim.reset(pos_enu_m=(0, 0, 20.0))
     sim.command_attitude(0.1, -0.15, 0.5, V.mass_kg * V.g_m_s2)
     sim.advance(2.0)
@@ -49,7 +48,7 @@ def test_that_attitude_targets_are_tracked(inner):
 
 
 def test_that_body_rate_targets_are_tracked():
-    sim = VehicleSim(V)
+    sim = VehicleSim(V, C)
     sim.reset(pos_enu_m=(0, 0, 20.0))
     sim.command_body_rates((0.1, 0.0, 0.8), V.mass_kg * V.g_m_s2)
     sim.advance(0.5)
@@ -60,12 +59,12 @@ def test_that_body_rate_targets_are_tracked():
 
 
 def test_that_noise_is_seeded_and_bad_inputs_are_rejected():
-    a = VehicleSim(V, seed=3, noise_std={"pos_m": 0.01}).state().pos_enu_m
-    b = VehicleSim(V, seed=3, noise_std={"pos_m": 0.01}).state().pos_enu_m
+    a = VehicleSim(V, C, seed=3, noise_std={"pos_m": 0.01}).state().pos_enu_m
+    b = VehicleSim(V, C, seed=3, noise_std={"pos_m": 0.01}).state().pos_enu_m
     np.testing.assert_array_equal(a, b)
     assert np.any(a != 0.0)
-    assert np.all(VehicleSim(V, seed=3, noise_std={"pos_m": 0.01}).state(noisy=False).pos_enu_m == 0.0)
+    assert np.all(VehicleSim(V, C, seed=3, noise_std={"pos_m": 0.01}).state(noisy=False).pos_enu_m == 0.0)
     with pytest.raises(ValueError, match="allowed: pos_m"):
-        VehicleSim(V, noise_std={"gps": 1.0})
+        VehicleSim(V, C, noise_std={"gps": 1.0})
     with pytest.raises(ValueError, match="non-finite"):
-        VehicleSim(V).command_attitude(float("nan"), 0, 0, 1)
+        VehicleSim(V, C).command_attitude(float("nan"), 0, 0, 1)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bundled_configs import bundled_controller
 from sitl_autopilots import ArduPilotSitl, Autopilot, Px4Sitl, fly_argv
 
 from asmc_offboard.flight.log import (
@@ -135,8 +136,7 @@ def test_that_a_five_minute_hover_on_px4_keeps_the_switching_gain_low(tmp_path):
     print(f"\npx4 hover 300 s: exit {proc.returncode}, max |e| in hold {err[hold].max():.3f} m, "
           f"C_hat end {c_end}")
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
-    from asmc_offboard.config import load_controller
-    caps = {a: load_controller().asmc.channel(a).c_hat_max for a in "xyz"}
+    caps = {a: bundled_controller().asmc.channel(a).c_hat_max for a in "xyz"}
     for a in "xyz":
         assert c_end[a] < 0.5 * caps[a], (a, c_end[a], caps[a])
     # measured 0.41 m (RMS 0.16 m) on 2026-12-14; the project's target of 0.3 m is not met yet
