@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.config import load_controller
+from asmc_offboard.config.bundled import DEFAULT_CONTROLLER
 from asmc_offboard.flight.log import SEGMENT_KIND_CODES, read_flight_log
 from asmc_offboard.mission import SegmentKind
 
@@ -49,10 +50,10 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("logs", nargs="+", type=Path)
-    p.add_argument("--config", type=Path, default=None,
+    p.add_argument("--config", type=Path, default=DEFAULT_CONTROLLER,
                    help="controller config flown (default: the bundled controller.yaml)")
     args = p.parse_args(argv)
-    ctrl = load_controller(args.config) if args.config else load_controller()
+    ctrl = load_controller(args.config)
     caps = {a: ctrl.asmc.channel(a).c_hat_max for a in "xyz"}
     print("| flight | outcome | hold | max \\|e\\| [m] | RMS \\|e\\| [m] | RMS x / y / z [m] | "
           "Ĉ max, end: x / y / z | criteria |")

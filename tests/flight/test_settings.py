@@ -8,13 +8,14 @@ from pathlib import Path
 import pytest
 import yaml
 
-from asmc_offboard.config import CONFIG_DIR, load_controller
+from asmc_offboard.config import load_controller
+from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_OFFBOARD
 from asmc_offboard.errors import ConfigError
 from asmc_offboard.flight.settings import load_offboard, outer_controller
 from asmc_offboard.flight.types import CommandLevel
 
-OFFBOARD = CONFIG_DIR / "offboard.yaml"
-CONTROLLER = CONFIG_DIR / "controller.yaml"
+OFFBOARD = DEFAULT_OFFBOARD
+CONTROLLER = DEFAULT_CONTROLLER
 
 
 def _edited(tmp_path: Path, edit) -> Path:
