@@ -27,7 +27,6 @@ import asyncio
 import json
 import os
 import platform
-import socket
 import subprocess
 import sys
 import time
@@ -37,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from asmc_offboard.link import Link
+from asmc_offboard.link.loopback import free_port, stop_process
 
 # the scripted echo vehicle is a test fixture, run from the checkout
 ECHO_VEHICLE = Path(__file__).resolve().parents[1] / "tests" / "echo_vehicle.py"
@@ -45,12 +45,6 @@ RATES_HZ = (50.0, 100.0, 250.0)
 TELEMETRY_HZ = 100.0
 Q_LEVEL = (1.0, 0.0, 0.0, 0.0)
 BACKENDS = ("pymavlink", "mavsdk")
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def start_vehicle(kind: str, port: int, seconds: float) -> subprocess.Popen[str]:
@@ -75,13 +69,7 @@ def start_vehicle(kind: str, port: int, seconds: float) -> subprocess.Popen[str]
 
 def stop_vehicle(proc: subprocess.Popen[str]) -> dict[str, Any] | None:
     """Terminate; return the echo vehicle's REPORT (None for the mock)."""
-    if proc.poll() is None:
-        proc.terminate()
-    try:
-        out, _ = proc.communicate(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, _ = proc.communicate(timeout=5)
+    out, _ = stop_process(proc, 10.0)
     for line in out.splitlines():
         if line.startswith("REPORT "):
             return json.loads(line[7:])
@@ -141,7 +129,7 @@ async def telemetry_driven(link: Link, seconds: float) -> dict[str, Any]:
 
 
 async def bench_mock(backend: str, seconds: float) -> list[dict[str, Any]]:
-    port = free_udp_port()
+    port = free_port()
     proc = start_vehicle("mock", port, seconds)
     rows: list[dict[str, Any]] = []
     try:
@@ -178,7 +166,7 @@ async def bench_mock(backend: str, seconds: float) -> list[dict[str, Any]]:
 async def bench_echo(backend: str, seconds: float) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for test, rate in [*(("stream", r) for r in RATES_HZ), ("latency", TELEMETRY_HZ)]:
-        port = free_udp_port()
+        port = free_port()
         proc = start_vehicle("echo", port, seconds)
         try:
             link = await connect(backend, port)

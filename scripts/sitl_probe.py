@@ -153,6 +153,12 @@ class Probe:
             self.attitude_target(yaw, thrust)
             self.pump(1.0 / rate_hz)
 
+    def record(self) -> dict:
+        """What the vehicle said and did during the probe: its STATUSTEXTs, mode changes and
+        message counts."""
+        return {"statustexts": self.statustexts, "mode_changes": self.mode_changes,
+                "message_counts": self.counts}
+
     def close(self) -> None:
         self.tlog.close()
         if self.truth_tlog is not None:
@@ -215,9 +221,7 @@ def probe_px4(out: Path) -> dict:
             ok = pr.pump(90.0, disarmed)
             res["disarmed_after_land_s"] = (time.monotonic() - t_land) if ok else None
             res["z_max_after_land_cmd_m"] = z_max[0]
-            res["statustexts"] = pr.statustexts
-            res["mode_changes"] = pr.mode_changes
-            res["message_counts"] = pr.counts
+            res.update(pr.record())
         finally:
             pr.close()
     return res
@@ -273,9 +277,7 @@ def probe_ardupilot(out: Path) -> dict:
             t_land = time.monotonic()
             ok = pr.pump(60.0, lambda: not pr.armed())
             res["disarmed_after_land_s"] = (time.monotonic() - t_land) if ok else None
-            res["statustexts"] = pr.statustexts
-            res["mode_changes"] = pr.mode_changes
-            res["message_counts"] = pr.counts
+            res.update(pr.record())
         finally:
             pr.close()
     return res

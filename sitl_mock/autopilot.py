@@ -116,6 +116,18 @@ class AutopilotCore:
         self.events: list[AutopilotEvent] = []
         self.t_s = 0.0
 
+    def tick(self, tick_s: float) -> None:
+        """One autopilot tick at the simulated time: the failsafes, then the held command over
+        ``tick_s`` of physics; afterwards ``t_s`` and ``st`` are the new time's. What
+        `MockVehicle` runs every tick, and what in-process tests drive."""
+        t = self.sim.t_s
+        self.t_s = t
+        self.check_failsafes(t)
+        self.update(t, tick_s)
+        self.sim.advance(tick_s)
+        self.t_s = self.sim.t_s
+        self.st = self.sim.state()
+
     # --- small helpers ---------------------------------------------------------------------------
 
     def ready(self, t_s: float | None = None) -> bool:

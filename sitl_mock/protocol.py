@@ -32,6 +32,8 @@ from dataclasses import dataclass, fields
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from asmc_offboard.link.pymavlink_transport import reset_tcpin
+
 mavlink = mavlink2  # the dialect module: constants and message classes
 
 ALLOWED_SCHEMES = ("udpin", "udpout", "udp", "tcpin", "tcp")
@@ -254,13 +256,7 @@ class VehicleLink:
         return bytes(data)
 
     def _drop_tcp_client(self) -> None:
-        f = self._file
-        try:
-            f.port.close()
-        except OSError:
-            pass
-        f.port = None
-        f.fd = f.listen.fileno()
+        reset_tcpin(self._file)  # back to the listening socket: the next client is accepted
         self._reset_parser()
 
     def _reset_parser(self) -> None:

@@ -248,14 +248,8 @@ class MockVehicle:
 
     def _tick(self, tick_s: float) -> None:
         ap = self.ap
-        t = self.sim.t_s
-        ap.t_s = t
-        ap.check_failsafes(t)
-        ap.update(t, tick_s)
-        self.sim.advance(tick_s)
+        ap.tick(tick_s)
         self.ticks += 1
-        ap.t_s = self.sim.t_s
-        ap.st = self.sim.state()
         self._flush_statustexts()  # the text explaining a change comes before the HEARTBEAT
         self._send_due()
         if self._log_writer is not None and ap.t_s >= self._next_log_s - 1e-9:

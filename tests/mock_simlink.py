@@ -64,13 +64,7 @@ class MockSimLink(SimLink):
         self._ticks += 1
         while self._pending and self._pending[0][0] <= self._ticks:
             ap.handle_attitude_target(self._pending.pop(0)[1], sim.t_s)
-        t = sim.t_s
-        ap.t_s = t
-        ap.check_failsafes(t)
-        ap.update(t, TICK_S)
-        sim.advance(TICK_S)
-        ap.t_s = sim.t_s
-        ap.st = sim.state()
+        ap.tick(TICK_S)
         ap.statustexts.clear()
 
     def _advance(self, seconds: float) -> None:

@@ -344,6 +344,16 @@ class Link(abc.ABC):
         await self.close()
 
 
+def autopilot_mismatch(expected: AutopilotKind | None, found: AutopilotKind,
+                       url: str) -> ValueError | None:
+    """The error for a vehicle whose HEARTBEAT names another autopilot than the one the caller
+    asked for; None when it is that one (or the caller asked for any)."""
+    if expected is None or found is expected:
+        return None
+    return ValueError(f"expected a {expected.value} autopilot on {url}, "
+                      f"but its HEARTBEAT says {found.value}")
+
+
 def check_thrust_norm(thrust_norm: float) -> float:
     """Validate a normalised thrust: finite and in [0, 1]."""
     t = float(thrust_norm)

@@ -59,6 +59,7 @@ from asmc_offboard.link.base import (
     COMPANION_HEARTBEAT_PERIOD_S,
     DEFAULT_COMMAND_TIMEOUT_S,
     CommandAck,
+    autopilot_mismatch,
     check_finite,
     check_thrust_norm,
 )
@@ -467,11 +468,9 @@ async def open_link(
         )
         if kind is None:
             raise ValueError(f"the autopilot on {url} is neither PX4 nor ArduPilot")
-        if autopilot is not None and kind is not autopilot:
-            raise ValueError(
-                f"expected a {autopilot.value} autopilot on {url}, "
-                f"but its HEARTBEAT says {kind.value}"
-            )
+        mismatch = autopilot_mismatch(autopilot, kind, url)
+        if mismatch is not None:
+            raise mismatch
         sysid = await system.get_system_id()
     except TimeoutError:
         mavsdk.destroy()

@@ -50,6 +50,7 @@ from asmc_offboard.link.base import (
     COMPANION_HEARTBEAT_PERIOD_S,
     DEFAULT_COMMAND_TIMEOUT_S,
     CommandAck,
+    autopilot_mismatch,
     check_finite,
     check_thrust_norm,
 )
@@ -382,13 +383,9 @@ class PymavlinkLink(BackendBase):
                 or msg.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1
             ):
                 return  # a GCS, another companion, or a camera/gimbal of the vehicle
-            if self._expected is not None and kind is not self._expected:
-                self._detected.set_exception(
-                    ValueError(
-                        f"expected a {self._expected.value} autopilot on {self.url}, "
-                        f"but its HEARTBEAT says {kind.value}"
-                    )
-                )
+            mismatch = autopilot_mismatch(self._expected, kind, self.url)
+            if mismatch is not None:
+                self._detected.set_exception(mismatch)
                 return
             self.autopilot = kind
             self._tel.autopilot = kind

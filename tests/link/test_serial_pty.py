@@ -22,6 +22,7 @@ import pytest
 from pymavlink import mavutil
 
 from asmc_offboard.flight.log import TLOG_NAME, read_flight_log
+from asmc_offboard.link.loopback import stop_process
 from sitl_mock.pty_relay import PtyRelay
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(240)]
@@ -168,12 +169,7 @@ class SerialFlight:
 
     def __exit__(self, *exc: object) -> None:
         if self.mock is not None and self.mock.poll() is None:
-            self.mock.terminate()
-            try:
-                self.mock.communicate(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.mock.kill()
-                self.mock.communicate(timeout=5)
+            stop_process(self.mock, 10.0)
         self.relay.stop()
 
 

@@ -78,6 +78,22 @@ def _fuzz_packets(rng: random.Random, enc: ml.MAVLink) -> tuple[list[bytes], dic
     return out, kinds
 
 
+def _assert_still_answers(c: Client) -> None:
+    """The vehicle answers a command the flood never sent (so its ACK cannot be a late one) with
+    its AUTOPILOT_VERSION. The flood may have set extreme stream rates: the reply can drown in a
+    full receive buffer on a busy machine, so ask up to three times; one answer proves liveness."""
+    version = None
+    for _ in range(3):
+        assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
+        try:
+            version = c.wait("AUTOPILOT_VERSION", timeout_s=2.0)
+            break
+        except AssertionError:
+            continue
+    assert version is not None
+    assert version.capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
 def test_that_ten_thousand_bad_udp_packets_are_dropped_and_counted_and_the_vehicle_still_flies():
     port = free_port()
     # fuzz tolerance, not tracking: the ideal vehicle (docs/mock.md)
@@ -144,19 +160,7 @@ def test_that_a_garbage_tcp_stream_is_survived_by_the_copter():
             c.drain(0.3)
             c.hello()
             assert c.param_read("GUID_OPTIONS").param_value == 0.0
-            # (a command the stream above never sent, so its ACK cannot be a late one). The
-            # flood may have set extreme stream rates: the reply can drown in a full receive
-            # buffer on a busy machine, so ask up to three times; one answer proves liveness.
-            version = None
-            for _ in range(3):
-                assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
-                try:
-                    version = c.wait("AUTOPILOT_VERSION", timeout_s=2.0)
-                    break
-                except AssertionError:
-                    continue
-            assert version is not None
-            assert version.capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            _assert_still_answers(c)
         finally:
             c.close()
         summary = mp.stop()
@@ -219,19 +223,7 @@ def test_that_well_formed_messages_with_extreme_values_never_break_the_vehicle(a
                     time.sleep(0.002)
             c.drain(0.5)
             assert v._thread is not None and v._thread.is_alive()
-            # (a command the stream above never sent, so its ACK cannot be a late one). The
-            # flood may have set extreme stream rates: the reply can drown in a full receive
-            # buffer on a busy machine, so ask up to three times; one answer proves liveness.
-            version = None
-            for _ in range(3):
-                assert c.ack(ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1, timeout_s=5) == 0
-                try:
-                    version = c.wait("AUTOPILOT_VERSION", timeout_s=2.0)
-                    break
-                except AssertionError:
-                    continue
-            assert version is not None
-            assert version.capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            _assert_still_answers(c)
             st = v.sim.state()
             assert all(math.isfinite(val) for val in (*st.pos_enu_m, *st.vel_enu_m_s))
             counters = v.counters()

@@ -32,16 +32,6 @@ class _AttTarget:
         self.thrust_body = [0.0, 0.0, 0.0]
 
 
-def _tick(ap, sim) -> None:
-    t = sim.t_s
-    ap.t_s = t
-    ap.check_failsafes(t)
-    ap.update(t, TICK)
-    sim.advance(TICK)
-    ap.t_s = sim.t_s
-    ap.st = sim.state()
-
-
 @pytest.fixture(scope="module")
 def px4_real() -> dict:
     """The PX4 v1.16 SIH transcript's numbers: thrust 0.75 for 3 s from the ground in OFFBOARD,
@@ -85,7 +75,7 @@ def _px4_flight(realism: bool) -> dict:
             out["z0"] = float(ap.st.pos_enu_m[2])
         if k == 750 + 1500:
             out["climb_m"] = float(ap.st.pos_enu_m[2]) - out["z0"]
-        _tick(ap, sim)
+        ap.tick(TICK)
         k += 1
         if "t_fs" not in out and t > 6.5 and ap.mode_name() != "OFFBOARD":
             out["t_fs"] = sim.t_s
@@ -186,11 +176,11 @@ def test_that_a_copter_mode_set_before_ardupilot_ready_gives_way_to_stabilize(ar
     ap, sim, _ = build_autopilot(bundled_mock_options(autopilot="ardupilot"))
     assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
     while sim.t_s < BOOT_READY_S + 0.1:
-        _tick(ap, sim)
+        ap.tick(TICK)
     assert ap.mode is CopterMode.STABILIZE and any("Ready" in s for _, s in ap.statustexts)
     assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
     for _ in range(500):
-        _tick(ap, sim)
+        ap.tick(TICK)
     assert ap.mode is CopterMode.GUIDED
 
 
@@ -205,18 +195,18 @@ def test_that_copter_arms_in_guided_and_takes_off_once_it_has_a_position(ardupil
                                                       ready_after_s=real["first_lp_s"]))
     tb = TelemetryBuilder(ap, bundled_mock_options(autopilot="ardupilot").resolved_home)
     while sim.t_s < 3.0:
-        _tick(ap, sim)
+        ap.tick(TICK)
     assert ap.set_mode(CopterMode.GUIDED) == ml.MAV_RESULT_ACCEPTED
     first_lp = None
     while first_lp is None and sim.t_s < 60.0:
-        _tick(ap, sim)
+        ap.tick(TICK)
         if tb.build(ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED) is not None:
             first_lp = sim.t_s
     assert first_lp == pytest.approx(real["first_lp_s"], abs=2 * TICK)
     assert ap.arm_request(False) == ml.MAV_RESULT_ACCEPTED
     assert ap.handle_command(ml.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, 5.0), 584.0) == [0]
     for _ in range(round(12.0 / TICK)):
-        _tick(ap, sim)
+        ap.tick(TICK)
     assert ap.st.pos_enu_m[2] == pytest.approx(5.0, abs=0.3)
 
 
@@ -241,13 +231,13 @@ def test_that_the_estimate_error_has_the_configured_std_and_correlation_time():
 
 def test_that_the_same_seed_flies_the_same_realistic_flight():
     def fly(seed: int) -> np.ndarray:
-        ap, sim, _ = build_autopilot(bundled_mock_options(autopilot="px4", seed=seed,
-                                                          ready_after_s=0.0))
+        ap = build_autopilot(bundled_mock_options(autopilot="px4", seed=seed,
+                                                  ready_after_s=0.0))[0]
         ap.start_takeoff(2.0)
         ap.armed = True
         zs = []
         for _ in range(1500):
-            _tick(ap, sim)
+            ap.tick(TICK)
             zs.append((*ap.st.pos_enu_m, *ap.st.euler_rad))
         return np.array(zs)
 
