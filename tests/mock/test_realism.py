@@ -326,7 +326,7 @@ def test_that_the_identification_recovers_a_known_delay_lag_and_gauss_markov_pro
     import sys
 
     sys.path.insert(0, str(T.FIXTURES.parent.parent / "scripts"))
-    import identify_realism as ir
+    import realism_fit as ir
 
     rng = np.random.default_rng(5)
     dt = 0.004
