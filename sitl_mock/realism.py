@@ -32,16 +32,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from asmc_offboard.config import Section, read_yaml
+from asmc_offboard.errors import ConfigError
 from asmc_offboard.sim.vehicle_sim import VehicleSim, VehicleState
 
 PERSONALITIES = ("px4", "ardupilot")
 _ESTIMATE_KEYS = ("pos_m", "vel_m_s", "att_rad")
-
-
-class RealismError(ValueError):
-    """A realism file that cannot be used (names the file, the key and what is allowed)."""
 
 
 @dataclass(frozen=True)
@@ -85,80 +82,56 @@ class RealismModel:
     source: str = ""
 
 
-def _triple(v: object, where: str, lo: float, hi: float) -> tuple[float, float, float]:
-    vals = [v] * 3 if isinstance(v, int | float) else v
-    if (not isinstance(vals, list | tuple) or len(vals) != 3
-            or not all(isinstance(x, int | float) and math.isfinite(x) and lo <= x <= hi
-                       for x in vals)):
-        raise RealismError(f"{where}: {v!r}; allowed: a number or a list of 3 numbers in "
-                           f"[{lo:g}, {hi:g}]")
-    return tuple(float(x) for x in vals)  # type: ignore[return-value]
+def _triple(sec: Section, name: str, lo: float, hi: float,
+            default: float | None = None) -> tuple[float, float, float]:
+    """One number for all three axes, or a list of three, each in [lo, hi]."""
+    if name not in sec.data and default is not None:
+        return (float(default),) * 3
+    if isinstance(sec.data.get(name), list | tuple):
+        return sec.vector(name, 3, lo, hi)  # type: ignore[return-value]
+    return (sec.number(name, lo, hi),) * 3
 
 
-def _number(d: dict, key: str, where: str, lo: float, hi: float) -> float:
-    if key not in d:
-        raise RealismError(f"{where}: key '{key}' missing; required: number in [{lo:g}, {hi:g}]")
-    v = d[key]
-    if not (isinstance(v, int | float) and math.isfinite(v) and lo <= v <= hi):
-        raise RealismError(f"{where}.{key}: {v!r}; allowed: number in [{lo:g}, {hi:g}]")
-    return float(v)
-
-
-def _section(d: object, key: str, where: str) -> dict:
-    if not isinstance(d, dict) or not isinstance(d.get(key), dict):
-        raise RealismError(f"{where}: key '{key}' missing or not a mapping")
-    return d[key]
-
-
-def _response(d: dict, where: str) -> Response:
-    return Response(delay_s=_triple(d.get("delay_s"), f"{where}.delay_s", 0.0, 0.5),
-                    time_constant_s=_triple(d.get("time_constant_s"),
-                                            f"{where}.time_constant_s", 0.0, 2.0),
-                    rate_limit=_triple(d.get("rate_limit", 0.0), f"{where}.rate_limit", 0.0, 100.0))
+def _response(sec: Section) -> Response:
+    return Response(delay_s=_triple(sec, "delay_s", 0.0, 0.5),
+                    time_constant_s=_triple(sec, "time_constant_s", 0.0, 2.0),
+                    rate_limit=_triple(sec, "rate_limit", 0.0, 100.0, default=0.0))
 
 
 def load_realism(personality: str, path: Path | str) -> RealismModel:
-    """The realism model of ``personality`` (px4 | ardupilot) from ``path`` (configs/realism.yaml)."""
-    path = Path(path)
+    """The realism model of ``personality`` (px4 | ardupilot) from ``path`` (configs/realism.yaml),
+    read and checked by the configs' one reader: a bad value is a ConfigError naming the file, the
+    dotted key and what is allowed."""
     if personality not in PERSONALITIES:
-        raise RealismError(f"{path}: personality {personality!r}; allowed: px4, ardupilot")
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise RealismError(f"{path}: cannot read: {exc}") from None
-    where = f"{path}: {personality}"
-    sec = _section(doc, personality, str(path))
-    thrust = _section(sec, "thrust", where)
-    est = _section(sec, "estimate", where)
+        raise ConfigError(str(path), "<personality>",
+                          f"{personality!r} is not allowed; allowed: px4, ardupilot")
+    sec = Section(read_yaml(path), path, "").section(personality)
+    thrust = sec.section("thrust")
+    est = sec.section("estimate")
     channels = {}
     for key in _ESTIMATE_KEYS:
-        c = _section(est, key, f"{where}.estimate")
-        w = f"{where}.estimate.{key}"
-        channels[key] = Channel(sigma=_triple(c.get("sigma"), f"{w}.sigma", 0.0, 10.0),
-                                tau_s=_triple(c.get("tau_s"), f"{w}.tau_s", 1e-3, 1e3),
-                                white=_triple(c.get("white", 0.0), f"{w}.white", 0.0, 10.0),
-                                smooth_s=_triple(c.get("smooth_s", 0.0), f"{w}.smooth_s", 0.0,
-                                                 5.0),
-                                lag_s=_triple(c.get("lag_s", 0.0), f"{w}.lag_s", 0.0, 0.5),
-                                accel_s2=_triple(c.get("accel_s2", 0.0), f"{w}.accel_s2", -1.0,
-                                                 1.0))
+        c = est.section(key)
+        channels[key] = Channel(sigma=_triple(c, "sigma", 0.0, 10.0),
+                                tau_s=_triple(c, "tau_s", 1e-3, 1e3),
+                                white=_triple(c, "white", 0.0, 10.0, default=0.0),
+                                smooth_s=_triple(c, "smooth_s", 0.0, 5.0, default=0.0),
+                                lag_s=_triple(c, "lag_s", 0.0, 0.5, default=0.0),
+                                accel_s2=_triple(c, "accel_s2", -1.0, 1.0, default=0.0))
         for motion in ("lag_s", "accel_s2"):
             if key != "pos_m" and any(getattr(channels[key], motion)):
-                raise RealismError(f"{w}.{motion}: {c.get(motion)!r}; allowed: only under pos_m "
-                                   "(the position's error that follows the true motion)")
-    tele = _section(sec, "telemetry", where)
+                raise ConfigError(str(path), c.key(motion),
+                                  f"= {c.data[motion]!r} is not allowed; allowed: only under pos_m "
+                                  "(the position's error that follows the true motion)")
     return RealismModel(
-        attitude=_response(_section(sec, "attitude", where), f"{where}.attitude"),
-        rates=_response(_section(sec, "rates", where), f"{where}.rates"),
-        hover_norm=_number(thrust, "hover_norm", f"{where}.thrust", 0.05, 0.95),
-        motor_time_constant_s=_number(thrust, "motor_time_constant_s", f"{where}.thrust",
-                                      0.0, 0.5),
-        drag_1_s=_number(sec, "drag_1_s", where, 0.0, 10.0),
+        attitude=_response(sec.section("attitude")),
+        rates=_response(sec.section("rates")),
+        hover_norm=thrust.number("hover_norm", 0.05, 0.95),
+        motor_time_constant_s=thrust.number("motor_time_constant_s", 0.0, 0.5),
+        drag_1_s=sec.number("drag_1_s", 0.0, 10.0),
         estimate=channels,
-        telemetry_quantum_s=_number(tele, "quantum_s", f"{where}.telemetry", 0.0, 0.1),
-        spool_up_s=_number(thrust, "spool_up_s", f"{where}.thrust", 0.0, 10.0)
-        if "spool_up_s" in thrust else 0.0,
-        source=str(sec.get("source", "")))
+        telemetry_quantum_s=sec.section("telemetry").number("quantum_s", 0.0, 0.1),
+        spool_up_s=thrust.number("spool_up_s", 0.0, 10.0, default=0.0),
+        source=sec.text("source", default=""))
 
 
 def _wrap(a: float) -> float:

@@ -16,7 +16,8 @@ from bundled_configs import bundled_mock_options, bundled_realism
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
 from sitl_mock.ardupilot import BOOT_READY_S, CopterMode
-from sitl_mock.realism import Channel, EstimateError, RealismError, Response, _Shaper, load_realism
+from asmc_offboard.errors import ConfigError
+from sitl_mock.realism import Channel, EstimateError, Response, _Shaper, load_realism
 from sitl_mock.streams import PX4_DEFAULT_RATES_HZ, StreamScheduler
 from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
 from sitl_mock.vehicle import build_autopilot
@@ -297,14 +298,15 @@ def test_that_a_realism_file_with_a_bad_value_is_refused_with_file_and_key(tmp_p
     p = tmp_path / "r.yaml"
     p.write_text((T.FIXTURES.parent.parent / "configs" / "realism.yaml").read_text()
                  .replace("drag_1_s: 1.0", "drag_1_s: -3", 1))
-    with pytest.raises(RealismError, match=r"r.yaml: px4.drag_1_s: -3; allowed: number in \[0, 10\]"):
+    with pytest.raises(ConfigError, match=r"r.yaml: key 'px4.drag_1_s': = -3 is out of range; "
+                                          r"allowed: \[0, 10\]"):
         load_realism("px4", p)
-    with pytest.raises(RealismError, match="personality 'inav'"):
+    with pytest.raises(ConfigError, match="key '<personality>': 'inav' is not allowed"):
         bundled_realism("inav")
     p.write_text((T.FIXTURES.parent.parent / "configs" / "realism.yaml").read_text()
                  .replace("vel_m_s: {sigma", "vel_m_s: {lag_s: 0.1, sigma", 1))
-    with pytest.raises(RealismError, match=r"px4.estimate.vel_m_s.lag_s: 0.1; allowed: only "
-                                           r"under pos_m"):
+    with pytest.raises(ConfigError, match=r"key 'px4.estimate.vel_m_s.lag_s': = 0.1 is not "
+                                          r"allowed; allowed: only under pos_m"):
         load_realism("px4", p)
     for who in ("px4", "ardupilot"):
         m = bundled_realism(who)
@@ -319,7 +321,7 @@ def test_that_sitl_mock_is_realistic_by_default_and_ideal_on_request(tmp_path, c
     bad = tmp_path / "r.yaml"
     bad.write_text("px4: {}\n")
     assert main(["--realism", str(bad), "--connect", "udpout:127.0.0.1:9"]) == 2
-    assert f"{bad}: px4: key 'thrust' missing" in capsys.readouterr().err
+    assert f"{bad}: key 'px4.thrust': is missing" in capsys.readouterr().err
 
 
 def test_that_the_identification_recovers_a_known_delay_lag_and_gauss_markov_process():
