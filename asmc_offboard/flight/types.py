@@ -97,21 +97,22 @@ class Pilot(Protocol):
 
 @dataclass(frozen=True)
 class SessionOptions:
-    """Timing and behaviour of a session (from configs/offboard.yaml, see settings.py)."""
+    """Timing and behaviour of a session. The timing comes from configs/offboard.yaml (settings.py
+    reads every one of these without a default: the file is the one place they are set); the last
+    five are chosen per flight by the pilot (level, parameters, rate floor) and default to off."""
 
-    level: CommandLevel = CommandLevel.ATTITUDE
-    telemetry_rate_hz: float = 100.0
+    telemetry_rate_hz: float
     # streams this link does not need, turned off to save the companion's CPU (the autopilot's
     # other links, e.g. a GCS's, keep their own rates); best-effort
-    streams_off: tuple[str, ...] = ("ATTITUDE", "ODOMETRY", "ATTITUDE_TARGET",
-                                    "GLOBAL_POSITION_INT")
-    stream_before_s: float = 1.2  # vehicle time of idle setpoints before asking for the mode
-    ready_timeout_s: float = 60.0  # wall time to wait for the first position + attitude sample
-    stale_after_s: float = 0.5  # wall time without a fresh sample that ends the flight
-    command_timeout_s: float = 3.0
-    arm_timeout_s: float = 20.0  # wall time to keep retrying a temporarily rejected arm
-    land_timeout_s: float = 30.0  # wall time to wait for disarm after handing back into LAND
-    idle_thrust_norm: float = 0.0
+    streams_off: tuple[str, ...]
+    stream_before_s: float  # vehicle time of idle setpoints before asking for the mode
+    ready_timeout_s: float  # wall time to wait for the first position + attitude sample
+    stale_after_s: float  # wall time without a fresh sample that ends the flight
+    command_timeout_s: float
+    arm_timeout_s: float  # wall time to keep retrying a temporarily rejected arm
+    land_timeout_s: float  # wall time to wait for disarm after handing back into LAND
+    idle_thrust_norm: float
+    level: CommandLevel = CommandLevel.ATTITUDE
     set_guid_options: bool = False  # ArduPilot: allowed to set GUID_OPTIONS bit 3 ourselves
     # autopilot parameters the pilot models the autopilot's loops with (read in preflight,
     # best-effort: one that cannot be read is a note and the pilot falls back to its default)

@@ -8,6 +8,7 @@ import math
 import time
 
 import pytest
+from bundled_configs import bundled_offboard
 from fakes import FakeLink
 
 from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout
@@ -20,12 +21,12 @@ from asmc_offboard.flight.types import (
     Phase,
     PilotOutput,
     SessionInterrupted,
-    SessionOptions,
 )
 from asmc_offboard.link.modes import AutopilotKind, FlightMode
 
-OPTS = SessionOptions(stream_before_s=1.0, stale_after_s=0.2, status_period_s=0.0,
-                      arm_timeout_s=2.0, land_timeout_s=1.0)
+# the bundled offboard.yaml's session, with the timeouts shortened for a fake link
+OPTS = bundled_offboard(stream_before_s=1.0, stale_after_s=0.2, status_period_s=0.0,
+                        arm_timeout_s=2.0, land_timeout_s=1.0).session
 Q_LEVEL = (1.0, 0.0, 0.0, 0.0)
 
 

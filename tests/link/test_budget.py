@@ -13,7 +13,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
 from asmc_offboard.flight.session import OffboardSession
-from asmc_offboard.flight.types import CommandLevel, Phase, SessionOptions
+from asmc_offboard.flight.types import CommandLevel, Phase
 from asmc_offboard.link import budget
 from asmc_offboard.link.budget import (
     LinkTooSlow,
@@ -206,8 +206,9 @@ def test_that_a_serial_url_too_slow_for_the_rates_level_is_refused_before_connec
 
 # ----------------------------------------------------------------------------- measured check
 
-OPTS = SessionOptions(stream_before_s=1.0, stale_after_s=0.2, status_period_s=0.0,
-                      arm_timeout_s=2.0, land_timeout_s=1.0)
+# the bundled offboard.yaml's session, with the timeouts shortened for a fake link
+OPTS = bundled_offboard(stream_before_s=1.0, stale_after_s=0.2, status_period_s=0.0,
+                        arm_timeout_s=2.0, land_timeout_s=1.0).session
 
 
 class _Done:
