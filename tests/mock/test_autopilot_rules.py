@@ -16,13 +16,11 @@ from sitl_mock.px4 import OFFBOARD_STREAM_MIN_S, Px4Autopilot
 
 
 def _run(ap, sim, seconds: float, tick: float = 0.002, every=None) -> None:
+    """``seconds`` of the autopilot's own tick (what MockVehicle runs), ``every`` before each."""
     for _ in range(int(round(seconds / tick))):
-        ap.t_s = sim.t_s
         if every is not None:
             every(ap, sim.t_s)
-        ap.check_failsafes(sim.t_s)
-        ap.update(sim.t_s, tick)
-        sim.advance(tick)
+        ap.tick(tick)
 
 
 class _AttTarget:
