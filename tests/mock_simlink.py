@@ -103,7 +103,6 @@ class MockSimLink(SimLink):
         rate paces next_telemetry() (the session asks for the level's telemetry rate)."""
         if message == "LOCAL_POSITION_NED":
             self._sched.set_rate_hz(LPOS, float(rate_hz), self.sim.t_s)
-            self.period = 1.0 / float(rate_hz)
 
     async def get_param(self, name, timeout_s=3.0):
         return self.ap.params.get(name)
