@@ -34,9 +34,17 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-from realism_fit import (first_order, fit_delay_lag, flying, gauss_markov, gm_psd_fit,
-                         intervals, position_motion_terms, response, thrust_drag)
+from realism_fit import (
+    first_order,
+    fit_delay_lag,
+    flying,
+    gauss_markov,
+    gm_psd_fit,
+    intervals,
+    position_motion_terms,
+    response,
+    thrust_drag,
+)
 
 
 def load_csv(path: Path) -> dict[str, np.ndarray]:

@@ -177,8 +177,12 @@ _COMMANDS = (ml.MAV_CMD_DO_SET_MODE, ml.MAV_CMD_COMPONENT_ARM_DISARM, ml.MAV_CMD
 
 def _extreme_messages(rng: random.Random, names: tuple[str, ...], n: int) -> list:
     """Well-formed messages of every handled type with edge-case values in every field."""
-    x = lambda: rng.choice(_EXTREMES)
-    i32 = lambda: rng.choice((0, 1, -1, 2**31 - 1, -(2**31)))
+    def x():
+        return rng.choice(_EXTREMES)
+
+    def i32():
+        return rng.choice((0, 1, -1, 2**31 - 1, -(2**31)))
+
     out = []
     for _ in range(n):
         k = rng.randrange(7)

@@ -15,8 +15,8 @@ import transcripts as T
 from bundled_configs import bundled_mock_options, bundled_realism
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
-from sitl_mock.ardupilot import BOOT_READY_S, CopterMode
 from asmc_offboard.errors import ConfigError
+from sitl_mock.ardupilot import BOOT_READY_S, CopterMode
 from sitl_mock.realism import Channel, EstimateError, Response, _Shaper, load_realism
 from sitl_mock.streams import PX4_DEFAULT_RATES_HZ, StreamScheduler
 from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
