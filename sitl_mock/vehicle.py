@@ -58,7 +58,8 @@ def _make_sim(opts: MockOptions) -> tuple[VehicleSim | RealisticSim, RealismMode
         profile = load_scenario(opts.scenario, opts.scenarios_path,
                                 nominal_mass_kg=vehicle.mass_kg).profile
     model = (load_realism(opts.autopilot.value, opts.realism_path) if opts.realism else None)
-    sim = VehicleSim(vehicle, load_controller(opts.controller_path), inner=opts.inner, profile=profile, dt_s=opts.physics_dt_s,
+    sim = VehicleSim(vehicle, load_controller(opts.controller_path), inner=opts.inner,
+                     profile=profile, dt_s=opts.physics_dt_s,
                      seed=opts.seed, noise_std=dict(opts.noise_std) or None,
                      drag_1_s=model.drag_1_s if model is not None else 0.0)
     if model is not None:

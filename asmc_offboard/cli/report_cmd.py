@@ -45,7 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the first trajectory segment, or 10 s)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON document")
     p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--config", type=Path, default=None, help="controller config, for the benchmark's C1 (default: the bundled "
+    p.add_argument("--config", type=Path, default=None,
+                   help="controller config, for the benchmark's C1 (default: the bundled "
                         "controller.yaml)")
     p.set_defaults(func=run)
 
