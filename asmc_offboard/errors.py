@@ -51,3 +51,20 @@ class CommandRejected(AsmcError):
         self.command = command
         self.result = result
         self.result_name = result_name
+
+
+class ControlRelinquished(AsmcError):
+    """The link has yielded the vehicle (someone else took it over, flight/ownership.py): it
+    sends no command any more. Raised by a command asked for after that; setpoints are dropped
+    and counted instead."""
+
+
+class VehicleTakenOver(AsmcError):
+    """The vehicle left the mode or the armed state the session put it in without being asked
+    (an operator, an RC pilot or an autopilot failsafe): the session stops commanding it and
+    hands nothing back. ``result.reason`` of the session says which."""
+
+
+class VehicleAlreadyArmed(AsmcError):
+    """``fly`` found the vehicle armed (someone is flying it) and was not told to take it over
+    (``--take-over-armed``): nothing was asked of it."""

@@ -20,15 +20,92 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from bundled_configs import bundled_controller, bundled_vehicle
 
-from asmc_offboard.errors import CommandRejected, LinkTimeout
+from asmc_offboard.errors import CommandRejected, ControlRelinquished, LinkTimeout
+from asmc_offboard.flight.types import AttitudeTarget, CommandLevel, PilotOutput
 from asmc_offboard.frames import euler_to_quat, quat_to_euler
-from asmc_offboard.link.base import CommandAck, Link, LinkStats, Telemetry
+from asmc_offboard.link.base import CommandAck, Link, LinkStats, StatusText, Telemetry, VehicleState
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
 from asmc_offboard.sim.profiles import PlantProfile
 from asmc_offboard.sim.vehicle_sim import VehicleSim
 
+Q_LEVEL = (1.0, 0.0, 0.0, 0.0)
 
-class FakeLink(Link):
+
+class ScriptedPilot:
+    """Returns attitude setpoints; finishes after `steps`, breaches at `breach_at`."""
+
+    def __init__(self, steps: int = 20, breach_at: int | None = None, raise_at: int | None = None,
+                 on_step=None) -> None:
+        self.steps, self.breach_at, self.raise_at, self.on_step = steps, breach_at, raise_at, on_step
+        self.n = 0
+        self.began_with = None
+
+    def begin(self, tel, hover_thrust_norm):
+        self.began_with = (tel.sample_index, hover_thrust_norm)
+
+    def step(self, tel, link_age_s):
+        self.n += 1
+        if self.on_step:
+            self.on_step(self.n)
+        if self.raise_at == self.n:
+            raise RuntimeError("controller blew up")
+        breach = "geofence: x = 6.00 m outside [-5, 5] m" if self.breach_at == self.n else None
+        return PilotOutput(AttitudeTarget(CommandLevel.ATTITUDE, 0.42, q_enu_flu=Q_LEVEL),
+                           finished=self.n >= self.steps, breach=breach, pos_err_m=0.01)
+
+
+class HeartbeatFake:
+    """What both fakes do about who flies the vehicle, as the real backends do: a HEARTBEAT
+    (mode, armed) to the `on_vehicle_state` listener every `heartbeat_every` samples, the
+    STATUSTEXTs `say` queued, and `relinquish`: afterwards a setpoint is counted in `withheld`
+    (not sent) and a command raises ControlRelinquished, both recorded in `after_relinquish`."""
+
+    heartbeat_every = 5
+
+    def _init_heartbeats(self) -> None:
+        self.listener = None
+        self.heartbeats = 0
+        self.texts: list[StatusText] = []
+        self.relinquish_reason: str | None = None
+        self.withheld = 0
+        self.after_relinquish: list[str] = []
+
+    def on_vehicle_state(self, listener) -> None:
+        self.listener = listener
+
+    def statustexts(self, since_monotonic_s: float = -float("inf")) -> list[StatusText]:
+        return [t for t in self.texts if t.received_monotonic_s >= since_monotonic_s]
+
+    def say(self, text: str, severity: int = 4) -> None:
+        self.texts.append(StatusText(severity, text, time.monotonic()))
+
+    def relinquish(self, reason: str) -> None:
+        if self.relinquish_reason is None:
+            self.relinquish_reason = reason
+
+    @property
+    def relinquished(self) -> str | None:
+        return self.relinquish_reason
+
+    def heartbeat(self, mode: FlightMode, armed: bool) -> None:
+        self.heartbeats += 1
+        if self.listener is not None:
+            self.listener(VehicleState(mode, 0, armed, time.monotonic(), self.heartbeats))
+
+    def _guard(self, what: str) -> None:
+        if self.relinquish_reason is not None:
+            self.after_relinquish.append(what)
+            raise ControlRelinquished(f"{what} after relinquish")
+
+    def _withhold(self, what: str) -> bool:
+        if self.relinquish_reason is None:
+            return False
+        self.withheld += 1
+        self.after_relinquish.append(what)
+        return True
+
+
+class FakeLink(HeartbeatFake, Link):
     """Telemetry every `period_s` of wall time, vehicle clock advancing `vehicle_dt_s` a sample.
 
     Knobs: `arm_rejections` (arm answered TEMPORARILY_REJECTED that many times), `params`,
@@ -77,6 +154,7 @@ class FakeLink(Link):
         self._cut_at: float | None = None   # wall time the heartbeat stopped
         self._land_countdown: int | None = None
         self.closed = False
+        self._init_heartbeats()
 
     def _tel(self) -> Telemetry:
         return Telemetry(self.time_boot_s, self.time_boot_s, self.time_boot_s, self._last_rx,
@@ -111,6 +189,8 @@ class FakeLink(Link):
                 self.armed = False
         if self.on_sample is not None:
             self.on_sample(self.samples)
+        if self.samples % self.heartbeat_every == 0:
+            self.heartbeat(self.mode, self.armed)
         return self._tel()
 
     def telemetry_age_s(self) -> float:
@@ -140,15 +220,18 @@ class FakeLink(Link):
         return self.params[name]
 
     async def set_param(self, name, value, timeout_s=3.0):
+        self._guard("set_param")
         self.calls.append(("set_param", name, value, self.time_boot_s))
         self.params[name] = value
         return value
 
     async def command_long(self, command, params=(), timeout_s=3.0) -> CommandAck:
+        self._guard("command_long")
         self.calls.append(("command_long", command, tuple(params), self.time_boot_s))
         return CommandAck(command, 0, "MAV_RESULT_ACCEPTED")
 
     async def set_mode(self, mode, timeout_s=3.0, confirm=True) -> None:
+        self._guard("set_mode")
         self.calls.append(("set_mode", mode, self.time_boot_s, timeout_s, confirm))
         if self.on_set_mode is not None:
             self.on_set_mode(mode)
@@ -166,6 +249,7 @@ class FakeLink(Link):
         self.calls.append(("set_mode_done", mode, self.time_boot_s))
 
     async def arm(self, timeout_s=3.0) -> None:
+        self._guard("arm")
         self.calls.append(("arm", self.time_boot_s))
         if self.arm_rejections > 0:
             self.arm_rejections -= 1
@@ -174,13 +258,18 @@ class FakeLink(Link):
         self.armed = True
 
     async def disarm(self, timeout_s=3.0, force=False) -> None:
+        self._guard("disarm")
         self.calls.append(("disarm", self.time_boot_s))
         self.armed = False
 
     async def send_attitude_target(self, q_enu_flu, thrust_norm) -> None:
+        if self._withhold("attitude"):
+            return
         self.calls.append(("attitude", tuple(q_enu_flu), thrust_norm, self.time_boot_s))
 
     async def send_rates_target(self, rates_flu_rad_s, thrust_norm) -> None:
+        if self._withhold("rates"):
+            return
         self.calls.append(("rates", tuple(rates_flu_rad_s), thrust_norm, self.time_boot_s))
 
     async def close(self) -> None:
@@ -193,7 +282,7 @@ class FakeLink(Link):
         return [c for c in self.calls if c[0] == "set_mode"]
 
 
-class SimLink(Link):
+class SimLink(HeartbeatFake, Link):
     """VehicleSim behind the Link interface: telemetry at `rate_hz` of simulated time, each
     next_telemetry() advances the physics one period with the last setpoint held. Thrust maps
     to newtons through the hover parameter and the *nominal* mass, as a real autopilot does.
@@ -229,6 +318,7 @@ class SimLink(Link):
         self.closed = False
         self._rx = time.monotonic()
         self._silent_since: float | None = None
+        self._init_heartbeats()
 
     def _silent(self) -> bool:
         return self.silent_after_s is not None and self.sim.state().t_s >= self.silent_after_s
@@ -268,6 +358,8 @@ class SimLink(Link):
             self.sim.command_position(st.pos_enu_m)
         if self.on_sample is not None:
             self.on_sample(self.n)
+        if self.n % self.heartbeat_every == 0:
+            self.heartbeat(self.mode, self.armed)
         return self._tel()
 
     def telemetry_age_s(self):
@@ -297,6 +389,7 @@ class SimLink(Link):
         return CommandAck(command, 0, "MAV_RESULT_ACCEPTED")
 
     async def set_mode(self, mode, timeout_s=3.0, confirm=True):
+        self._guard("set_mode")
         self.mode_requests.append((mode, timeout_s, confirm))
         if self._silent() and not self.heartbeat_lives:
             await asyncio.sleep(min(timeout_s, 0.5))
@@ -305,21 +398,27 @@ class SimLink(Link):
         self.modes.append(mode)
 
     async def arm(self, timeout_s=3.0):
+        self._guard("arm")
         self.armed = True
 
     async def disarm(self, timeout_s=3.0, force=False):
+        self._guard("disarm")
         self.armed = False
 
     def _thrust_n(self, thrust_norm):
         return thrust_norm / self.hover * self.vehicle.mass_kg * self.vehicle.g_m_s2
 
     async def send_attitude_target(self, q_enu_flu, thrust_norm):
+        if self._withhold("attitude"):
+            return
         self.sent.append((self.sim.state().t_s, "attitude", thrust_norm))
         if self.armed and self.mode is FlightMode.OFFBOARD:
             r, p, y = quat_to_euler(q_enu_flu)
             self.sim.command_attitude(r, p, y, self._thrust_n(thrust_norm))
 
     async def send_rates_target(self, rates_flu_rad_s, thrust_norm):
+        if self._withhold("rates"):
+            return
         self.sent.append((self.sim.state().t_s, "rates", thrust_norm))
         if self.armed and self.mode is FlightMode.OFFBOARD:
             self.sim.command_body_rates(rates_flu_rad_s, self._thrust_n(thrust_norm))

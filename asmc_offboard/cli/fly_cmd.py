@@ -5,7 +5,9 @@ ArduPilot SITL: ``tcp:127.0.0.1:5760``; serial: ``/dev/ttyACM0,921600``). Withou
 bundled mock vehicle (``sitl-mock``) in its own process on a free loopback port and flies that.
 Ctrl-C lands. Exit codes: 0 finished, 1 error after arming (landed), 2 refused before flying
 (bad config, mission or key; arming refused, an unsigned link to a signing autopilot, a link too
-slow; never armed), 3 safety breach (hold), 4 link lost or telemetry stale, 130 Ctrl-C.
+slow; never armed; the vehicle already armed without --take-over-armed), 3 safety breach
+(hold), 4 link lost or telemetry stale, 5 taken over (an operator, an RC pilot or an autopilot
+failsafe changed the mode, or the vehicle disarmed: nothing is handed back), 130 Ctrl-C.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from asmc_offboard.mission import load_mission
 
 EXIT_CODES = {ExitReason.FINISHED: 0, ExitReason.ERROR: 1, ExitReason.SAFETY_BREACH: 3,
               ExitReason.LINK_LOST: 4, ExitReason.STALE_TELEMETRY: 4,
+              ExitReason.OPERATOR_TAKEOVER: 5, ExitReason.VEHICLE_DISARMED: 5,
               ExitReason.INTERRUPTED: 130}
 
 
@@ -67,6 +70,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="embedded mock only: payload/disturbance profile (e.g. C)")
     p.add_argument("--mock-arg", action="append", default=[], metavar="ARG",
                    help="embedded mock only: extra sitl-mock argument (repeatable)")
+    p.add_argument("--take-over-armed", action="store_true",
+                   help="fly a vehicle that is already armed (someone flies it): take it over "
+                        "where it is, the mission starting from its position (default: refuse)")
     p.add_argument("--set-guid-options", action="store_true",
                    help="ArduPilot: set GUID_OPTIONS bit 3 (thrust is thrust) if it is clear")
     p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
@@ -179,6 +185,7 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
     # first run should just fly, so fly may set the bit on its own mock)
     offboard = load_offboard(args.offboard_config or DEFAULT_OFFBOARD,
                              set_guid_options=args.set_guid_options or args.connect is None,
+                             take_over_armed=args.take_over_armed,
                              **({"status_period_s": 0.0} if args.quiet else {}))
     controller = load_controller(args.config or DEFAULT_CONTROLLER)
     vehicle = load_vehicle(args.vehicle or DEFAULT_VEHICLE)
@@ -223,8 +230,12 @@ def _summary(result, log_dir: Path) -> None:
     rmse = position_rmse_m(data, steady_state_mask(data)) if len(data["t_boot_s"]) else float("nan")
     print(file=sys.stderr)
     print(f"exit: {result.reason.value}" + (f" ({result.detail})" if result.detail else ""))
-    print(f"handed back in: {result.handback_mode.value if result.handback_mode else '-'} "
-          f"({'confirmed' if result.handback_ok else 'not confirmed'})")
+    if result.takeover is not None:
+        print("handed back in: - (taken over: the vehicle has an owner; no command was sent "
+              "after the heartbeat that showed it)")
+    else:
+        print(f"handed back in: {result.handback_mode.value if result.handback_mode else '-'} "
+              f"({'confirmed' if result.handback_ok else 'not confirmed'})")
     print(f"control cycles: {result.cycles}; trajectory steady-state position RMSE: {rmse:.4f} m")
     for note in result.notes:
         print(f"note: {note}")

@@ -6,7 +6,8 @@ streaming so that the autopilot's offboard-loss failsafe does not race the reque
 link or stale telemetry nothing is streamed, the companion heartbeat stops and the request is
 sent once, best-effort (the autopilot's own failsafe is the backstop). After LAND at the end of a
 mission or on Ctrl-C it waits, bounded by ``land_timeout_s``, for the vehicle to disarm; a second
-Ctrl-C (`abort_wait`) stops that wait.
+Ctrl-C (`abort_wait`) stops that wait. After a takeover (flight/ownership.py) nothing is handed
+back: the operator, the pilot or the autopilot's failsafe already flies the vehicle.
 """
 
 from __future__ import annotations
@@ -16,7 +17,14 @@ import time
 
 from asmc_offboard.errors import AsmcError, ImplausibleTelemetry, LinkTimeout
 from asmc_offboard.flight.stream import SetpointStream, hover_setpoint
-from asmc_offboard.flight.types import HANDBACK, ExitReason, Phase, SessionOptions, SessionResult
+from asmc_offboard.flight.types import (
+    HANDBACK,
+    TAKEN_OVER,
+    ExitReason,
+    Phase,
+    SessionOptions,
+    SessionResult,
+)
 from asmc_offboard.link.base import Link, Telemetry
 from asmc_offboard.link.modes import FlightMode
 
@@ -50,15 +58,20 @@ class HandBack:
         self._abort_wait = True
 
     async def run(self, last_sample: Telemetry | None, armed_by_us: bool,
-                  hover_thrust_norm: float) -> None:
-        """Hand back if the vehicle is armed or this session armed it; ``last_sample`` is the
-        newest sample the session flew or streamed against."""
+                  hover_thrust_norm: float, arm_requested: bool = False) -> None:
+        """Hand back if this session armed the vehicle, or asked to arm it and it is armed (an
+        arm whose confirmation was lost); ``last_sample`` is the newest sample the session flew
+        or streamed against."""
         reason = self.result.reason or ExitReason.ERROR
         link, opt = self.link, self.options
+        if reason in TAKEN_OVER or link.relinquished is not None:
+            return  # the vehicle has an owner: no mode, no setpoint, no command from us
         tel = last_sample or link.latest_telemetry()
         armed = tel is not None and tel.armed
-        if not armed and not armed_by_us:
-            return  # never flew: nothing to hand back
+        if not armed_by_us and not (armed and arm_requested):
+            # never flew, or armed by someone else (a vehicle found armed is refused before
+            # anything is asked of it): nothing of ours to hand back
+            return
         mode = HANDBACK[reason]
         self.result.handback_mode = mode
         lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)

@@ -28,7 +28,7 @@ from asmc_offboard.config import (
 )
 from asmc_offboard.control.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
 from asmc_offboard.control.trajectories import RefSample
-from asmc_offboard.errors import AsmcError, LinkTimeout
+from asmc_offboard.errors import AsmcError, LinkTimeout, VehicleTakenOver
 from asmc_offboard.flight.attitude_lead import AttitudeLead
 from asmc_offboard.flight.log import (
     INNER_NOT_RUN,
@@ -313,10 +313,12 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
             await session.fly(pilot)
     except SessionInterrupted:
         pass   # Ctrl-C before the flight began: handed back, result.reason says so
+    except VehicleTakenOver:
+        pass   # someone else flies it (result.reason, result.takeover say who and when)
     except AsmcError:
         # after arming, a lost link or a refused mode change is the flight's outcome (handed
         # back, result.reason says which); before it, the refusal to fly propagates
-        if not session.armed_by_us:
+        if not session.armed_by_us and not session.taken_over:
             raise
     finally:
         for sig in installed:

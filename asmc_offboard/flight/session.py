@@ -32,17 +32,31 @@ The setpoint streams before and after the flight are `SetpointStream`s (flight/s
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 import time
 from collections.abc import Callable
 from typing import Self
 
-from asmc_offboard.errors import CommandRejected, ConfigError, ImplausibleTelemetry, LinkTimeout
+from asmc_offboard.errors import (
+    CommandRejected,
+    ConfigError,
+    ImplausibleTelemetry,
+    LinkTimeout,
+    VehicleAlreadyArmed,
+    VehicleTakenOver,
+)
 from asmc_offboard.flight.handback import HandBack, exit_reason
 from asmc_offboard.flight.log import FlightLog
+from asmc_offboard.flight.ownership import OwnershipWatch, TakeoverKind
 from asmc_offboard.flight.rate_need import check_streamed_rate, streamed_rate_hz
 from asmc_offboard.flight.status import count_or_na, link_record, security_status, status_to_stderr
-from asmc_offboard.flight.stream import SetpointStream, idle_setpoint, send_setpoint
+from asmc_offboard.flight.stream import (
+    SetpointStream,
+    hover_setpoint,
+    idle_setpoint,
+    send_setpoint,
+)
 from asmc_offboard.flight.types import (
     AttitudeTarget,
     ExitReason,
@@ -53,13 +67,17 @@ from asmc_offboard.flight.types import (
     SessionOptions,
     SessionResult,
 )
-from asmc_offboard.link.base import Link, Telemetry
-from asmc_offboard.link.modes import AutopilotKind, offboard_mode
+from asmc_offboard.link.base import Link, Telemetry, VehicleState
+from asmc_offboard.link.modes import AutopilotKind, mode_label, offboard_mode
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
 # MAV_RESULT DENIED, UNSUPPORTED, FAILED for "stop this stream": the autopilot does not send it
 HARMLESS_STREAM_REFUSALS = frozenset({2, 3, 4})
 HOVER_PARAM = {AutopilotKind.PX4: "MPC_THR_HOVER", AutopilotKind.ARDUPILOT: "MOT_THST_HOVER"}
+# the autopilot's STATUSTEXTs this long before a takeover (and up to the log's close after it)
+# are its cause where the autopilot names one (a failsafe); an operator's switch says nothing
+TAKEOVER_TEXT_WINDOW_S = 10.0
+TAKEOVER_TEXTS_KEPT = 6
 
 
 class OffboardSession:
@@ -80,15 +98,41 @@ class OffboardSession:
         self._last_output: PilotOutput | None = None
         self._last_status_s = 0.0
         self._armed_by_us = False
+        self._found_armed = False
+        self._arm_requested = False
+        self._t0_monotonic_s = time.monotonic()
+        self._watch = OwnershipWatch(link.autopilot)
         self._handback = HandBack(link, options, self.result)
 
     # ------------------------------------------------------------------ state
 
     @property
     def armed_by_us(self) -> bool:
-        """True once this session armed the vehicle: from then on a failure is a flight's
-        outcome (``result.reason``), no longer a refusal to fly."""
+        """True once this session armed the vehicle (or took over an armed one, with
+        ``take_over_armed``): from then on a failure is a flight's outcome (``result.reason``),
+        no longer a refusal to fly."""
         return self._armed_by_us
+
+    @property
+    def taken_over(self) -> bool:
+        """True once a heartbeat showed that someone else flies the vehicle (ownership.py)."""
+        return self.result.takeover is not None
+
+    def _on_vehicle_state(self, state: VehicleState) -> None:
+        """Every autopilot HEARTBEAT, as it is handled: a mode or armed state the session did not
+        ask for ends the flight here, before any later message, and the link sends nothing more."""
+        since = state.received_monotonic_s - TAKEOVER_TEXT_WINDOW_S
+        texts = tuple(self.link.statustexts(since))[-TAKEOVER_TEXTS_KEPT:]
+        takeover = self._watch.check(state, texts)
+        if takeover is None:
+            return
+        self.link.relinquish(takeover.describe())  # first: no setpoint or command from here on
+        reason = (ExitReason.VEHICLE_DISARMED if takeover.kind is TakeoverKind.DISARMED
+                  else ExitReason.OPERATOR_TAKEOVER)
+        self.result.takeover = takeover
+        self.result.reason, self.result.detail = reason, takeover.describe()
+        self._stop_reason = reason
+        self.status(f"TAKEN OVER: {takeover.describe()}")
 
     def _enter(self, phase: Phase) -> None:
         self.phase = phase
@@ -106,6 +150,8 @@ class OffboardSession:
         if self._stop_reason is not None:
             self.result.reason = self._stop_reason
             self.result.detail = self.result.detail or f"stopped during {self.phase.value}"
+            if self.taken_over:
+                raise VehicleTakenOver(self.result.detail)
             raise SessionInterrupted(self.result.detail)
         if stream is not None:
             stream.check()   # re-raises the stream's failure (e.g. stale telemetry)
@@ -113,6 +159,7 @@ class OffboardSession:
     # ------------------------------------------------------------------ context manager
 
     async def __aenter__(self) -> Self:
+        self.link.on_vehicle_state(self._on_vehicle_state)
         try:
             await self._preflight()
             await self._engage()
@@ -125,15 +172,18 @@ class OffboardSession:
                         tb: object) -> bool:
         if self.phase is Phase.DONE:
             return False
+        self._watch.stop()  # from here the session asks for modes itself
         if self.result.reason is None:
             self.result.reason = exit_reason(exc_type)
             if exc is not None and not self.result.detail:
                 self.result.detail = f"{type(exc).__name__}: {exc}"
         try:
             self._enter(Phase.HANDING_BACK)
-            await self._handback.run(self._last_sample, self._armed_by_us, self.hover_thrust_norm)
+            await self._handback.run(self._last_sample, self._armed_by_us, self.hover_thrust_norm,
+                                     arm_requested=self._arm_requested)
         finally:
             self._enter(Phase.DONE)
+            self.link.on_vehicle_state(None)
             if self.log is not None:
                 self.log.close(exit_reason=self.result.reason.value, exit_detail=self.result.detail,
                                handback_mode=(self.result.handback_mode.value
@@ -143,14 +193,36 @@ class OffboardSession:
                                autopilot_params=self.autopilot_params,
                                phases=[p.value for p in self.result.phases],
                                notes=self.result.notes, streams_kept=self.result.streams_kept,
-                               link=link_record(self.link))
+                               link=link_record(self.link),
+                               takeover=self._takeover_record())
         return False
+
+    def _takeover_record(self) -> dict[str, object] | None:
+        """meta.json's account of a takeover, with the autopilot's words around it (a failsafe
+        may name itself just after its mode change shows)."""
+        takeover = self.result.takeover
+        if takeover is None:
+            return None
+        since = takeover.heartbeat_monotonic_s - TAKEOVER_TEXT_WINDOW_S
+        texts = tuple(self.link.statustexts(since))[-TAKEOVER_TEXTS_KEPT:]
+        record = dataclasses.replace(takeover, statustexts=texts).record(self._t0_monotonic_s)
+        record["vehicle_time_boot_s"] = (self._last_sample.time_boot_s
+                                         if self._last_sample is not None else None)
+        return record
 
     # ------------------------------------------------------------------ phases
 
     async def _preflight(self) -> None:
         self._enter(Phase.PREFLIGHT)
         link, opt = self.link, self.options
+        self._found_armed = link.is_armed()
+        if self._found_armed and not opt.take_over_armed:
+            raise VehicleAlreadyArmed(
+                f"the vehicle at {link.url} is already armed, in "
+                f"{mode_label(link.autopilot, link.current_custom_mode())}: someone is flying it. "
+                "Nothing was asked of it. Pass --take-over-armed to take it over where it is "
+                "(the mission then starts from its position)")
+        self._watch.expect(Phase.PREFLIGHT.value, None, self._found_armed)
         await link.request_telemetry(rate_hz=opt.telemetry_rate_hz, timeout_s=opt.command_timeout_s)
         for name in opt.streams_off:
             try:
@@ -204,6 +276,8 @@ class OffboardSession:
         def idle(tel: Telemetry | None) -> AttitudeTarget:
             if tel is not None and (not samples or tel.time_boot_s > samples[-1][0]):
                 samples.append((tel.time_boot_s, tel.received_monotonic_s))  # not a re-send
+            if self._found_armed:  # taking over a flying vehicle: hover, never idle thrust
+                return hover_setpoint(tel, self.hover_thrust_norm, opt.idle_thrust_norm)
             return idle_setpoint(tel, opt.idle_thrust_norm)
 
         stream = SetpointStream(link, idle, opt.stale_after_s, lambda: self.phase,
@@ -232,9 +306,19 @@ class OffboardSession:
             corrupted = link.stats().rx_bad - bad_before if bad_before >= 0 else 0
             check_streamed_rate(seen, corrupted, link.url, opt)
             self._enter(Phase.ENGAGING)
-            await link.set_mode(offboard_mode(link.autopilot), timeout_s=opt.command_timeout_s)
+            offboard = offboard_mode(link.autopilot)
+            await link.set_mode(offboard, timeout_s=opt.command_timeout_s)
+            self._watch.expect(Phase.ENGAGING.value, offboard, self._found_armed)
+            self._check_engage(stream)
             self._enter(Phase.ARMING)
-            await self._arm_with_retry(stream)
+            # arming in progress: armed is checked once the arm is confirmed
+            self._watch.expect(Phase.ARMING.value, offboard, True if self._found_armed else None)
+            if self._found_armed:
+                self._armed_by_us = True  # taken over armed (take_over_armed): ours from here
+            else:
+                await self._arm_with_retry(stream)
+                self._watch.expect(Phase.ARMING.value, offboard, True)
+            self._check_engage(stream)
         finally:
             failure = await stream.stop()
             self._last_sample = stream.last_sample
@@ -245,6 +329,7 @@ class OffboardSession:
         deadline = time.monotonic() + self.options.arm_timeout_s
         while True:
             self._check_engage(stream)
+            self._arm_requested = True
             try:
                 await self.link.arm(timeout_s=self.options.command_timeout_s)
                 self._armed_by_us = True
@@ -262,6 +347,7 @@ class OffboardSession:
         """Fly the pilot until it finishes, breaches, is interrupted or loses the link."""
         self._enter(Phase.FLYING)
         opt, link = self.options, self.link
+        self._watch.expect(Phase.FLYING.value, offboard_mode(link.autopilot), True)
         tel = self._last_sample or link.latest_telemetry()
         if tel is None:
             tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
@@ -276,7 +362,10 @@ class OffboardSession:
                 self.result.reason, self.result.detail = ExitReason.SAFETY_BREACH, str(exc)
                 break
             except LinkTimeout:
-                self._stale()
+                if not self.taken_over:
+                    self._stale()
+                break
+            if self._stop_reason is not None:  # e.g. a takeover while we waited
                 break
             self._last_sample = tel
             out = pilot.step(tel, link.telemetry_age_s())
@@ -290,6 +379,9 @@ class OffboardSession:
             if out.finished:
                 self.result.reason = ExitReason.FINISHED
                 break
+        if self.taken_over:  # whatever the last cycle said, the vehicle is someone else's
+            self.result.reason = self._stop_reason
+            self.result.detail = self.result.takeover.describe()
         if self.result.reason is None:
             self.result.reason = self._stop_reason or ExitReason.INTERRUPTED
         return self.result

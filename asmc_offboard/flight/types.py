@@ -12,6 +12,7 @@ from typing import Protocol
 from asmc_offboard.errors import (
     AsmcError,
 )
+from asmc_offboard.flight.ownership import Takeover
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode
 
@@ -39,6 +40,10 @@ class ExitReason(enum.Enum):
     STALE_TELEMETRY = "stale_telemetry"  # heartbeat still fresh, position/attitude not
     LINK_LOST = "link_lost"  # nothing at all from the vehicle
     ERROR = "error"  # an exception in the flight code or a rejected command
+    # someone else took the vehicle (flight/ownership.py): an operator's or an RC pilot's mode,
+    # an autopilot failsafe, or a disarm the session did not ask for; nothing is handed back
+    OPERATOR_TAKEOVER = "operator_takeover"  # the mode changed
+    VEHICLE_DISARMED = "vehicle_disarmed"  # disarmed (kill switch, crash or landing detector)
 
 
 class CommandLevel(enum.Enum):
@@ -48,6 +53,8 @@ class CommandLevel(enum.Enum):
 
 # What the vehicle is handed back in, by exit reason. After a link loss the request is sent
 # best-effort (it may never arrive); the autopilot's own offboard-loss failsafe is the backstop.
+# A takeover hands nothing back: the vehicle already has an owner (TAKEN_OVER).
+TAKEN_OVER = frozenset({ExitReason.OPERATOR_TAKEOVER, ExitReason.VEHICLE_DISARMED})
 HANDBACK: dict[ExitReason, FlightMode] = {
     ExitReason.FINISHED: FlightMode.LAND,
     ExitReason.INTERRUPTED: FlightMode.LAND,
@@ -121,6 +128,9 @@ class SessionOptions:
     # the sample rate measured while streaming before arming (vehicle clock) must reach this, or
     # the session refuses to arm (LinkTooSlow); 0 disables the check (offboard.min_control_rate_hz)
     min_telemetry_rate_hz: float = 0.0
+    # fly a vehicle that is already armed (someone flies it): without this the session refuses
+    # (VehicleAlreadyArmed); with it, it takes it over where it is (--take-over-armed)
+    take_over_armed: bool = False
 
 
 @dataclass
@@ -136,3 +146,4 @@ class SessionResult:
     phases: list[Phase] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)  # non-fatal problems (stream stop, hand-back)
     streams_kept: list[str] = field(default_factory=list)  # streams_off the autopilot declined
+    takeover: Takeover | None = None  # who took the vehicle, when (flight/ownership.py)

@@ -38,7 +38,7 @@ from __future__ import annotations
 import abc
 import importlib
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -131,6 +131,33 @@ class Telemetry:
 
 
 @dataclass(frozen=True)
+class VehicleState:
+    """What one HEARTBEAT of the autopilot says about who flies it: its mode and armed flag.
+
+    ``received_monotonic_s`` is this computer's time.monotonic() at its arrival; ``index``
+    counts the autopilot's heartbeats on this link (1, 2, ...)."""
+
+    mode: FlightMode
+    custom_mode: int  # HEARTBEAT.custom_mode as sent, in the autopilot's encoding
+    armed: bool
+    received_monotonic_s: float
+    index: int
+
+
+@dataclass(frozen=True)
+class StatusText:
+    """One STATUSTEXT of the autopilot (severity: MAV_SEVERITY, 0 emergency .. 7 debug)."""
+
+    severity: int
+    text: str
+    received_monotonic_s: float
+
+
+# called in the event loop's thread for every HEARTBEAT of the autopilot, as it is handled
+VehicleStateListener = Callable[[VehicleState], None]
+
+
+@dataclass(frozen=True)
 class LinkStats:
     """Link health counters; ages are seconds of time.monotonic() (inf if never received).
 
@@ -149,6 +176,7 @@ class LinkStats:
     rx_spoofed: int = 0  # the autopilot's ids from another address than its pinned one
     rx_implausible: int = 0  # position/attitude samples the plausibility gate dropped
     signed: bool = False  # this link signs what it sends and checks what it receives
+    setpoints_withheld: int = 0  # setpoints dropped because the link relinquished the vehicle
 
 
 @dataclass(frozen=True)
@@ -230,6 +258,12 @@ class Link(abc.ABC):
         tel = self.latest_telemetry()
         return tel.mode if tel is not None else FlightMode.UNKNOWN
 
+    def current_custom_mode(self) -> int:
+        """HEARTBEAT.custom_mode of the vehicle's latest HEARTBEAT, in its encoding (0 before
+        any), for naming the mode as the autopilot does (`modes.mode_label`)."""
+        tel = self.latest_telemetry()
+        return tel.custom_mode if tel is not None else 0
+
     @abc.abstractmethod
     def telemetry_age_s(self) -> float:
         """Seconds (time.monotonic) since the last complete sample; inf if none yet."""
@@ -257,6 +291,30 @@ class Link(abc.ABC):
             await self.request_message_interval(name, rate_hz, timeout_s)
         for name in ("EXTENDED_SYS_STATE", "SYS_STATUS"):
             await self.request_message_interval(name, 2.0, timeout_s)
+
+    # --- who flies the vehicle (flight/ownership.py) ---------------------------------------------
+    @abc.abstractmethod
+    def on_vehicle_state(self, listener: VehicleStateListener | None) -> None:
+        """Call ``listener`` with every HEARTBEAT of the autopilot, synchronously as it is
+        handled (before any later message), so that a change of mode or armed state is seen
+        within one heartbeat. One listener per link; None removes it."""
+
+    @abc.abstractmethod
+    def statustexts(self, since_monotonic_s: float = -math.inf) -> list[StatusText]:
+        """The autopilot's recent STATUSTEXTs (the newest few dozen), oldest first, received at
+        or after ``since_monotonic_s``: where PX4 and ArduPilot name their failsafes."""
+
+    @abc.abstractmethod
+    def relinquish(self, reason: str) -> None:
+        """Yield the vehicle for good: from now on no setpoint leaves this link (each is dropped
+        and counted in ``LinkStats.setpoints_withheld``) and every command, mode change, arming
+        or parameter write raises `ControlRelinquished`. Telemetry keeps arriving. Idempotent;
+        the first reason is kept. Safe to call from a `VehicleStateListener`."""
+
+    @property
+    @abc.abstractmethod
+    def relinquished(self) -> str | None:
+        """Why the link yielded the vehicle (`relinquish`), or None while it commands it."""
 
     # --- companion health ---------------------------------------------------------------------
     @abc.abstractmethod

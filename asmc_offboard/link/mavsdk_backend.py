@@ -244,6 +244,11 @@ class MavsdkLink(BackendBase):
                                rx_s: float) -> None:
         self._tel.on_landed_state(fields["landed_state"])
 
+    def _on_statustext(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
+        text = fields.get("text", "")
+        self._tel.on_statustext(int(fields.get("severity", 6)),
+                                text if isinstance(text, str) else param_id_str(text), rx_s)
+
     def _on_param_value(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
         # JSON carries the float32 as a double; re-packing restores its bytes (except for
         # signalling-NaN patterns, which no PX4 parameter uses)
@@ -259,6 +264,7 @@ class MavsdkLink(BackendBase):
         "ATTITUDE": _on_attitude,
         "EXTENDED_SYS_STATE": _on_extended_sys_state,
         "PARAM_VALUE": _on_param_value,
+        "STATUSTEXT": _on_statustext,
     }
 
     def _record(self, name: str, fields: dict[str, Any], sysid: int, compid: int) -> None:
@@ -329,6 +335,12 @@ class MavsdkLink(BackendBase):
     def set_healthy(self, healthy: bool) -> None:
         self._healthy = bool(healthy)
 
+    def _on_relinquish(self) -> None:
+        # Not Offboard.stop(): it would command Hold over whoever took the vehicle. MAVSDK's
+        # offboard plugin stops its own 20 Hz re-sending when a HEARTBEAT shows the vehicle out
+        # of OFFBOARD (docs/mavlink.md); from here the watchdog and close() leave it alone.
+        self._offboard_started = False
+
     # --- telemetry ----------------------------------------------------------------------------
     def _backend_counters(self) -> dict[str, Any]:
         # MAVSDK exposes no parse errors, sequence gaps or signing (LinkStats: -1 = not seen)
@@ -343,6 +355,7 @@ class MavsdkLink(BackendBase):
         timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
     ) -> CommandAck:
         values = self._command_params(params)
+        self._guard_command(f"command {command}")
         fields = {
             "target_system": self.target_system,
             "target_component": self.target_component,
@@ -419,6 +432,8 @@ class MavsdkLink(BackendBase):
     async def send_attitude_target(self, q_enu_flu: Sequence[float], thrust_norm: float) -> None:
         q = check_finite(q_enu_flu, 4, "q_enu_flu (w, x, y, z)")
         thrust = check_thrust_norm(thrust_norm)
+        if self._withhold_setpoint():
+            return
         euler_ned_deg = [
             math.degrees(float(a)) for a in frames.quat_to_euler(frames.quat_enu_flu_to_ned_frd(q))
         ]
@@ -429,6 +444,8 @@ class MavsdkLink(BackendBase):
     async def send_rates_target(self, rates_flu_rad_s: Sequence[float], thrust_norm: float) -> None:
         p, q, r = check_finite(rates_flu_rad_s, 3, "rates_flu_rad_s")
         thrust = check_thrust_norm(thrust_norm)
+        if self._withhold_setpoint():
+            return
         p_frd, q_frd, r_frd = (math.degrees(float(v))
                                for v in frames.rates_flu_to_frd_rad_s((p, q, r)))
         await self._offboard.set_attitude_rate(AttitudeRate(p_frd, q_frd, r_frd, thrust))

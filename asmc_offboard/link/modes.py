@@ -178,3 +178,34 @@ def offboard_mode(autopilot: AutopilotKind) -> FlightMode:
     PX4: OFFBOARD. ArduPilot: GUIDED (GUIDED_NOGPS has no LOCAL_POSITION_NED, docs/mavlink.md).
     """
     return FlightMode.OFFBOARD if autopilot is AutopilotKind.PX4 else FlightMode.GUIDED
+
+
+_PX4_MAIN_NAMES = {PX4_MAIN_MANUAL: "MANUAL", PX4_MAIN_ALTCTL: "ALTCTL", PX4_MAIN_POSCTL: "POSCTL",
+                   PX4_MAIN_AUTO: "AUTO", PX4_MAIN_ACRO: "ACRO", PX4_MAIN_OFFBOARD: "OFFBOARD",
+                   PX4_MAIN_STABILIZED: "STABILIZED"}
+_PX4_AUTO_NAMES = {1: "READY", PX4_SUB_AUTO_TAKEOFF: "TAKEOFF", PX4_SUB_AUTO_LOITER: "LOITER",
+                   PX4_SUB_AUTO_MISSION: "MISSION", PX4_SUB_AUTO_RTL: "RTL",
+                   PX4_SUB_AUTO_LAND: "LAND", 8: "FOLLOW_TARGET", 9: "PRECLAND"}
+_COPTER_NAMES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER",
+                 6: "RTL", 7: "CIRCLE", 9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP",
+                 15: "AUTOTUNE", 16: "POSHOLD", 17: "BRAKE", 18: "THROW", 19: "AVOID_ADSB",
+                 20: "GUIDED_NOGPS", 21: "SMART_RTL", 22: "FLOWHOLD", 23: "FOLLOW",
+                 24: "ZIGZAG", 25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL", 28: "TURTLE"}
+
+
+def mode_label(autopilot: AutopilotKind | None, custom_mode: int) -> str:
+    """The autopilot's own name for HEARTBEAT.custom_mode, as its ground station shows it
+    (PX4 'AUTO.RTL', 'POSCTL'; ArduPilot 'RTL', 'LOITER'), or the number when unknown."""
+    custom_mode = int(custom_mode)
+    if autopilot is AutopilotKind.PX4:
+        main = (custom_mode >> 16) & 0xFF
+        sub = (custom_mode >> 24) & 0xFF
+        name = _PX4_MAIN_NAMES.get(main)
+        if name is None:
+            return f"PX4 mode {main}/{sub}"
+        if main == PX4_MAIN_AUTO:
+            return f"AUTO.{_PX4_AUTO_NAMES.get(sub, str(sub))}"
+        return name
+    if autopilot is AutopilotKind.ARDUPILOT:
+        return _COPTER_NAMES.get(custom_mode, f"mode {custom_mode}")
+    return f"mode {custom_mode}"

@@ -36,7 +36,6 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
@@ -112,7 +111,6 @@ class PymavlinkLink(BackendBase):
         self._expected: AutopilotKind | None = None
         self._init_shared(plausibility)
         self._ack_waiters: dict[int, asyncio.Future[CommandAck]] = {}
-        self.statustexts: deque[tuple[int, str]] = deque(maxlen=20)
         self.duplicate_acks = 0
         self.reader_errors = 0
         self.transport_eof = False
@@ -455,7 +453,7 @@ class PymavlinkLink(BackendBase):
         self._on_param_bytes(param_id_str(msg.param_id), param_value_bytes(msg), msg.param_type)
 
     def _on_statustext(self, msg: Any, rx_s: float) -> None:
-        self.statustexts.append((int(msg.severity), param_id_str(msg.text)))
+        self._tel.on_statustext(int(msg.severity), param_id_str(msg.text), rx_s)
 
     _HANDLERS: ClassVar[dict[str, Callable[..., None]]] = {
         "LOCAL_POSITION_NED": _on_local_position,
@@ -512,6 +510,7 @@ class PymavlinkLink(BackendBase):
         timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S,
     ) -> CommandAck:
         p = self._command_params(params)
+        self._guard_command(f"command {command}")
         previous = self._ack_waiters.get(command)
         if previous is not None and not previous.done():
             raise RuntimeError(f"command {command} is already waiting for its ack")
@@ -519,6 +518,7 @@ class PymavlinkLink(BackendBase):
         confirmation = 0
         try:
             while True:
+                self._guard_command(f"command {command}")  # no re-send after a takeover
                 fut = self._loop.create_future()
                 self._ack_waiters[command] = fut
                 self._conn.mav.command_long_send(
@@ -572,6 +572,8 @@ class PymavlinkLink(BackendBase):
     async def send_attitude_target(self, q_enu_flu: Sequence[float], thrust_norm: float) -> None:
         q = check_finite(q_enu_flu, 4, "q_enu_flu (w, x, y, z)")
         thrust = check_thrust_norm(thrust_norm)
+        if self._withhold_setpoint():
+            return
         q_ned = frames.quat_enu_flu_to_ned_frd(q)
         self._conn.mav.set_attitude_target_send(
             self._time_boot_ms(),
@@ -589,6 +591,8 @@ class PymavlinkLink(BackendBase):
     async def send_rates_target(self, rates_flu_rad_s: Sequence[float], thrust_norm: float) -> None:
         p, q, r = check_finite(rates_flu_rad_s, 3, "rates_flu_rad_s")
         thrust = check_thrust_norm(thrust_norm)
+        if self._withhold_setpoint():
+            return
         self._conn.mav.set_attitude_target_send(
             self._time_boot_ms(),
             self.target_system,

@@ -21,13 +21,15 @@ from collections import deque
 from collections.abc import Awaitable, Callable, Sequence
 from typing import Any
 
-from asmc_offboard.errors import CommandRejected, LinkTimeout
+from asmc_offboard.errors import CommandRejected, ControlRelinquished, LinkTimeout
 from asmc_offboard.link.base import (
     DEFAULT_COMMAND_TIMEOUT_S,
     CommandAck,
     Link,
     LinkStats,
+    StatusText,
     Telemetry,
+    VehicleStateListener,
     check_finite,
 )
 from asmc_offboard.link.modes import FlightMode, ModeCommand, encode_mode
@@ -58,6 +60,8 @@ class BackendBase(Link):
         self._t0 = time.monotonic()
         self._param_waiters: dict[str, asyncio.Future[tuple[bytes, int]]] = {}
         self._param_types: dict[str, int] = {}
+        self._relinquished: str | None = None
+        self._setpoints_withheld = 0
 
     # --- telemetry ----------------------------------------------------------------------------
     def latest_telemetry(self) -> Telemetry | None:
@@ -72,11 +76,47 @@ class BackendBase(Link):
     def current_mode(self) -> FlightMode:
         return self._tel.mode
 
+    def current_custom_mode(self) -> int:
+        return self._tel.custom_mode
+
     def telemetry_age_s(self) -> float:
         return self._tel.age_s()
 
     def heartbeat_age_s(self) -> float:
         return self._tel.heartbeat_age_s()
+
+    # --- who flies the vehicle ----------------------------------------------------------------
+    def on_vehicle_state(self, listener: VehicleStateListener | None) -> None:
+        self._tel.state_listener = listener
+
+    def statustexts(self, since_monotonic_s: float = -math.inf) -> list[StatusText]:
+        return self._tel.statustexts(since_monotonic_s)
+
+    def relinquish(self, reason: str) -> None:
+        if self._relinquished is None:
+            self._relinquished = str(reason) or "relinquished"
+            self._on_relinquish()
+
+    def _on_relinquish(self) -> None:
+        """What a backend must stop of its own when it yields the vehicle (MAVSDK: its
+        setpoint re-sending); nothing for a backend that sends only what it is asked to."""
+
+    @property
+    def relinquished(self) -> str | None:
+        return self._relinquished
+
+    def _guard_command(self, what: str) -> None:
+        """ControlRelinquished once the vehicle has been yielded: no command leaves any more."""
+        if self._relinquished is not None:
+            raise ControlRelinquished(f"{what} not sent: the vehicle was yielded "
+                                      f"({self._relinquished})")
+
+    def _withhold_setpoint(self) -> bool:
+        """True (and counted) when a setpoint must not leave: the vehicle was yielded."""
+        if self._relinquished is None:
+            return False
+        self._setpoints_withheld += 1
+        return True
 
     def _count_rx(self, rx_s: float) -> None:
         self._rx += 1
@@ -100,6 +140,7 @@ class BackendBase(Link):
             telemetry_age_s=self._tel.age_s(),
             telemetry_samples=self._tel.samples,
             rx_implausible=self._tel.implausible,
+            setpoints_withheld=self._setpoints_withheld,
             **self._backend_counters(),
         )
 
@@ -140,6 +181,7 @@ class BackendBase(Link):
         await self._arm_disarm(False, FORCE_DISARM_MAGIC if force else 0.0, timeout_s)
 
     async def _arm_disarm(self, arm: bool, param2: float, timeout_s: float) -> None:
+        self._guard_command("arm" if arm else "disarm")
         deadline = time.monotonic() + float(timeout_s)
         await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, param2),
                                 timeout_s)
@@ -152,6 +194,7 @@ class BackendBase(Link):
         self, mode: FlightMode, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S, confirm: bool = True
     ) -> None:
         cmd = encode_mode(self.autopilot, mode)  # ValueError before any I/O
+        self._guard_command(f"mode change to {mode.name}")
         deadline = time.monotonic() + float(timeout_s)
         await self._request_mode(mode, cmd, timeout_s)
         if confirm:
@@ -221,6 +264,7 @@ class BackendBase(Link):
     async def set_param(
         self, name: str, value: float, timeout_s: float = DEFAULT_COMMAND_TIMEOUT_S
     ) -> int | float:
+        self._guard_command(f"parameter write {name}")
         deadline = time.monotonic() + float(timeout_s)
         if name not in self._param_types:
             await self.get_param(name, timeout_s)

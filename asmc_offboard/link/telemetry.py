@@ -10,12 +10,13 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from collections import deque
 
 import numpy as np
 
 from asmc_offboard import frames
 from asmc_offboard.errors import ImplausibleTelemetry, LinkTimeout
-from asmc_offboard.link.base import Telemetry
+from asmc_offboard.link.base import StatusText, Telemetry, VehicleState, VehicleStateListener
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState, decode_mode
 from asmc_offboard.link.plausibility import PlausibilityGate, PlausibilityLimits
 
@@ -26,6 +27,8 @@ def _check_finite(*groups: tuple[float, ...], what: str) -> None:
         if not all(math.isfinite(v) for v in group):
             raise ValueError(f"{what} with non-finite values {group!r} dropped")
 
+
+STATUSTEXT_KEEP = 32  # the autopilot's newest STATUSTEXTs kept for a takeover's cause
 
 # rejected samples closer together than this make one run; a run of hold_after_s holds the flight
 PERSIST_GAP_S = 0.1
@@ -59,6 +62,9 @@ class TelemetryAssembler:
         self.mode = FlightMode.UNKNOWN
         self.landed_state = LandedState.UNDEFINED
         self.heartbeat_monotonic_s = -math.inf
+        self.heartbeats = 0
+        self.state_listener: VehicleStateListener | None = None
+        self.texts: deque[StatusText] = deque(maxlen=STATUSTEXT_KEEP)
         self._latest: Telemetry | None = None
         self._returned_index = 0
         self._samples = 0
@@ -74,7 +80,17 @@ class TelemetryAssembler:
         self.custom_mode = int(custom_mode)
         self.mode = decode_mode(self.autopilot, self.custom_mode)
         self.heartbeat_monotonic_s = rx_monotonic_s
+        self.heartbeats += 1
         self._heartbeat_event.set()
+        if self.state_listener is not None:
+            self.state_listener(VehicleState(self.mode, self.custom_mode, self.armed,
+                                             rx_monotonic_s, self.heartbeats))
+
+    def on_statustext(self, severity: int, text: str, rx_monotonic_s: float) -> None:
+        self.texts.append(StatusText(int(severity), str(text), rx_monotonic_s))
+
+    def statustexts(self, since_monotonic_s: float = -math.inf) -> list[StatusText]:
+        return [t for t in self.texts if t.received_monotonic_s >= since_monotonic_s]
 
     def on_landed_state(self, landed_state: int) -> None:
         self.landed_state = LandedState.from_wire(landed_state)

@@ -9,17 +9,14 @@ import time
 
 import pytest
 from bundled_configs import bundled_offboard
-from fakes import FakeLink
+from fakes import Q_LEVEL, FakeLink, ScriptedPilot
 
 from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout
 from asmc_offboard.flight.log import COLUMNS, FlightLog, read_flight_log
 from asmc_offboard.flight.session import OffboardSession
 from asmc_offboard.flight.types import (
-    AttitudeTarget,
-    CommandLevel,
     ExitReason,
     Phase,
-    PilotOutput,
     SessionInterrupted,
 )
 from asmc_offboard.link.modes import AutopilotKind, FlightMode
@@ -27,30 +24,6 @@ from asmc_offboard.link.modes import AutopilotKind, FlightMode
 # the bundled offboard.yaml's session, with the timeouts shortened for a fake link
 OPTS = bundled_offboard(stream_before_s=1.0, stale_after_s=0.2, status_period_s=0.0,
                         arm_timeout_s=2.0, land_timeout_s=1.0).session
-Q_LEVEL = (1.0, 0.0, 0.0, 0.0)
-
-
-class ScriptedPilot:
-    """Returns attitude setpoints; finishes after `steps`, breaches at `breach_at`."""
-
-    def __init__(self, steps: int = 20, breach_at: int | None = None, raise_at: int | None = None,
-                 on_step=None) -> None:
-        self.steps, self.breach_at, self.raise_at, self.on_step = steps, breach_at, raise_at, on_step
-        self.n = 0
-        self.began_with = None
-
-    def begin(self, tel, hover_thrust_norm):
-        self.began_with = (tel.sample_index, hover_thrust_norm)
-
-    def step(self, tel, link_age_s):
-        self.n += 1
-        if self.on_step:
-            self.on_step(self.n)
-        if self.raise_at == self.n:
-            raise RuntimeError("controller blew up")
-        breach = "geofence: x = 6.00 m outside [-5, 5] m" if self.breach_at == self.n else None
-        return PilotOutput(AttitudeTarget(CommandLevel.ATTITUDE, 0.42, q_enu_flu=Q_LEVEL),
-                           finished=self.n >= self.steps, breach=breach, pos_err_m=0.01)
 
 
 async def fly(link, pilot, opts=OPTS, log=None):
