@@ -39,6 +39,8 @@ from sitl_mock.params import (
 )
 from sitl_mock.protocol import mavlink as ml
 
+# BATT_FS_LOW_ACT -> the mode Copter picks (no SmartRTL path or mission here: RTL / LAND)
+_BATT_ACTIONS = {1: "LAND", 2: "RTL", 3: "RTL", 4: "LAND", 6: "RTL", 7: "BRAKE"}
 GUID_OPTION_THRUST = 8  # GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust, not climb rate
 QUAT_UNIT_TOL = 1e-3
 LAND_DISARM_S = 2.0  # recorded: disarm about 2 s after touchdown
@@ -67,6 +69,15 @@ COPTER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("ARMING_CHECK", MAV_PARAM_TYPE_INT32, 1, 0, 1048575, "bitmask",
               "pre-arm checks (0 skips the position check)"),
     ParamSpec("FS_GCS_ENABLE", MAV_PARAM_TYPE_INT8, 0, 0, 7, "", "GCS failsafe (not emulated)"),
+    ParamSpec("SIM_BATT_VOLTAGE", MAV_PARAM_TYPE_REAL32, 12.6, 0.0, 100.0, "V",
+              "simulated battery voltage (a test lowers it to trigger the battery failsafe)"),
+    ParamSpec("BATT_LOW_VOLT", MAV_PARAM_TYPE_REAL32, 10.5, 0.0, 100.0, "V",
+              "low-battery failsafe voltage (0 off)"),
+    ParamSpec("BATT_LOW_TIMER", MAV_PARAM_TYPE_INT32, 10, 0, 120, "s",
+              "voltage below BATT_LOW_VOLT this long triggers the failsafe"),
+    ParamSpec("BATT_FS_LOW_ACT", MAV_PARAM_TYPE_INT8, 0, 0, 7, "",
+              "low-battery action: 0 none 1 Land 2 RTL 3 SmartRTL/RTL 4 SmartRTL/Land "
+              "5 terminate 6 DO_LAND_START/RTL 7 Brake/Land"),
     ParamSpec("MAV_SYSID", MAV_PARAM_TYPE_INT16, 1, 1, 255, "",
               "system id (read only here; ArduPilot 4.7 renamed SYSID_THISMAV)"),
     ParamSpec("PSC_VELZ_P", MAV_PARAM_TYPE_REAL32, 5.0, 1.0, 8.0, "1/s",
@@ -117,6 +128,8 @@ class CopterAutopilot(AutopilotCore):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        self.battery_failsafe = False
+        self._batt_low_since: float | None = None
         self.mode = CopterMode.STABILIZE
         self.manual_thrust_norm = 0.0  # SITL's RC throttle rests at minimum
         self.ignored_targets: dict[str, int] = {}
@@ -263,12 +276,43 @@ class CopterAutopilot(AutopilotCore):
             self.say(ml.MAV_SEVERITY_INFO, "ArduPilot Ready")
             if self.mode != CopterMode.STABILIZE and not self.armed:
                 self._enter(CopterMode.STABILIZE, "boot: initial mode")
+        self._check_battery(t_s)
         sp = self.setpoint
         if (self.mode in _GUIDED and sp is not None and sp.kind is not SetpointKind.POSITION
                 and not self.guided_timed_out
                 and t_s - sp.t_s > self.params.get("GUID_TIMEOUT")):
             self.guided_timed_out = True
             self.event(f"guided timeout: last target {sp.t_s:.3f} s, levelling")
+
+    def _check_battery(self, t_s: float) -> None:
+        """Copter's low-battery failsafe (AP_BattMonitor + Copter::handle_battery_failsafe): the
+        voltage below BATT_LOW_VOLT for BATT_LOW_TIMER seconds announces itself in STATUSTEXT,
+        then disarms on the ground or takes the BATT_FS_LOW_ACT mode in the air; once per boot."""
+        low = self.params.get("BATT_LOW_VOLT")
+        volts = self.params.get("SIM_BATT_VOLTAGE")
+        if self.battery_failsafe or low <= 0.0 or volts >= low:
+            self._batt_low_since = None
+            return
+        if self._batt_low_since is None:
+            self._batt_low_since = t_s
+        if t_s - self._batt_low_since < self.params.get_int("BATT_LOW_TIMER"):
+            return
+        self.battery_failsafe = True
+        self.say(ml.MAV_SEVERITY_WARNING, f"Battery 1 is low {volts:.2f}V used 0 mAh")
+        action = self.params.get_int("BATT_FS_LOW_ACT")
+        if not self.armed:
+            return
+        if self.landed():
+            self.say(ml.MAV_SEVERITY_WARNING, "Battery Failsafe - Disarming")
+            self.disarm("battery failsafe")
+            return
+        self.say(ml.MAV_SEVERITY_WARNING, "Battery Failsafe")
+        if action == 5:
+            self.disarm("battery failsafe: terminate")
+        elif action in _BATT_ACTIONS:
+            mode = CopterMode[_BATT_ACTIONS[action]]
+            if mode != self.mode:
+                self._enter(mode, "battery failsafe")
 
     # --- arming ------------------------------------------------------------------------------
 

@@ -63,6 +63,12 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("SYS_AUTOSTART", MAV_PARAM_TYPE_INT32, 1100, 0, 9999999, "", "airframe (SIH quad)"),
     ParamSpec("NAV_DLL_ACT", MAV_PARAM_TYPE_INT32, 0, 0, 6, "", "GCS loss action (not emulated)"),
     ParamSpec("COM_RC_IN_MODE", MAV_PARAM_TYPE_INT32, 4, 0, 4, "", "RC input (4: none)"),
+    ParamSpec("GF_ACTION", MAV_PARAM_TYPE_INT32, 2, 0, 5, "",
+              "geofence breach: 0 none 1 warning 2 Hold 3 Return 4 terminate 5 Land"),
+    ParamSpec("GF_MAX_HOR_DIST", MAV_PARAM_TYPE_REAL32, 0.0, 0.0, 10000.0, "m",
+              "geofence: horizontal distance from home (0 off)"),
+    ParamSpec("GF_MAX_VER_DIST", MAV_PARAM_TYPE_REAL32, 0.0, 0.0, 10000.0, "m",
+              "geofence: height above home (0 off)"),
 )
 
 
@@ -86,6 +92,9 @@ class Px4AutoSub(enum.IntEnum):
     LAND = 6
 
 
+# GF_ACTION value -> (main, sub) of the failsafe mode; 0/1 do nothing, 4 terminates
+_GF_ACTIONS = {2: (Px4Main.AUTO, Px4AutoSub.LOITER), 3: (Px4Main.AUTO, Px4AutoSub.RTL),
+               5: (Px4Main.AUTO, Px4AutoSub.LAND)}
 # COM_OBL_RC_ACT value -> (main, sub) of the failsafe mode; 6/7 handled separately
 _OBL_ACTIONS = {0: (Px4Main.POSCTL, 0), 1: (Px4Main.ALTCTL, 0), 2: (Px4Main.STABILIZED, 0),
                 3: (Px4Main.AUTO, Px4AutoSub.RTL), 4: (Px4Main.AUTO, Px4AutoSub.LAND),
@@ -120,6 +129,7 @@ class Px4Autopilot(AutopilotCore):
         self._takeoff_height_m = self.params.get("MIS_TAKEOFF_ALT")
         self._stream_start_s: float | None = None
         self._last_sp_s: float | None = None
+        self._fence_breached = False
 
     # --- mode -------------------------------------------------------------------------------
 
@@ -253,6 +263,7 @@ class Px4Autopilot(AutopilotCore):
 
     def check_failsafes(self, t_s: float) -> None:
         self.t_s = t_s
+        self._check_geofence()
         if not (self.armed and self.main == Px4Main.OFFBOARD):
             return
         loss_t = self.params.get("COM_OF_LOSS_T")
@@ -276,6 +287,31 @@ class Px4Autopilot(AutopilotCore):
             if (main, sub) in _NEEDS_POSITION and not self.ready():
                 main, sub = Px4Main.AUTO, Px4AutoSub.LAND
             self._enter(main, sub, "failsafe offboard loss")
+
+    def _check_geofence(self) -> None:
+        """PX4's geofence (GF_MAX_HOR_DIST / GF_MAX_VER_DIST from home, GF_ACTION), checked in
+        flight in any mode: a breach is the autopilot's failsafe, announced as an event (no
+        STATUSTEXT, as PX4 1.16 does)."""
+        if not self.armed or self.landed():
+            self._fence_breached = False
+            return
+        hor, ver = self.params.get("GF_MAX_HOR_DIST"), self.params.get("GF_MAX_VER_DIST")
+        pos = self.sim.state().pos_enu_m
+        outside = ((ver > 0.0 and float(pos[2]) >= ver)
+                   or (hor > 0.0 and float(np.hypot(pos[0], pos[1])) >= hor))
+        if not outside or self._fence_breached:
+            self._fence_breached = outside and self._fence_breached
+            return
+        self._fence_breached = True
+        action = self.params.get_int("GF_ACTION")
+        self.event(f"geofence breach at height {float(pos[2]):.2f} m, action {action}")
+        if action == 4:
+            self.disarm("geofence termination")
+            self._enter(Px4Main.AUTO, Px4AutoSub.LOITER, "failsafe termination")
+        elif action in _GF_ACTIONS:
+            main, sub = _GF_ACTIONS[action]
+            if (main, sub) != (self.main, self.sub):
+                self._enter(main, sub, "failsafe geofence")
 
     # --- arming ------------------------------------------------------------------------------
 

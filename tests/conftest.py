@@ -61,15 +61,15 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture
 def mock_factory(tmp_path):
-    """make(autopilot, scenario=None, ideal=False, speedup=None): a mock vehicle in its own
+    """make(autopilot, scenario=None, ideal=False, speedup=None, extra=None): a mock vehicle in its own
     process (tests/e2e_flight.py), logging into tmp_path; every one made is stopped afterwards."""
     from e2e_flight import Mock
 
     mocks: list[Mock] = []
 
     def make(autopilot, scenario: str | None = None, ideal: bool = False,
-             speedup: float | None = None) -> Mock:
-        m = Mock(autopilot, tmp_path, scenario, ideal, speedup)
+             speedup: float | None = None, extra: list[str] | None = None) -> Mock:
+        m = Mock(autopilot, tmp_path, scenario, ideal, speedup, extra)
         mocks.append(m)
         return m
 

@@ -57,9 +57,10 @@ class Mock:
     """sitl-mock in its own process with a trajectory log; stop() kills it for sure."""
 
     def __init__(self, autopilot: AutopilotKind, directory: Path, scenario: str | None = None,
-                 ideal: bool = False, speedup: float | None = None):
+                 ideal: bool = False, speedup: float | None = None,
+                 extra: list[str] | None = None):
         argv, self.url = mock_command(autopilot, speedup or SPEEDUP, scenario,
-                                      ["--ideal"] if ideal else [])
+                                      (["--ideal"] if ideal else []) + list(extra or []))
         self.csv = directory / "mock.csv"
         argv += ["--log", str(self.csv), "--log-every", "0.05"]
         self.out = open(directory / "mock.out", "w")  # noqa: SIM115 - closed in stop()

@@ -78,6 +78,7 @@ HOVER_PARAM = {AutopilotKind.PX4: "MPC_THR_HOVER", AutopilotKind.ARDUPILOT: "MOT
 # are its cause where the autopilot names one (a failsafe); an operator's switch says nothing
 TAKEOVER_TEXT_WINDOW_S = 10.0
 TAKEOVER_TEXTS_KEPT = 6
+MAV_SEVERITY_WARNING = 4  # failsafes announce themselves at WARNING or worse, not at INFO
 
 
 class OffboardSession:
@@ -121,9 +122,7 @@ class OffboardSession:
     def _on_vehicle_state(self, state: VehicleState) -> None:
         """Every autopilot HEARTBEAT, as it is handled: a mode or armed state the session did not
         ask for ends the flight here, before any later message, and the link sends nothing more."""
-        since = state.received_monotonic_s - TAKEOVER_TEXT_WINDOW_S
-        texts = tuple(self.link.statustexts(since))[-TAKEOVER_TEXTS_KEPT:]
-        takeover = self._watch.check(state, texts)
+        takeover = self._watch.check(state, self._cause_texts(state.received_monotonic_s))
         if takeover is None:
             return
         self.link.relinquish(takeover.describe())  # first: no setpoint or command from here on
@@ -197,14 +196,20 @@ class OffboardSession:
                                takeover=self._takeover_record())
         return False
 
+    def _cause_texts(self, heartbeat_monotonic_s: float) -> tuple:
+        """The autopilot's warnings (and worse) from TAKEOVER_TEXT_WINDOW_S before a takeover's
+        heartbeat until now: its failsafe's name, where it gives one."""
+        since = heartbeat_monotonic_s - TAKEOVER_TEXT_WINDOW_S
+        texts = [t for t in self.link.statustexts(since) if t.severity <= MAV_SEVERITY_WARNING]
+        return tuple(texts[-TAKEOVER_TEXTS_KEPT:])
+
     def _takeover_record(self) -> dict[str, object] | None:
         """meta.json's account of a takeover, with the autopilot's words around it (a failsafe
         may name itself just after its mode change shows)."""
         takeover = self.result.takeover
         if takeover is None:
             return None
-        since = takeover.heartbeat_monotonic_s - TAKEOVER_TEXT_WINDOW_S
-        texts = tuple(self.link.statustexts(since))[-TAKEOVER_TEXTS_KEPT:]
+        texts = self._cause_texts(takeover.heartbeat_monotonic_s)
         record = dataclasses.replace(takeover, statustexts=texts).record(self._t0_monotonic_s)
         record["vehicle_time_boot_s"] = (self._last_sample.time_boot_s
                                          if self._last_sample is not None else None)
