@@ -3,7 +3,9 @@
 
 Each mutation flips one comparison (or drops one call) in asmc_offboard/flight/safety.py, the pilot's use
 of it (flight/pilot.py) or the session's stale-telemetry / link-loss decisions (session.py), its
-hand-back (handback.py, the table in types.py) and its setpoint streams (stream.py), one at a time, and runs the tests that cover that code. A mutation is *killed* when
+hand-back (handback.py, the table in types.py), its setpoint streams (stream.py), and who flies the
+vehicle (the takeover watch in ownership.py, its use in session.py, the link's relinquish latch in
+link/shared.py), one at a time, and runs the tests that cover that code. A mutation is *killed* when
 at least one of them fails (or times out). Every mutation must be killed.
 
 The mutations are applied to a private copy of the repository (by default the committed HEAD,
@@ -41,6 +43,9 @@ SESSION_TESTS = ("tests/flight/test_session.py", "tests/cli/test_fly_exit_codes.
                  "tests/flight/test_session_closed_loop.py", "tests/flight/test_safety.py")
 PILOT_TESTS = ("tests/flight/test_safety.py", "tests/flight/test_session_closed_loop.py",
                "tests/cli/test_fly_exit_codes.py")
+# who flies the vehicle: the watch, the session's use of it, and the link's relinquish latch
+OWNERSHIP_TESTS = ("tests/flight/test_ownership.py", "tests/flight/test_takeover_e2e.py")
+RELINQUISH_TESTS = ("tests/link/test_relinquish.py", "tests/flight/test_takeover_e2e.py")
 
 
 @dataclass(frozen=True)
@@ -59,13 +64,16 @@ def _m(id_, file, find, replace, what, tests=None):
                "asmc_offboard/flight/types.py": SESSION_TESTS,  # the hand-back table
                "asmc_offboard/flight/handback.py": SESSION_TESTS,
                "asmc_offboard/flight/stream.py": SESSION_TESTS,
-               "asmc_offboard/flight/pilot.py": PILOT_TESTS}[file]
+               "asmc_offboard/flight/pilot.py": PILOT_TESTS,
+               "asmc_offboard/flight/ownership.py": OWNERSHIP_TESTS,
+               "asmc_offboard/link/shared.py": RELINQUISH_TESTS}[file]
     return Mutation(id_, file, find, replace, what, tuple(tests or default))
 
 
 S, SE, OB = "asmc_offboard/flight/safety.py", "asmc_offboard/flight/session.py", "asmc_offboard/flight/pilot.py"
 TY = "asmc_offboard/flight/types.py"
 HB, ST = "asmc_offboard/flight/handback.py", "asmc_offboard/flight/stream.py"
+OW, LS = "asmc_offboard/flight/ownership.py", "asmc_offboard/link/shared.py"
 MUTATIONS: list[Mutation] = [
     # ---- safety.py: the limits themselves
     _m("fence-lo-inclusive", S, "if p < lo or p > hi:", "if p <= lo or p > hi:",
@@ -139,8 +147,11 @@ MUTATIONS: list[Mutation] = [
        "ExitReason.INTERRUPTED: FlightMode.HOLD,", "Ctrl-C hands back into HOLD"),
     _m("handback-error-hold", TY, "ExitReason.ERROR: FlightMode.LAND,",
        "ExitReason.ERROR: FlightMode.HOLD,", "an exception hands back into HOLD"),
-    _m("handback-skipped", HB, "if not armed and not armed_by_us:\n            return",
-       "if True:\n            return", "no hand-back at all"),
+    _m("handback-skipped", HB, "if not armed_by_us and not (armed and arm_requested):",
+       "if True:", "no hand-back at all"),
+    _m("handback-someone-elses", HB, "if not armed_by_us and not (armed and arm_requested):",
+       "if not armed_by_us and not armed:",
+       "a vehicle armed by someone else is handed back (LAND over the pilot)"),
     _m("lost-excludes-stale", HB,
        "lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)",
        "lost = reason in (ExitReason.LINK_LOST,)", "stale telemetry handled as a live link"),
@@ -185,6 +196,42 @@ MUTATIONS: list[Mutation] = [
     _m("engage-stale-ignored", ST,
        "engaging = self.phase() in ENGAGING_PHASES",
        "engaging = False", "stale telemetry while engaging does not abort"),
+    # ---- ownership.py, session.py, handback.py, link/shared.py: the operator always wins
+    _m("own-armed-ignored", OW, "if self.armed is not None and state.armed is not self.armed:",
+       "if False:", "an unrequested disarm (or arm) is not a takeover"),
+    _m("own-mode-ignored", OW, "elif self.mode is not None and state.mode is not self.mode:",
+       "elif False:", "another mode is not a takeover"),
+    _m("own-disarm-as-mode", OW,
+       "kind = TakeoverKind.DISARMED if self.armed else TakeoverKind.ARMED",
+       "kind = TakeoverKind.MODE_CHANGED", "a disarm reported as a mode change"),
+    _m("own-checks-after-stop", OW, "if not self.active or self.takeover is not None:",
+       "if self.takeover is not None:", "the hand-back's own mode request counted as a takeover"),
+    _m("own-reports-every-heartbeat", OW, "if not self.active or self.takeover is not None:",
+       "if not self.active:", "a takeover reported again at every heartbeat"),
+    _m("session-no-relinquish", SE, "self.link.relinquish(takeover.describe())  # first",
+       "pass  # first", "the link keeps sending after a takeover"),
+    _m("session-no-flying-watch", SE,
+       "self._watch.expect(Phase.FLYING.value, offboard_mode(link.autopilot), True)", "pass",
+       "no takeover check while flying"),
+    _m("session-no-arming-watch", SE,
+       "self._watch.expect(Phase.ARMING.value, offboard, True if self._found_armed else None)",
+       "self._watch.stop()", "no takeover check while arming"),
+    _m("session-armed-accepted", SE, "if self._found_armed and not opt.take_over_armed:",
+       "if False:", "an armed vehicle is grabbed without --take-over-armed"),
+    _m("session-takeover-overwritten", SE,
+       "if self.taken_over:  # whatever the last cycle said", "if False:",
+       "a takeover's reason overwritten by the cycle that was in flight"),
+    _m("session-takeover-handed-back", HB,
+       "if reason in TAKEN_OVER or link.relinquished is not None:", "if False:",
+       "the vehicle is handed back (LAND/HOLD) over the operator's mode"),
+    _m("link-setpoints-not-withheld", LS,
+       "if self._relinquished is None:\n            return False\n        self._setpoints_withheld",
+       "if True:\n            return False\n        self._setpoints_withheld",
+       "a relinquished link still sends setpoints"),
+    _m("link-commands-not-guarded", LS,
+       "if self._relinquished is not None:\n            raise ControlRelinquished",
+       "if False:\n            raise ControlRelinquished",
+       "a relinquished link still sends commands"),
     _m("hover-range-inclusive", SE, "if not 0.0 < self.hover_thrust_norm < 1.0:",
        "if not 0.0 <= self.hover_thrust_norm <= 1.0:", "hover thrust 0 or 1 accepted"),
     _m("hover-range-unchecked", SE, "if not 0.0 < self.hover_thrust_norm < 1.0:", "if False:",
