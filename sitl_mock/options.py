@@ -12,6 +12,7 @@ from sitl_mock.protocol import validate_connection_string
 from sitl_mock.telemetry import ARDUPILOT_HOME, PX4_HOME, Home
 
 SCENARIOS = ("none", "A", "B", "C")
+SPEEDUP_RANGE = (0.01, 1000.0)  # simulated seconds per wall second
 DEFAULT_CONNECT = {AutopilotKind.PX4: "udpout:127.0.0.1:14540",
                    AutopilotKind.ARDUPILOT: "tcpin:127.0.0.1:5760"}
 DEFAULT_READY_AFTER_S = {AutopilotKind.PX4: 2.0, AutopilotKind.ARDUPILOT: 5.0}
@@ -69,8 +70,9 @@ class MockOptions:
         object.__setattr__(self, "inner", InnerLoopKind(self.inner))
         conns = self.connect or (DEFAULT_CONNECT[self.autopilot],)
         object.__setattr__(self, "connect", tuple(validate_connection_string(c) for c in conns))
-        if not (math.isfinite(self.speedup) and 0.01 <= self.speedup <= 1000.0):
-            raise ValueError(f"speedup = {self.speedup!r}; allowed 0.01 .. 1000")
+        lo, hi = SPEEDUP_RANGE
+        if not (math.isfinite(self.speedup) and lo <= self.speedup <= hi):
+            raise ValueError(f"speedup = {self.speedup!r}; allowed {lo:g} .. {hi:g}")
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario = {self.scenario!r}; allowed {', '.join(SCENARIOS)}")
         if self.scenario != "none" and self.scenarios_path is None:

@@ -20,7 +20,8 @@ from pathlib import Path
 
 from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
 
-from asmc_offboard.cli.fly_cmd import connect_with_retry, mock_command
+from asmc_offboard.cli.embedded_mock import mock_command
+from asmc_offboard.cli.fly_cmd import connect_with_retry
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.flight.pilot import fly_mission

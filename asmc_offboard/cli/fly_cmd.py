@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import subprocess
 import sys
 import time
-from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
+from asmc_offboard.cli.embedded_mock import MockExited, MockProcess, check_mock_options, start_mock
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import (
     DEFAULT_CONTROLLER,
@@ -27,13 +26,12 @@ from asmc_offboard.config.bundled import (
     mission_path,
 )
 from asmc_offboard.control.asmc import ControllerKind
-from asmc_offboard.errors import ConfigError, LinkTimeout, SigningRequired
+from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout, SigningRequired
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.flight.pilot import fly_mission
 from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Link
-from asmc_offboard.link.loopback import loopback_urls, stop_process
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.link.signing import SigningConfig
 from asmc_offboard.mission import load_mission
@@ -87,71 +85,39 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-@dataclass
-class MockProcess:
-    """The bundled mock vehicle in its own process and the URL to reach it."""
-
-    proc: subprocess.Popen
-    url: str
-
-    def stop(self, timeout_s: float = 3.0) -> None:
-        stop_process(self.proc, timeout_s)
-
-
-def mock_command(autopilot: AutopilotKind, speedup: float, scenario: str | None,
-                 extra: list[str]) -> tuple[list[str], str]:
-    """(argv of the mock process, the URL this computer connects to) on a free loopback port."""
-    # PX4 SITL sends to the offboard port; ArduPilot SITL serves TCP (docs/mock.md)
-    mock_conn, url = loopback_urls("udp" if autopilot is AutopilotKind.PX4 else "tcp")
-    argv = [sys.executable, "-c", "import sys; from sitl_mock.cli import main; sys.exit(main())",
-            "--autopilot", autopilot.value, "--connect", mock_conn, "--speedup", f"{speedup:g}"]
-    if scenario:
-        argv += ["--scenario", scenario]
-    return argv + list(extra), url
-
-
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
-    """Linux: the mock gets SIGTERM when the fly process dies, even by SIGKILL."""
-    try:
-        import ctypes
-        import signal as _signal
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(_signal.SIGTERM))  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-
-
-def start_mock(autopilot: AutopilotKind, speedup: float, scenario: str | None,
-               extra: list[str], log_dir: Path | None = None) -> MockProcess:
-    argv, url = mock_command(autopilot, speedup, scenario, extra)
-    # the child owns this handle from here; the parent's copy closes with the process
-    out = (open(log_dir / "mock.log", "w")  # noqa: SIM115
-           if log_dir is not None else subprocess.DEVNULL)
-    # own session: a Ctrl-C in the terminal reaches the controller, which lands the mock
-    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                            start_new_session=True,
-                            # no threads exist yet when the mock is started (before the link)
-                            preexec_fn=_die_with_parent if sys.platform == "linux" else None)  # noqa: PLW1509
-    return MockProcess(proc, url)
+# with the embedded mock, one connect attempt lasts at most this long, so that a TCP connect
+# retrying in its thread never outlives a mock that died by more than this
+MOCK_ATTEMPT_S = 2.0
 
 
 async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKind | None,
-                             tlog_path: str | None, signing: SigningConfig | None = None
-                             ) -> Link:
-    """Link.connect, retried while a TCP server is not listening yet, within timeout_s."""
+                             tlog_path: str | None, signing: SigningConfig | None = None,
+                             mock: MockProcess | None = None) -> Link:
+    """Link.connect, retried while a TCP server is not listening yet, within timeout_s.
+
+    With `mock` (the embedded mock), every attempt is raced against the mock's process: if it
+    exits, MockExited (with its log's last lines) is raised at once."""
     deadline = time.monotonic() + timeout_s
     options = {"signing": signing} if signing is not None else {}
     while True:
         left = deadline - time.monotonic()
+        attempt_s = max(left, 0.5) if mock is None else min(max(left, 0.5), MOCK_ATTEMPT_S)
         try:
-            return await Link.connect(url, timeout_s=max(left, 0.5), autopilot=autopilot,
+            connecting = Link.connect(url, timeout_s=attempt_s, autopilot=autopilot,
                                       tlog_path=tlog_path, **options)
+            if mock is None:
+                return await connecting
+            return await mock.race(connecting, "fly was connecting to it")
         except (ValueError, OverflowError) as exc:   # unknown scheme, bad host or port
             raise ConfigError("--connect", url, f"is not a usable connection URL ({exc}); e.g. "
                               "udpin:127.0.0.1:14540, tcp:127.0.0.1:5760, /dev/ttyACM0,921600"
                               ) from None
-        except (ConnectionError, OSError, LinkTimeout):
+        except (ConnectionError, OSError, LinkTimeout) as exc:
             if time.monotonic() + 0.2 >= deadline:
+                if mock is not None and isinstance(exc, LinkTimeout):
+                    raise LinkTimeout(f"the bundled mock vehicle (pid {mock.proc.pid}, still "
+                                      f"running) did not answer within {timeout_s:.0f} s: "
+                                      f"{exc}") from exc
                 raise
             await asyncio.sleep(0.2)
 
@@ -172,6 +138,8 @@ def check_signing(link: Link, signing: SigningConfig | None) -> None:
 
 
 async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
+    if args.connect is None:  # a value the embedded mock would refuse: one line, nothing started
+        check_mock_options(args.speedup, args.scenario)
     mission = load_mission(mission_path(args.mission))
     level = CommandLevel(args.level)
     # the defaults are resolved here, at the command line, and nowhere below it
@@ -197,10 +165,11 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
         url = mock.url
         print(f"started the bundled mock vehicle (pid {mock.proc.pid}) at {url}, "
               f"speed-up {args.speedup:g}", file=sys.stderr)
+    mock_died = False
     try:
         timeout = args.connect_timeout or (90.0 if mock is not None else 15.0)
         link = await connect_with_retry(url, timeout, expected,
-                                        str(log_dir / TLOG_NAME), signing)
+                                        str(log_dir / TLOG_NAME), signing, mock=mock)
         try:
             check_signing(link, signing)
             print(f"connected: {link.autopilot.value} at {url}; flying '{mission.name}' "
@@ -211,10 +180,20 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
                                           kind=ControllerKind(args.controller))
         finally:
             await link.close()
+    except AsmcError as exc:
+        # an error that reaches here came before arming (after it, the session lands and
+        # returns a result): if the mock died, that is the cause worth reporting
+        if mock is not None and mock.exited() and not isinstance(exc, MockExited):
+            raise MockExited(mock.exit_message(f"fly was getting ready to fly ({exc})")) from exc
+        raise
     finally:
         if mock is not None:
+            mock_died = mock.exited()  # on its own: fly has not stopped it yet
             mock.stop()
     _summary(result, log_dir)
+    if mock_died:
+        print(f"asmc-offboard: error: {mock.exit_message('fly was flying it')}", file=sys.stderr)
+        return EXIT_CODES[result.reason] or EXIT_CODES[ExitReason.ERROR]
     return EXIT_CODES[result.reason]
 
 
