@@ -50,7 +50,7 @@ BACKENDS = ("pymavlink", "mavsdk")
 def start_vehicle(kind: str, port: int, seconds: float) -> subprocess.Popen[str]:
     peer = f"udpout:127.0.0.1:{port}"
     if kind == "mock":
-        cmd = [sys.executable, "-m", "sitl_mock", "--autopilot", "px4", "--connect", peer]
+        cmd = [sys.executable, "-P", "-m", "sitl_mock", "--autopilot", "px4", "--connect", peer]
     else:
         cmd = [
             sys.executable,

@@ -61,7 +61,7 @@ def proposed_config(out: Path) -> Path:
 
 
 def fly_once(autopilot: str, controller: str, seed: int, speedup: float, log: Path) -> dict:
-    argv = [sys.executable, "-m", "asmc_offboard.cli", "fly", str(MISSION), "--autopilot",
+    argv = [sys.executable, "-P", "-m", "asmc_offboard.cli", "fly", str(MISSION), "--autopilot",
             autopilot, "--config", controller, "--speedup", f"{speedup:g}", "--log", str(log),
             "--quiet", f"--mock-arg=--seed={seed}"]
     proc = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600,

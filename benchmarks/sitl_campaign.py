@@ -39,7 +39,7 @@ def fly_once(ap_name: str, mission: Path, level: str, controller: str, backend: 
     with cls(log_path=log_dir.parent / f"{log_dir.name}.sitl.log"):
         proc = subprocess.run(argv, check=False, cwd=ROOT, capture_output=True, text=True, timeout=1200,
                               stdin=subprocess.DEVNULL)
-    rep = subprocess.run([sys.executable, "-m", "asmc_offboard.cli", "report", str(log_dir),
+    rep = subprocess.run([sys.executable, "-P", "-m", "asmc_offboard.cli", "report", str(log_dir),
                           "--json", "--no-plots"], check=False, cwd=ROOT, capture_output=True, text=True)
     doc = json.loads(rep.stdout.strip().splitlines()[-1]) if rep.returncode == 0 else {}
     data, meta = read_flight_log(log_dir)

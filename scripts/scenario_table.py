@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="scenarios-"))
     for sc in ("A", "B", "C"):
-        cmd = [sys.executable, "-m", "asmc_offboard", "simulate", "--scenario", sc,
+        cmd = [sys.executable, "-P", "-m", "asmc_offboard", "simulate", "--scenario", sc,
                "--controller", *CONTROLLERS, "--out", str(out / sc), "--no-plots"]
         if args.config:
             cmd += ["--config", args.config]
