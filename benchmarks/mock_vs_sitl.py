@@ -10,7 +10,7 @@ configs/controller.yaml with the proposed x/y gains, the defaults until 2026-12-
 ``OUT``), and prints per case the
 mock's steady-state RMSE (the same `flight.log.steady_state_mask` as `fly`'s summary; up to the
 breach when a flight ends in one), its outcome, and the ratio to the real-SITL number in `REAL`
-(measured on this machine, PX4 v1.16.0 SIH and ArduPilot Copter 4.7-dev, see the README). The
+(measured on this machine, PX4 v1.16.0 SIH and ArduPilot Copter 4.7-dev, see docs/results/real-autopilots.md). The
 check passes when every ratio is within [1/1.5, 1.5]. One JSON line per flight goes to
 ``OUT/flights.jsonl``.
 """
@@ -35,9 +35,9 @@ FACTOR = 1.5
 
 # (autopilot, controller) -> (real RMSE [m], outcome, where it came from); real time, pymavlink
 REAL = {
-    ("px4", NEW): (0.094, "finished", "2026-12-15, 3 runs: 0.089, 0.097, 0.096 m (README)"),
+    ("px4", NEW): (0.094, "finished", "2026-12-15, 3 runs: 0.089, 0.097, 0.096 m (docs/results)"),
     ("px4", PROPOSED): (0.188, "tilt breach at t = 51.6 s (in the land segment)",
-                        "2026-12-15 scripts/sitl_probe.py px4 --fly (README: 0.15-0.22 m in 12 runs)"),
+                        "2026-12-15 scripts/sitl_probe.py px4 --fly (docs/results: 0.15-0.22 m in 12 runs)"),
     ("px4", PAPER): (0.146, "tilt breach at t = 34.3 s, Ĉy at its cap 5",
                      "2026-12-15 scripts/sitl_probe.py px4 --fly --config controller_paper"),
     ("ardupilot", NEW): (0.0044, "finished",

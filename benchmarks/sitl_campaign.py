@@ -2,7 +2,7 @@
 
 Each flight starts its own autopilot (tests/sitl_autopilots.py), flies the CLI
 (`asmc-offboard fly ... --connect URL`), stops the autopilot, and reads the flight log back with
-the same metrics as `asmc-offboard report` (docs/control-law.md, README "Real autopilots"):
+the same metrics as `asmc-offboard report` (docs/control-law.md, docs/results/real-autopilots.md):
 
     .venv/bin/python benchmarks/sitl_campaign.py --autopilot px4 ardupilot --level attitude rates \
         --controller asmc --runs 3 --out out/sitl

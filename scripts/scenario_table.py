@@ -1,4 +1,4 @@
-"""Print the README's scenario table: `asmc-offboard simulate` for A, B, C with the three controllers.
+"""Print the scenario table of docs/results/scenarios.md: `asmc-offboard simulate` for A, B, C with the three controllers.
 
     .venv/bin/python scripts/scenario_table.py [--config configs/controller.yaml] [--out DIR]
 

@@ -1,4 +1,4 @@
-# The 300 s hover of the real-autopilot acceptance (README "Real autopilots"): the adaptive switching
+# The 300 s hover of the real-autopilot acceptance (docs/results/real-autopilots.md): the adaptive switching
 # gain under estimate noise and loop lag alone. Fly it with benchmarks/sitl_campaign.py --mission
 # benchmarks/missions/hover_300s.yaml; scripts/hover_report.py reads the logs.
 name: hover-300

@@ -23,7 +23,7 @@ def test_that_simulate_prints_json_and_writes_metrics_and_figures(tmp_path):
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     a = doc["controllers"]["asmc"]
-    # README's table, scenario A asmc: overshoot 0.0 %, settling 3.94 / 3.94 / 2.89 s
+    # docs/results/scenarios.md, scenario A asmc: overshoot 0.0 %, settling 3.94 / 3.94 / 2.89 s
     assert a["axes"]["z"]["overshoot_pct"] <= 0.5
     assert a["axes"]["x"]["settling_time_s"] == pytest.approx(3.94, rel=0.1)
     assert a["axes"]["z"]["settling_time_s"] == pytest.approx(2.889, rel=0.1)
@@ -52,7 +52,7 @@ def test_that_simulate_table_prints_the_values_the_library_computes(tmp_path):
         assert float(rows[name, "3d"][1]) == pytest.approx(m.ss_rmse_3d_m, abs=5e-5)
         for axis in "xyz":
             assert float(rows[name, axis][0]) == pytest.approx(m.axes[axis].rmse_m, abs=5e-5)
-    # the values themselves, as measured on 2026-12-15 (README's results table): ss RMSE 3-D
+    # the values themselves, as measured on 2026-12-15 (docs/results/scenarios.md): ss RMSE 3-D
     # asmc 0.0078 m, pid 0.2982 m
     assert rows["asmc", "3d"][1] == "0.0078" and rows["pid", "3d"][1] == "0.2982"
     doc = json.loads((tmp_path / "metrics.json").read_text())

@@ -28,8 +28,8 @@ def _edited(tmp_path: Path, edit) -> Path:
 
 def test_that_each_level_streams_at_its_own_configured_rate(tmp_path):
     off = load_offboard(OFFBOARD)
-    # configs/offboard.yaml: the attitude level at 50 Hz, the rates level at 100 Hz (README
-    # "Real autopilots": the rates level's own attitude loop needs the shorter sample period)
+    # configs/offboard.yaml: the attitude level at 50 Hz, the rates level at 100 Hz (docs/results/real-autopilots.md
+    # "Loop timing": the rates level's own attitude loop needs the shorter sample period)
     assert off.telemetry_rate_hz(CommandLevel.ATTITUDE) == 50.0
     assert off.telemetry_rate_hz(CommandLevel.RATES) == 100.0
     # without rates.telemetry_rate_hz both levels fly the session's rate

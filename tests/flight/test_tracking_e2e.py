@@ -34,7 +34,7 @@ pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 # before: 0.0159 / 0.0161),
 # px4 benchmark 0.1370-0.1413, px4 pid 0.3935-0.3942 (the estimate error is
 # seeded, so runs differ only by where the client's replies land). Bounds: 1.5x the largest (the
-# real SITL numbers are within 1.5x of these: README "Mock against real SITL"). Scenario C, on the
+# real SITL numbers are within 1.5x of these: docs/results/real-autopilots.md, "Mock against real SITL"). Scenario C, on the
 # ideal vehicle (10 runs, 2026-12-15): px4 0.03747-0.03756, ardupilot 0.03966-0.03973 m, bound
 # the 10 cm acceptance bound (tighter than 3x).
 RMSE_BOUND_M = {(AutopilotKind.PX4, CommandLevel.ATTITUDE): 1.5 * 0.1313,
@@ -92,7 +92,7 @@ async def test_that_the_baseline_controllers_fly_the_rising_circle_too(mock_fact
     mock = mock_factory(AutopilotKind.PX4)
     # the benchmark's C1 sgn(s) with today's faster x/y gains breached on tilt on the realistic
     # PX4 mock (2026-12-15, not flown so on real PX4): it flies the proposed x/y gains, with which
-    # its bound was measured and with which real PX4 flew it (README)
+    # its bound was measured and with which real PX4 flew it (docs/results/real-autopilots.md)
     ctrl = proposed_xy(CONTROLLER) if kind is ControllerKind.BENCHMARK else None
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log", kind=kind,
                           controller=ctrl)

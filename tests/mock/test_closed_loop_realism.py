@@ -5,11 +5,11 @@ Each flight is the full rising circle (configs/missions/rising_circle.yaml, 52 s
 2-4 s of wall time) through `fly_mission` against the mock's PX4 / ArduPilot personality on its
 realistic physics; deterministic (seeded noise, no wall clock in the loop).
 
-Real-SITL numbers (PX4 v1.16.0 SIH, ArduPilot Copter 4.7-dev; README "Real autopilots" and
+Real-SITL numbers (PX4 v1.16.0 SIH, ArduPilot Copter 4.7-dev; docs/results/real-autopilots.md and
 "Mock against real SITL"):
 - PX4, configs/controller.yaml (today's faster x/y gains): 0.089 / 0.097 / 0.096 m (2026-12-15).
 - PX4, the proposed x/y gains (k1 2, k2 1, C2 2, γ 0.5, the defaults until 2026-12-15): 0.188 m
-  (2026-12-15; README 0.15-0.22 m); Ĉ at most 1.40.
+  (2026-12-15; docs/results: 0.15-0.22 m); Ĉ at most 1.40.
 - PX4, the paper's gain law (configs/controller_paper.yaml): Ĉy at its cap of 5, tilt breach at
   t = 34.3 s (2026-12-15; 36 s and 43.7 s on 2026-12-14), RMSE up to the breach 0.146 m.
 - PX4, rates level (100 Hz, 30 rad/s command filter, the controller's x/y gains): 0.093, 0.088,

@@ -8,7 +8,7 @@ Run them, one autopilot at a time, on an otherwise idle machine (docs/sitl.md):
 
     .venv/bin/python -m pytest -m sitl -v
 
-Bounds: the project's targets, which these flights meet (README "Real autopilots", 2026-12-15,
+Bounds: the project's targets, which these flights meet (docs/results/real-autopilots.md, 2026-12-15,
 3 runs each): rising circle at the attitude level PX4 <= 0.10 m (measured 0.089-0.097 m with
 pymavlink and MAVSDK), ArduPilot <= 0.02 m (0.0043-0.0045 m); the rates level within 1.5x of
 those (PX4 0.088-0.093 m, ArduPilot 0.0044 m); the 300 s PX4 hover max |e| <= 0.3 m (0.234-0.248 m).

@@ -9,7 +9,7 @@ they skip, naming the missing path. Run on an otherwise idle machine (docs/sitl.
 
     .venv/bin/python -m pytest tests/sitl/test_serial.py -m sitl -v
 
-Bounds: tied to what these flights measured (README "Serial links", 2026-12-15).
+Bounds: tied to what these flights measured (docs/flying.md "Serial links", 2026-12-15).
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def fly_serial(tmp_path: Path, baud: int, level: str = "attitude",
 
 
 def achieved(data: dict, meta: dict) -> str:
-    """Rates and RMSE for the test output (the README's numbers)."""
+    """Rates and RMSE for the test output (the numbers of docs/flying.md)."""
     dt = np.diff(data["t_boot_s"])
     return (f"telemetry requested {meta.get('telemetry_rate_hz')} Hz, measured before arming "
             f"{meta.get('telemetry_measured_hz', float('nan')):.1f} Hz; control cycles "
