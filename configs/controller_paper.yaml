@@ -1,6 +1,6 @@
 # The paper's own adaptation law (Eq. 26-28 unmodified: no s filter, no noise dead zone, no leakage),
 # with every other value as in controller.yaml: `--config configs/controller_paper.yaml` flies it.
-# On real PX4 SIH it ratchets the outer Ĉ to its cap and ends in a tilt breach (README, real autopilots).
+# On real PX4 SIH it ratchets the outer Ĉ to its cap and ends in a tilt breach (docs/results/real-autopilots.md).
 # Controller parameters. The paper's Tables 3-4 were lost: every gain below is the PROPOSED set of
 # docs/control-law.md ("stable on all three scenarios in an independent check") unless marked otherwise.
 # Channels x, y, z form the outer (position) loop, roll, pitch, yaw the inner (attitude) loop.

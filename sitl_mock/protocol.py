@@ -211,17 +211,6 @@ class VehicleLink:
         return getattr(self._file, "fd", None)
 
     @property
-    def local_port(self) -> int | None:
-        """The local UDP/TCP port (useful with udpout, whose source port is ephemeral)."""
-        sock = getattr(self._file, "port", None) or getattr(self._file, "listen", None)
-        if isinstance(sock, socket.socket):
-            try:
-                return sock.getsockname()[1]
-            except OSError:
-                return None
-        return None
-
-    @property
     def has_peer(self) -> bool:
         """True when sending reaches someone (udpout, tcp, a connected tcpin, a heard-from udpin)."""
         f = self._file

@@ -154,10 +154,6 @@ class VehicleParams:
         """Rotor speed at which four rotors carry the nominal weight."""
         return math.sqrt(self.mass_kg * self.g_m_s2 / (4.0 * self.thrust_coeff))
 
-    @property
-    def max_thrust_n(self) -> float:
-        return 4.0 * self.thrust_coeff * self.omega_max_rad_s**2
-
 
 def load_vehicle(path: str | Path) -> VehicleParams:
     path = Path(path)

@@ -71,10 +71,6 @@ class ThrustMap:
     def max_force_n(self) -> float:
         return self.norm_to_force(self.thrust_max_norm)
 
-    @property
-    def min_force_n(self) -> float:
-        return self.norm_to_force(self.thrust_min_norm)
-
 
 @dataclass(frozen=True)
 class ThrustCommand:
