@@ -23,7 +23,7 @@ from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicl
 from asmc_offboard.cli.embedded_mock import mock_command
 from asmc_offboard.cli.fly_cmd import connect_with_retry
 from asmc_offboard.control.asmc import ControllerKind
-from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import TLOG_NAME
 from asmc_offboard.flight.pilot import fly_mission
 from asmc_offboard.flight.types import CommandLevel
 from asmc_offboard.link.loopback import stop_process
@@ -103,7 +103,3 @@ async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=
         await link.close()
     return result, after
 
-
-def steady_rmse(log_dir: Path) -> float:
-    data, _ = read_flight_log(log_dir)
-    return position_rmse_m(data, steady_state_mask(data, settle_s=4.0, trim_end_s=2.0))

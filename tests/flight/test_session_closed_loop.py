@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
 from fakes import SimLink
+from flight_metrics import steady_rmse
 
-from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import read_flight_log
 from asmc_offboard.flight.pilot import fly_mission
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry
@@ -33,10 +34,6 @@ CIRCLE = {"safety": {"geofence_enu_m": {"x": [-3, 3], "y": [-3, 4], "z": [-0.5, 
               {"kind": "land", "speed_m_s": 0.5}]}
 
 OFFBOARD = bundled_offboard(status_period_s=0.0, stream_before_s=1.0)
-
-
-def steady_rmse(data):
-    return position_rmse_m(data, steady_state_mask(data, settle_s=4.0, trim_end_s=2.0))
 
 
 # Steady-state RMSE bounds: 3x the value measured on 2026-12-15 with the default configs (the

@@ -14,7 +14,8 @@ import json
 
 import numpy as np
 import pytest
-from e2e_flight import AUTOPILOTS, CIRCLE, CONTROLLER, Mock, fly, steady_rmse
+from e2e_flight import AUTOPILOTS, CIRCLE, CONTROLLER, Mock, fly
+from flight_metrics import steady_rmse
 from proposed_gains import proposed_xy
 
 from asmc_offboard.cli import main
@@ -69,7 +70,7 @@ async def test_that_the_rising_circle_is_tracked_near_the_measured_rmse(mock_fac
     slow = autopilot is AutopilotKind.PX4 and level is CommandLevel.RATES
     mock = mock_factory(autopilot, speedup=1.0 if slow else None)
     result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
-    rmse = steady_rmse(tmp_path / "log")
+    rmse = steady_rmse(read_flight_log(tmp_path / "log")[0])
     assert result.reason is ExitReason.FINISHED, result.detail
     assert rmse <= RMSE_BOUND_M[(autopilot, level)]
     assert result.handback_mode is FlightMode.LAND and result.handback_ok
@@ -96,7 +97,7 @@ async def test_that_the_baseline_controllers_fly_the_rising_circle_too(mock_fact
     ctrl = proposed_xy(CONTROLLER) if kind is ControllerKind.BENCHMARK else None
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log", kind=kind,
                           controller=ctrl)
-    rmse = steady_rmse(tmp_path / "log")
+    rmse = steady_rmse(read_flight_log(tmp_path / "log")[0])
     print(f"\npx4 {kind.value}: steady-state position RMSE {rmse:.5f} m")
     _, meta = read_flight_log(tmp_path / "log")
     assert result.reason is ExitReason.FINISHED, result.detail
@@ -110,7 +111,7 @@ async def test_that_scenario_c_payload_and_disturbance_stay_near_the_measured_rm
     # the SPEC's payload claim is about the plant model: the ideal vehicle (docs/mock.md)
     mock = mock_factory(autopilot, scenario="C", ideal=True)
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log")
-    rmse = steady_rmse(tmp_path / "log")
+    rmse = steady_rmse(read_flight_log(tmp_path / "log")[0])
     print(f"\n{autopilot.value} scenario C: steady-state position RMSE {rmse:.5f} m")
     assert result.reason is ExitReason.FINISHED, result.detail
     assert rmse <= SCENARIO_C_BOUND_M

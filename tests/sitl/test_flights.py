@@ -24,13 +24,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from bundled_configs import bundled_controller
+from flight_metrics import steady_rmse
 from sitl_autopilots import ArduPilotSitl, Autopilot, Px4Sitl, fly_argv
 
 from asmc_offboard.flight.log import (
     SEGMENT_KIND_CODES,
-    position_rmse_m,
     read_flight_log,
-    steady_state_mask,
 )
 from asmc_offboard.mission import SegmentKind
 
@@ -61,10 +60,6 @@ def fly(ap_cls: type[Autopilot], mission: str, log_dir: Path, level: str = "atti
     out = proc.stdout + proc.stderr
     data, meta = read_flight_log(log_dir)
     return proc.returncode, data, meta, out
-
-
-def steady_rmse(data: dict) -> float:
-    return position_rmse_m(data, steady_state_mask(data))
 
 
 def summary(name: str, rc: int, data: dict, meta: dict) -> str:
