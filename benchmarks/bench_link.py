@@ -7,7 +7,7 @@ Both backends (pymavlink, MAVSDK) side by side in one run, over UDP loopback, ag
   returning, and the time from a telemetry sample being received (``Telemetry.
   received_monotonic_s``: the reader thread's stamp for pymavlink; the moment MAVSDK hands the
   message to Python for MAVSDK) to the setpoint answering it having been sent.
-* ``echo``: the scripted echo vehicle (``tests/echo_vehicle.py``) in its own
+* ``echo``: the scripted echo vehicle (``python -m sitl_mock.echo_vehicle``) in its own
   process. Measured on the vehicle side: arrival intervals of SET_ATTITUDE_TARGET and the
   round trip from the vehicle sending LOCAL_POSITION_NED to it receiving the next setpoint
   (both wire directions, each backend's whole stack).
@@ -30,16 +30,12 @@ import platform
 import subprocess
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from asmc_offboard.link import Link
 from asmc_offboard.link.loopback import free_port, stop_process
-
-# the scripted echo vehicle is a test fixture, run from the checkout
-ECHO_VEHICLE = Path(__file__).resolve().parents[1] / "tests" / "echo_vehicle.py"
 
 RATES_HZ = (50.0, 100.0, 250.0)
 TELEMETRY_HZ = 100.0
@@ -54,7 +50,9 @@ def start_vehicle(kind: str, port: int, seconds: float) -> subprocess.Popen[str]
     else:
         cmd = [
             sys.executable,
-            str(ECHO_VEHICLE),
+            "-P",
+            "-m",
+            "sitl_mock.echo_vehicle",
             "--autopilot",
             "px4",
             "--connect",

@@ -23,7 +23,8 @@ from pymavlink.dialects.v20 import ardupilotmega as ml
 from asmc_offboard.link.loopback import free_port, stop_process  # noqa: F401 - tests import free_port from here
 
 REPO = Path(__file__).resolve().parent.parent
-ECHO_VEHICLE = Path(__file__).resolve().with_name("echo_vehicle.py")  # the scripted vehicle
+# the scripted vehicle (sitl_mock/echo_vehicle.py): argv after the interpreter
+ECHO_VEHICLE_ARGS = ("-P", "-m", "sitl_mock.echo_vehicle")
 GCS_SYSID, GCS_COMPID = 245, 190
 
 

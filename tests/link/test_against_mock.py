@@ -13,7 +13,7 @@ import sys
 import time
 
 import pytest
-from conftest_mock import ECHO_VEHICLE
+from conftest_mock import ECHO_VEHICLE_ARGS
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
 from asmc_offboard.link import AutopilotKind, FlightMode, Link, offboard_mode
@@ -111,7 +111,7 @@ async def test_that_the_mavsdk_watchdog_stops_offboard_when_the_loop_stalls_or_i
     echo = Proc(
         [
             sys.executable,
-            str(ECHO_VEHICLE),
+            *ECHO_VEHICLE_ARGS,
             "--autopilot",
             "px4",
             "--connect",

@@ -1,5 +1,5 @@
 """pymavlink backend over real UDP and TCP sockets on 127.0.0.1, against a scripted vehicle
-(`tests/echo_vehicle.py`) running in its own process."""
+(`sitl_mock/echo_vehicle.py`) running in its own process."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import sys
 import time
 
 import pytest
-from conftest_mock import ECHO_VEHICLE
+from conftest_mock import ECHO_VEHICLE_ARGS
 from pymavlink import mavutil
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
@@ -30,7 +30,7 @@ class Vehicle:
         self.proc = subprocess.Popen(
             [
                 sys.executable,
-                str(ECHO_VEHICLE),
+                *ECHO_VEHICLE_ARGS,
                 "--autopilot",
                 autopilot,
                 "--connect",
@@ -321,7 +321,7 @@ async def test_that_the_link_can_also_be_the_side_that_dials_or_listens(directio
     proc = subprocess.Popen(
         [
             sys.executable,
-            str(ECHO_VEHICLE),
+            *ECHO_VEHICLE_ARGS,
             "--autopilot",
             "ardupilot",
             "--connect",

@@ -1,9 +1,10 @@
-"""A minimal scripted MAVLink vehicle for link-layer tests and the link benchmark.
+"""A minimal scripted MAVLink vehicle for link-layer tests and the link benchmark
+(benchmarks/bench_link.py), so it lives in the package, beside the mock it is not.
 
 Not a simulator (that is `sitl_mock`): it holds a fixed pose, answers the protocol the way
 docs/mavlink.md says PX4 / ArduPilot do, and measures what it receives. Run it in its own process:
 
-    python tests/echo_vehicle.py --autopilot px4 --connect udpout:127.0.0.1:PORT
+    python -m sitl_mock.echo_vehicle --autopilot px4 --connect udpout:127.0.0.1:PORT
 
 Behaviour:
 * HEARTBEAT (component 1, QUADROTOR, the autopilot's MAV_AUTOPILOT, custom_mode in its
