@@ -2,7 +2,7 @@
 
 Each flight starts its own autopilot (tests/sitl_autopilots.py), flies the CLI
 (`asmc-offboard fly ... --connect URL`), stops the autopilot, and reads the flight log back with
-the same metrics as `asmc-offboard report` (docs/control-law.md, README "Real autopilots"):
+the same metrics as `asmc-offboard report` (docs/control-law.md, docs/results/real-autopilots.md):
 
     .venv/bin/python benchmarks/sitl_campaign.py --autopilot px4 ardupilot --level attitude rates \
         --controller asmc --runs 3 --out out/sitl
@@ -39,7 +39,7 @@ def fly_once(ap_name: str, mission: Path, level: str, controller: str, backend: 
     with cls(log_path=log_dir.parent / f"{log_dir.name}.sitl.log"):
         proc = subprocess.run(argv, check=False, cwd=ROOT, capture_output=True, text=True, timeout=1200,
                               stdin=subprocess.DEVNULL)
-    rep = subprocess.run([sys.executable, "-m", "asmc_offboard.cli", "report", str(log_dir),
+    rep = subprocess.run([sys.executable, "-P", "-m", "asmc_offboard.cli", "report", str(log_dir),
                           "--json", "--no-plots"], check=False, cwd=ROOT, capture_output=True, text=True)
     doc = json.loads(rep.stdout.strip().splitlines()[-1]) if rep.returncode == 0 else {}
     data, meta = read_flight_log(log_dir)

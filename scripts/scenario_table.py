@@ -1,4 +1,4 @@
-"""Print the README's scenario table: `asmc-offboard simulate` for A, B, C with the three controllers.
+"""Print the scenario table of docs/results/scenarios.md: `asmc-offboard simulate` for A, B, C with the three controllers.
 
     .venv/bin/python scripts/scenario_table.py [--config configs/controller.yaml] [--out DIR]
 
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="scenarios-"))
     for sc in ("A", "B", "C"):
-        cmd = [sys.executable, "-m", "asmc_offboard", "simulate", "--scenario", sc,
+        cmd = [sys.executable, "-P", "-m", "asmc_offboard", "simulate", "--scenario", sc,
                "--controller", *CONTROLLERS, "--out", str(out / sc), "--no-plots"]
         if args.config:
             cmd += ["--config", args.config]

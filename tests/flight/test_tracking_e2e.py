@@ -14,7 +14,8 @@ import json
 
 import numpy as np
 import pytest
-from e2e_flight import AUTOPILOTS, CIRCLE, CONTROLLER, Mock, fly, steady_rmse
+from e2e_flight import AUTOPILOTS, CIRCLE, CONTROLLER, Mock, fly
+from flight_metrics import steady_rmse
 from proposed_gains import proposed_xy
 
 from asmc_offboard.cli import main
@@ -34,7 +35,7 @@ pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 # before: 0.0159 / 0.0161),
 # px4 benchmark 0.1370-0.1413, px4 pid 0.3935-0.3942 (the estimate error is
 # seeded, so runs differ only by where the client's replies land). Bounds: 1.5x the largest (the
-# real SITL numbers are within 1.5x of these: README "Mock against real SITL"). Scenario C, on the
+# real SITL numbers are within 1.5x of these: docs/results/real-autopilots.md, "Mock against real SITL"). Scenario C, on the
 # ideal vehicle (10 runs, 2026-12-15): px4 0.03747-0.03756, ardupilot 0.03966-0.03973 m, bound
 # the 10 cm acceptance bound (tighter than 3x).
 RMSE_BOUND_M = {(AutopilotKind.PX4, CommandLevel.ATTITUDE): 1.5 * 0.1313,
@@ -69,7 +70,7 @@ async def test_that_the_rising_circle_is_tracked_near_the_measured_rmse(mock_fac
     slow = autopilot is AutopilotKind.PX4 and level is CommandLevel.RATES
     mock = mock_factory(autopilot, speedup=1.0 if slow else None)
     result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
-    rmse = steady_rmse(tmp_path / "log")
+    rmse = steady_rmse(read_flight_log(tmp_path / "log")[0])
     assert result.reason is ExitReason.FINISHED, result.detail
     assert rmse <= RMSE_BOUND_M[(autopilot, level)]
     assert result.handback_mode is FlightMode.LAND and result.handback_ok
@@ -92,11 +93,11 @@ async def test_that_the_baseline_controllers_fly_the_rising_circle_too(mock_fact
     mock = mock_factory(AutopilotKind.PX4)
     # the benchmark's C1 sgn(s) with today's faster x/y gains breached on tilt on the realistic
     # PX4 mock (2026-12-15, not flown so on real PX4): it flies the proposed x/y gains, with which
-    # its bound was measured and with which real PX4 flew it (README)
+    # its bound was measured and with which real PX4 flew it (docs/results/real-autopilots.md)
     ctrl = proposed_xy(CONTROLLER) if kind is ControllerKind.BENCHMARK else None
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log", kind=kind,
                           controller=ctrl)
-    rmse = steady_rmse(tmp_path / "log")
+    rmse = steady_rmse(read_flight_log(tmp_path / "log")[0])
     print(f"\npx4 {kind.value}: steady-state position RMSE {rmse:.5f} m")
     _, meta = read_flight_log(tmp_path / "log")
     assert result.reason is ExitReason.FINISHED, result.detail
@@ -110,7 +111,7 @@ async def test_that_scenario_c_payload_and_disturbance_stay_near_the_measured_rm
     # the SPEC's payload claim is about the plant model: the ideal vehicle (docs/mock.md)
     mock = mock_factory(autopilot, scenario="C", ideal=True)
     result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log")
-    rmse = steady_rmse(tmp_path / "log")
+    rmse = steady_rmse(read_flight_log(tmp_path / "log")[0])
     print(f"\n{autopilot.value} scenario C: steady-state position RMSE {rmse:.5f} m")
     assert result.reason is ExitReason.FINISHED, result.detail
     assert rmse <= SCENARIO_C_BOUND_M
