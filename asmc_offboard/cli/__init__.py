@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, str] = {
     "tune": "asmc_offboard.cli.tune_cmd",
     "signing": "asmc_offboard.cli.signing_cmd",
     "configs": "asmc_offboard.cli.configs_cmd",
+    "inspect": "asmc_offboard.cli.inspect_cmd",
 }
 
 
