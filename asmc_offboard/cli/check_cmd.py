@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.cli.extras import optional
+from asmc_offboard.cli.paths import output_file
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, mission_path
 from asmc_offboard.mission import Mission, load_mission
@@ -79,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
           f"{peaks['acc_xy_m_s2']:.2f} m/s^2, vertical acc [{peaks['acc_z_min_m_s2']:.2f}, "
           f"{peaks['acc_z_max_m_s2']:.2f}] m/s^2, tilt {math.degrees(peaks['tilt_rad']):.1f} deg")
     if not args.no_plot:
-        out = args.out or Path("out") / "check" / f"{Path(args.mission).stem}.png"
+        out = output_file(args.out or Path("out") / "check" / f"{Path(args.mission).stem}.png",
+                          "--out")
         plots = optional("asmc_offboard.sim.plots", "the preview figure", "pass --no-plot")
         print(f"preview: {plots.plot_mission_preview(mission, out)}")
     for prob in problems:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
+from asmc_offboard.cli.paths import output_dir
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import (
     DEFAULT_CONTROLLER,
@@ -233,7 +234,7 @@ def _summary(result, log_dir: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    log_dir = args.log or Path("logs") / f"{Path(args.mission).stem}-{stamp}"
+    log_dir = output_dir(args.log or Path("logs") / f"{Path(args.mission).stem}-{stamp}", "--log")
     # the folders this run would create (the log folder, and logs/ itself on a first run)
     new = [p for p in (log_dir, log_dir.parent) if not p.exists()]
     try:

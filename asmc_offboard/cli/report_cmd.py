@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.cli.extras import draw
+from asmc_offboard.cli.paths import output_dir
 from asmc_offboard.config import load_controller
 from asmc_offboard.config.bundled import DEFAULT_CONTROLLER
 from asmc_offboard.errors import AsmcError
@@ -130,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     segs = segment_table(data)
     traj_rmse = position_rmse_m(data, steady_state_mask(data))
     log_dir = args.log if args.log.is_dir() else args.log.parent
-    out = args.out or log_dir / "report"
+    out = output_dir(args.out or log_dir / "report", "--out")
     out.mkdir(parents=True, exist_ok=True)
     doc = {"log": str(log_dir), "meta": meta, "steady_state_from_s": ss_from,
            "trajectory_steady_state_rmse_m": traj_rmse, "segments": segs,

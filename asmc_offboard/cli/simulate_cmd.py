@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from asmc_offboard.cli.extras import draw
+from asmc_offboard.cli.paths import output_dir
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_SCENARIOS, DEFAULT_VEHICLE
 from asmc_offboard.sim import metrics as M
@@ -33,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    output_dir(args.out, "--out")  # before the simulation, not after it
     # the defaults are resolved here, at the command line, and nowhere below it
     vehicle = load_vehicle(args.vehicle or DEFAULT_VEHICLE)
     ctrl = load_controller(args.config or DEFAULT_CONTROLLER)

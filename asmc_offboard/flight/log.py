@@ -231,7 +231,14 @@ def read_flight_log(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, 
     csv = directory / CSV_NAME if p.is_dir() else p
     if not csv.exists():
         raise AsmcError(f"{csv}: no flight log here (expected {CSV_NAME} in the log directory)")
-    lines = csv.read_text(encoding="ascii").splitlines()
+    if csv.suffix.lower() == ".tlog":
+        raise AsmcError(f"{csv}: is the raw MAVLink recording (open it with MAVExplorer or "
+                        f"mavlogdump.py); pass the log folder {directory} or its {CSV_NAME}")
+    try:
+        lines = csv.read_text(encoding="ascii").splitlines()
+    except UnicodeDecodeError:
+        raise AsmcError(f"{csv}: is not a text {CSV_NAME} (binary data); pass the log folder "
+                        f"written by fly or its {CSV_NAME}") from None
     if not lines:
         raise AsmcError(f"{csv}: empty file, expected a header line")
     header = [LEGACY_COLUMNS.get(c, c) for c in lines[0].split(",")]
