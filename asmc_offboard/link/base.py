@@ -31,6 +31,12 @@ URL                                backend     meaning
 ``mavsdk+udpin://HOST:PORT``       mavsdk      MAVSDK-Python (``pip install asmc-offboard[mavsdk]``)
 ``mavsdk+tcp://HOST:PORT``, ...    mavsdk      any MAVSDK connection URL after ``mavsdk+``
 =================================  ==========  =========================================
+
+MAVSDK-style URLs without ``mavsdk+`` are translated to the pymavlink form (`MAVSDK_SCHEMES`):
+``udp://:14540`` and ``udpin://0.0.0.0:14540`` -> ``udpin:0.0.0.0:14540``, ``tcp://H:P`` and
+``tcpout://H:P`` -> ``tcp:H:P``, ``serial:///dev/ttyACM0:57600`` -> ``/dev/ttyACM0,57600``.
+A serial device that does not exist, or a backend whose package is not installed, raises
+`LinkUnavailable` at once (no retry can help).
 """
 
 from __future__ import annotations
@@ -38,10 +44,13 @@ from __future__ import annotations
 import abc
 import importlib
 import math
+import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
+from asmc_offboard.errors import AsmcError
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
 
 DEFAULT_URL = "udpin:0.0.0.0:14540"
@@ -69,6 +78,46 @@ URL_PREFIXES: tuple[tuple[str, str], ...] = (
     ("com", "pymavlink"),
 )
 
+# MAVSDK URL scheme -> pymavlink prefix (MAVSDK's udp:// and udpin:// listen, tcp:// connects)
+MAVSDK_SCHEMES: dict[str, str] = {"udp": "udpin", "udpin": "udpin", "udpout": "udpout",
+                                  "tcp": "tcp", "tcpout": "tcp", "tcpin": "tcpin"}
+_MAVSDK_URL = re.compile(r"^(?P<scheme>[a-z]+)://(?P<host>[^:/]*):(?P<port>\d+)/?$")
+_MAVSDK_SERIAL = re.compile(r"^serial://(?P<device>/?[^:]+)(:(?P<baud>\d+))?$")
+
+
+class LinkUnavailable(AsmcError):
+    """The link cannot be opened at all (a serial device that does not exist, a backend whose
+    package is not installed): waiting longer would not help."""
+
+
+def translate_mavsdk_url(url: str) -> str:
+    """A MAVSDK-style URL (``udp://:14540``, ``tcp://H:P``, ``serial:///dev/X:BAUD``) in the
+    pymavlink form; any other URL unchanged. ValueError for a ``scheme://`` URL with no
+    translation, naming the accepted forms."""
+    if "://" not in url:
+        return url
+    m = _MAVSDK_SERIAL.match(url)
+    if m:
+        return m["device"] + (f",{m['baud']}" if m["baud"] else "")
+    m = _MAVSDK_URL.match(url)
+    if m and m["scheme"].lower() in MAVSDK_SCHEMES:
+        host = m["host"] or "0.0.0.0"
+        return f"{MAVSDK_SCHEMES[m['scheme'].lower()]}:{host}:{m['port']}"
+    raise ValueError(
+        f"no such scheme {url.partition('://')[0]}://; of the MAVSDK forms udp://:PORT, "
+        "udpin://, udpout://, tcp://HOST:PORT, tcpin:// and serial:///dev/X:BAUD are "
+        "translated, mavsdk+URL goes to MAVSDK")
+
+
+def check_serial_device(url: str) -> None:
+    """A serial URL (``/dev/X[,BAUD]``) naming a device that does not exist: LinkUnavailable."""
+    device = url.partition(",")[0]
+    if device.startswith("/dev/") and not os.path.exists(device):
+        raise LinkUnavailable(
+            f"serial device {device} does not exist: is the autopilot plugged in and powered? "
+            "(ls /dev/ttyACM* /dev/ttyUSB* /dev/serial/by-id/)")
+
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
@@ -87,6 +136,8 @@ def resolve_url(url: str, backend: str | None = None) -> tuple[str, str]:
             raise ValueError(f"unknown link backend {backend!r}; choose from {sorted(BACKENDS)}")
         prefix = backend + "+"
         return backend, url.removeprefix(prefix)
+    if not url.lower().startswith(("mavsdk+", "pymavlink+")):
+        url = translate_mavsdk_url(url)
     lowered = url.lower()
     for prefix, name in URL_PREFIXES:
         if lowered.startswith(prefix):
@@ -196,7 +247,12 @@ class Link(abc.ABC):
             raise ValueError(f"timeout_s must be a positive number of seconds, got {timeout_s!r}")
         name, inner = resolve_url(url, backend)
         expected = AutopilotKind.parse(autopilot) if autopilot is not None else None
-        module = importlib.import_module(BACKENDS[name])
+        if name == "pymavlink":
+            check_serial_device(inner)
+        try:
+            module = importlib.import_module(BACKENDS[name])
+        except ImportError as exc:  # an optional backend (mavsdk extra) that is not installed
+            raise LinkUnavailable(f"{url}: {exc}") from None
         return await module.open_link(
             inner,
             timeout_s=float(timeout_s),
