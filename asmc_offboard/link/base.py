@@ -104,7 +104,8 @@ def translate_mavsdk_url(url: str) -> str:
         host = m["host"] or "0.0.0.0"
         return f"{MAVSDK_SCHEMES[m['scheme'].lower()]}:{host}:{m['port']}"
     raise ValueError(
-        f"no such scheme {url.partition('://')[0]}://; of the MAVSDK forms udp://:PORT, "
+        f"unrecognised connection URL {url!r}: no such scheme {url.partition('://')[0]}://; "
+        "of the MAVSDK forms udp://:PORT, "
         "udpin://, udpout://, tcp://HOST:PORT, tcpin:// and serial:///dev/X:BAUD are "
         "translated, mavsdk+URL goes to MAVSDK")
 
