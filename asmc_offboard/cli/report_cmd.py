@@ -33,6 +33,7 @@ from asmc_offboard.flight.log import (
 from asmc_offboard.flight.rates import euler_rates_from_body
 from asmc_offboard.mission import SegmentKind
 from asmc_offboard.sim import metrics as M
+from asmc_offboard.sim.autopilot_log import find_autopilot_log, read_autopilot_log, tracking_rmse
 from asmc_offboard.sim.report_data import flight_metrics
 
 
@@ -44,6 +45,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steady-state-from", type=float, default=None, metavar="S",
                    help="mission time where the steady-state window starts (default: 4 s into "
                         "the first trajectory segment, or 10 s)")
+    p.add_argument("--autopilot-log", type=Path, default=None, metavar="FILE",
+                   help="the autopilot's own log of the flight (PX4 .ulg, ArduPilot .BIN): "
+                        "tracking error against its estimator and, in SITL, the simulator's "
+                        "truth (default: the one .ulg/.BIN in the log folder, if any)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON document")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--config", type=Path, default=None,
@@ -119,6 +124,23 @@ def segment_table(data: dict[str, np.ndarray]) -> list[dict]:
     return rows
 
 
+def autopilot_lines(ap: dict) -> list[str]:
+    """Tracking RMSE against our telemetry, the autopilot's estimate and the truth, in 80 columns."""
+    def row(label: str, value: float, source: str | None, rows: int) -> str:
+        if source is None:
+            return f"  {label:<22} {'-':>9}    (not in this log)"
+        return f"  {label:<22} {value:9.4f} m  {source} ({rows} rows)"
+    out = [f"tracking RMSE, trajectory steady state, {ap['rows']} rows of flight.csv:",
+           f"  {'against':<22} {'RMSE':>9}    source",
+           f"  {'our telemetry':<22} {ap['telemetry_m']:9.4f} m  flight.csv",
+           row("the estimator", ap["estimate_m"], ap["estimate_source"], ap["estimate_rows"]),
+           row("the simulator's truth", ap["truth_m"], ap["truth_source"], ap["truth_rows"])]
+    if "truth_origin_offset_m" in ap:
+        out.append(f"  (truth origin moved {ap['truth_origin_offset_m']:.3f} m onto the "
+                   f"estimator's; estimate vs truth {ap['estimate_vs_truth_m']:.4f} m)")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     data, meta = read_flight_log(args.log)
     ctrl = load_controller(args.config or DEFAULT_CONTROLLER)  # resolved here, at the CLI
@@ -136,6 +158,11 @@ def run(args: argparse.Namespace) -> int:
     doc = {"log": str(log_dir), "meta": meta, "steady_state_from_s": ss_from,
            "trajectory_steady_state_rmse_m": traj_rmse, "segments": segs,
            "controllers": {label: metrics.to_dict()}}
+    ap_path = args.autopilot_log or find_autopilot_log(log_dir)
+    if ap_path is not None:
+        ap_log = read_autopilot_log(ap_path)
+        doc["autopilot_log"] = {"path": str(ap_path), "kind": ap_log.kind,
+                                **tracking_rmse(data, steady_state_mask(data), ap_log)}
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=str))
     figures = draw(args.no_plots, "asmc_offboard.sim.plots", "plot_all", {label: flight}, out,
                    f"Flight '{meta.get('mission', '?')}':")
@@ -152,5 +179,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{r['segment']:>3} {r['kind']:<10} {r['duration_s']:7.2f} {r['rmse_m']:8.4f} "
               f"{r['max_err_m']:9.4f}")
     print(f"trajectory steady-state position RMSE: {traj_rmse:.4f} m")
+    if "autopilot_log" in doc:
+        print("\n".join(autopilot_lines(doc["autopilot_log"])))
     print(f"wrote {out / 'metrics.json'}" + (f" and {len(figures)} figures" if figures else ""))
     return 0
