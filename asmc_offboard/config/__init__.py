@@ -19,21 +19,40 @@ from asmc_offboard.errors import ConfigError
 INF = math.inf
 
 
+class FileProblem(ConfigError):
+    """A config or mission file that cannot be used as a whole (missing, binary, bad YAML): a
+    ConfigError (key '<file>') whose message is one sentence naming the file, and for bad YAML
+    the line and column, as compilers write them (``path:line:col: ...``)."""
+
+    def __init__(self, path: str | Path, problem: str, where: str = "") -> None:
+        super().__init__(str(path), "<file>", problem)
+        self.args = (f"{path}{where}: {problem}",)
+
+
+def _yaml_problem(path: Path, exc: yaml.YAMLError) -> FileProblem:
+    mark = getattr(exc, "problem_mark", None)
+    where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+    what = ": ".join(str(p) for p in (getattr(exc, "context", None),
+                                     getattr(exc, "problem", None)) if p) or type(exc).__name__
+    return FileProblem(path, f"is not valid YAML: {what}", where)
+
+
 def parse_yaml_file(path: str | Path) -> Any:
     """The one YAML file reader (configs and missions): the parsed document; a missing file,
-    a binary file or bad syntax becomes a ConfigError naming the file (key '<file>')."""
+    a binary file or bad syntax becomes a `FileProblem` naming the file."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
+    except IsADirectoryError:
+        raise FileProblem(path, "is a folder, not a YAML file") from None
     except OSError as exc:
-        raise ConfigError(str(path), "<file>", f"cannot be read ({exc.strerror})") from exc
+        raise FileProblem(path, f"cannot be read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
-        raise ConfigError(str(path), "<file>", "is not UTF-8 text (configs and missions are "
-                                               "YAML)") from None
+        raise FileProblem(path, "is not UTF-8 text (configs and missions are YAML)") from None
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(str(path), "<file>", f"is not valid YAML: {exc}") from exc
+        raise _yaml_problem(path, exc) from None
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:

@@ -337,5 +337,5 @@ def load_mission(path: str | Path) -> Mission:
     try:
         raw = parse_yaml_file(p)
     except ConfigError as exc:  # the file itself: unreadable, not text, not YAML
-        raise MissionError(f"{p}: {exc.problem}") from None
+        raise MissionError(str(exc)) from None  # "path[:line:col]: problem", one line
     return compile_mission(raw, str(p))

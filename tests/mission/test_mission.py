@@ -98,7 +98,7 @@ def test_that_unreadable_and_non_yaml_files_are_named(tmp_path):
         load_mission(tmp_path / "nope.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("segments: [\n")
-    with pytest.raises(MissionError, match="bad.yaml: is not valid YAML"):
+    with pytest.raises(MissionError, match=r"bad.yaml:2:1: is not valid YAML: "):
         load_mission(bad)
 
 
