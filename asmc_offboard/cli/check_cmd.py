@@ -67,8 +67,8 @@ def run(args: argparse.Namespace) -> int:
     s = mission.safety
     print(f"mission '{mission.name}' ({mission.source}): {len(mission.segments)} segments, "
           f"{mission.duration_s:.1f} s")
-    print(f"safety: fence x {list(s.geofence_x_m)} y {list(s.geofence_y_m)} z "
-          f"{list(s.geofence_z_m)} m, tilt <= {math.degrees(s.max_tilt_rad):.0f} deg, "
+    print(f"safety: fence x {_span(s.geofence_x_m)} y {_span(s.geofence_y_m)} z "
+          f"{_span(s.geofence_z_m)} m, tilt <= {math.degrees(s.max_tilt_rad):.0f} deg, "
           f"speed <= {s.max_speed_m_s:g} m/s, altitude >= {s.min_altitude_m:g} m")
     print(f"{'#':>2} {'kind':<10} {'t0 s':>7} {'dur s':>7}  {'start ENU m':<22} {'end ENU m':<22}")
     for seg in mission.segments:
@@ -88,6 +88,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"INFEASIBLE: {prob}")
     print("OK" if not problems else "mission is valid but infeasible for the controller limits")
     return 0 if not problems else 1
+
+
+def _span(lo_hi) -> str:
+    """A fence interval as plain numbers: [-2, 2] (not [np.float64(-2.0), ...])."""
+    return "[" + ", ".join(f"{float(x):g}" for x in lo_hi) + "]"
 
 
 def _v(v: np.ndarray) -> str:

@@ -178,7 +178,9 @@ def run(args: argparse.Namespace) -> int:
     for r in segs:
         print(f"{r['segment']:>3} {r['kind']:<10} {r['duration_s']:7.2f} {r['rmse_m']:8.4f} "
               f"{r['max_err_m']:9.4f}")
-    print(f"trajectory steady-state position RMSE: {traj_rmse:.4f} m")
+    print(f"trajectory steady-state position RMSE: {traj_rmse:.4f} m" if np.isfinite(traj_rmse)
+          else "trajectory steady-state position RMSE: none, this mission has no trajectory "
+               "segment (the per-segment RMSE is above)")
     if "autopilot_log" in doc:
         print("\n".join(autopilot_lines(doc["autopilot_log"])))
     print(f"wrote {out / 'metrics.json'}" + (f" and {len(figures)} figures" if figures else ""))
