@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import subprocess
 import sys
 import time
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
-from asmc_offboard.cli.paths import output_dir
+from asmc_offboard.cli.paths import UsageError, output_dir
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import (
     DEFAULT_CONTROLLER,
@@ -232,7 +233,33 @@ def _summary(result, log_dir: Path) -> None:
     print(f"log: {log_dir} (flight.csv, flight.tlog, meta.json)")
 
 
+def validate_args(args: argparse.Namespace) -> None:
+    """Flags that argparse cannot check alone; UsageError naming the flag and what is allowed."""
+    timeout = args.connect_timeout
+    if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
+        raise UsageError(f"--connect-timeout {timeout:g}: must be a positive number of seconds "
+                         "(default 15; 90 for the embedded mock)")
+    if args.connect is not None:
+        given = [flag for flag, used in (("--speedup", args.speedup != 1.0),
+                                         ("--scenario", args.scenario is not None),
+                                         ("--mock-arg", bool(args.mock_arg))) if used]
+        if given:
+            raise UsageError(f"{' and '.join(given)} apply to the embedded mock only; with "
+                             "--connect the vehicle at the URL flies as it is: drop "
+                             f"{' and '.join(given)}, or drop --connect")
+        return
+    if not (math.isfinite(args.speedup) and 0.01 <= args.speedup <= 1000.0):
+        raise UsageError(f"--speedup {args.speedup:g}: allowed 0.01 .. 1000 (simulated seconds "
+                         "per wall second of the embedded mock)")
+    if args.scenario is not None:
+        from sitl_mock.options import SCENARIOS
+
+        if args.scenario not in SCENARIOS:
+            raise UsageError(f"--scenario {args.scenario}: allowed {', '.join(SCENARIOS)}")
+
+
 def run(args: argparse.Namespace) -> int:
+    validate_args(args)
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     log_dir = output_dir(args.log or Path("logs") / f"{Path(args.mission).stem}-{stamp}", "--log")
     # the folders this run would create (the log folder, and logs/ itself on a first run)

@@ -1,5 +1,5 @@
-"""Output paths named on the command line, checked before any work is done: an unwritable or
-misnamed path is one line naming the flag and the path (exit 2), not a traceback later."""
+"""Command-line values checked before any work is done: an unwritable or misnamed output path,
+or a flag value argparse cannot check, is one line naming the flag and the value (exit 2)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,12 @@ from pathlib import Path
 from asmc_offboard.errors import AsmcError
 
 
-class PathError(AsmcError):
+class UsageError(AsmcError):
+    """A command-line flag with a value it cannot take, or flags that do not go together: the
+    message names the flag, the value and what is allowed."""
+
+
+class PathError(UsageError):
     """A path given on the command line cannot be used for what the flag asks."""
 
 
