@@ -9,8 +9,36 @@ itself at session start.
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import time
+from pathlib import Path
+
+FIRST_RUN_NOTICE = ("asmc-offboard: first run here: the numba kernels compile once and are "
+                    "cached (~1 min); later runs start in seconds")
+
+
+def _stamp() -> Path:
+    """The per-user file that says the notice was shown (kernels compiled) for this version."""
+    from asmc_offboard import __version__
+
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "asmc-offboard" / f"first-run-{__version__}"
+
+
+def first_run_notice(stream=None) -> bool:
+    """Print FIRST_RUN_NOTICE once per user and version (True when printed). Never fails a
+    command: an unwritable cache folder only means the notice may show again."""
+    stamp = _stamp()
+    if stamp.exists():
+        return False
+    print(FIRST_RUN_NOTICE, file=stream or sys.stderr, flush=True)
+    try:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.touch()
+    except OSError:
+        pass
+    return True
 
 
 def warm_up() -> float:
@@ -56,6 +84,7 @@ def warm_up() -> float:
 
 
 def main() -> int:
+    first_run_notice()
     print(f"asmc-offboard kernels ready ({warm_up():.1f} s)")
     return 0
 

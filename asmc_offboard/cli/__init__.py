@@ -26,6 +26,9 @@ SUBCOMMANDS: dict[str, str] = {
     "inspect": "asmc_offboard.cli.inspect_cmd",
 }
 
+# the sub-commands that run numba kernels here or in the mock they start (first run: ~1 min)
+COMPILING = frozenset({"simulate", "fly", "sweep", "tune", "inspect"})
+
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The parser with every sub-command, or with only the sub-command `only`: a command imports
@@ -53,6 +56,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(_command(argv))
     args = parser.parse_args(argv)
+    if args.command in COMPILING:
+        from asmc_offboard.warmup import first_run_notice
+
+        first_run_notice()
     try:
         return int(args.func(args) or 0)
     except AsmcError as exc:
