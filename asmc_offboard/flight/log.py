@@ -4,7 +4,8 @@ A log directory holds
   - ``flight.csv``: one row per control cycle, columns ``COLUMNS`` (SI units, ENU world / FLU body,
     angles in rad). CSV with a header was chosen over ``.npz`` because rows reach the disk while
     flying: a controller that is killed still leaves every row up to its last flush (<= 0.25 s).
-  - ``meta.json``: mission, autopilot, command level, hover thrust, exit reason, row count.
+  - ``meta.json``: mission, autopilot, command level, hover thrust, exit reason, row count, and
+    ``segment_kind_codes``, the names of flight.csv's ``segment_kind`` integers ({"0": "hold"...}).
   - ``flight.tlog``: the raw MAVLink stream, written by the link layer (MAVExplorer / QGC open it).
 
 ``read_flight_log(dir)`` loads the CSV back into a dict of numpy arrays (for ``report``).
@@ -169,6 +170,9 @@ class FlightLog:
         self._fh.write(",".join(COLUMNS) + "\n")
         self._last_flush = time.monotonic()
         self.meta.setdefault("started_unix_s", time.time())
+        # the log reads without this package: what the integer codes of flight.csv mean
+        self.meta.setdefault("segment_kind_codes",
+                             {str(code): kind.value for kind, code in SEGMENT_KIND_CODES.items()})
         self._write_meta()
         return self
 

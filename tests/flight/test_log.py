@@ -170,3 +170,12 @@ def test_that_a_log_written_before_the_segment_kind_rename_reads_the_same(tmp_pa
     csv.write_text(text.replace(",segment_kind,", ",phase,", 1))
     data, _ = read_flight_log(tmp_path)
     assert position_rmse_m(data, steady_state_mask(data)) == pytest.approx(0.03)
+
+
+def test_that_meta_json_names_the_segment_kind_codes(tmp_path):
+    import json
+
+    write_log(tmp_path / "l", synthetic_rows(10))
+    codes = json.loads((tmp_path / "l" / "meta.json").read_text())["segment_kind_codes"]
+    assert codes == {str(c): k.value for k, c in SEGMENT_KIND_CODES.items()}
+    assert codes[str(SEGMENT_KIND_CODES[SegmentKind.TRAJECTORY])] == "trajectory"
