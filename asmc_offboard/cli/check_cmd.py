@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.cli.extras import optional
+from asmc_offboard.cli.paths import output_file
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, mission_path
 from asmc_offboard.mission import Mission, load_mission
@@ -66,8 +67,8 @@ def run(args: argparse.Namespace) -> int:
     s = mission.safety
     print(f"mission '{mission.name}' ({mission.source}): {len(mission.segments)} segments, "
           f"{mission.duration_s:.1f} s")
-    print(f"safety: fence x {list(s.geofence_x_m)} y {list(s.geofence_y_m)} z "
-          f"{list(s.geofence_z_m)} m, tilt <= {math.degrees(s.max_tilt_rad):.0f} deg, "
+    print(f"safety: fence x {_span(s.geofence_x_m)} y {_span(s.geofence_y_m)} z "
+          f"{_span(s.geofence_z_m)} m, tilt <= {math.degrees(s.max_tilt_rad):.0f} deg, "
           f"speed <= {s.max_speed_m_s:g} m/s, altitude >= {s.min_altitude_m:g} m")
     print(f"{'#':>2} {'kind':<10} {'t0 s':>7} {'dur s':>7}  {'start ENU m':<22} {'end ENU m':<22}")
     for seg in mission.segments:
@@ -79,13 +80,19 @@ def run(args: argparse.Namespace) -> int:
           f"{peaks['acc_xy_m_s2']:.2f} m/s^2, vertical acc [{peaks['acc_z_min_m_s2']:.2f}, "
           f"{peaks['acc_z_max_m_s2']:.2f}] m/s^2, tilt {math.degrees(peaks['tilt_rad']):.1f} deg")
     if not args.no_plot:
-        out = args.out or Path("out") / "check" / f"{Path(args.mission).stem}.png"
+        out = output_file(args.out or Path("out") / "check" / f"{Path(args.mission).stem}.png",
+                          "--out")
         plots = optional("asmc_offboard.sim.plots", "the preview figure", "pass --no-plot")
         print(f"preview: {plots.plot_mission_preview(mission, out)}")
     for prob in problems:
         print(f"INFEASIBLE: {prob}")
     print("OK" if not problems else "mission is valid but infeasible for the controller limits")
     return 0 if not problems else 1
+
+
+def _span(lo_hi) -> str:
+    """A fence interval as plain numbers: [-2, 2] (not [np.float64(-2.0), ...])."""
+    return "[" + ", ".join(f"{float(x):g}" for x in lo_hi) + "]"
 
 
 def _v(v: np.ndarray) -> str:

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
 
 from asmc_offboard.cli.embedded_mock import MockExited, MockProcess, check_mock_options, start_mock
+from asmc_offboard.cli.paths import UsageError, output_dir
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import (
     DEFAULT_CONTROLLER,
@@ -144,8 +146,6 @@ def check_signing(link: Link, signing: SigningConfig | None) -> None:
 
 
 async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
-    if args.connect is None:  # a value the embedded mock would refuse: one line, nothing started
-        check_mock_options(args.speedup, args.scenario)
     mission = load_mission(mission_path(args.mission))
     level = CommandLevel(args.level)
     # the defaults are resolved here, at the command line, and nowhere below it
@@ -221,9 +221,28 @@ def _summary(result, log_dir: Path) -> None:
     print(f"log: {log_dir} (flight.csv, flight.tlog, meta.json)")
 
 
+def validate_args(args: argparse.Namespace) -> None:
+    """Flags that argparse cannot check alone; UsageError naming the flag and what is allowed."""
+    timeout = args.connect_timeout
+    if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
+        raise UsageError(f"--connect-timeout {timeout:g}: must be a positive number of seconds "
+                         "(default 15; 90 for the embedded mock)")
+    if args.connect is not None:
+        given = [flag for flag, used in (("--speedup", args.speedup != 1.0),
+                                         ("--scenario", args.scenario is not None),
+                                         ("--mock-arg", bool(args.mock_arg))) if used]
+        if given:
+            raise UsageError(f"{' and '.join(given)} apply to the embedded mock only; with "
+                             "--connect the vehicle at the URL flies as it is: drop "
+                             f"{' and '.join(given)}, or drop --connect")
+        return
+    check_mock_options(args.speedup, args.scenario)   # the mock's own limits, one line
+
+
 def run(args: argparse.Namespace) -> int:
+    validate_args(args)
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    log_dir = args.log or Path("logs") / f"{Path(args.mission).stem}-{stamp}"
+    log_dir = output_dir(args.log or Path("logs") / f"{Path(args.mission).stem}-{stamp}", "--log")
     # the folders this run would create (the log folder, and logs/ itself on a first run)
     new = [p for p in (log_dir, log_dir.parent) if not p.exists()]
     try:

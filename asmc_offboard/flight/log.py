@@ -4,7 +4,8 @@ A log directory holds
   - ``flight.csv``: one row per control cycle, columns ``COLUMNS`` (SI units, ENU world / FLU body,
     angles in rad). CSV with a header was chosen over ``.npz`` because rows reach the disk while
     flying: a controller that is killed still leaves every row up to its last flush (<= 0.25 s).
-  - ``meta.json``: mission, autopilot, command level, hover thrust, exit reason, row count.
+  - ``meta.json``: mission, autopilot, command level, hover thrust, exit reason, row count, and
+    ``segment_kind_codes``, the names of flight.csv's ``segment_kind`` integers ({"0": "hold"...}).
   - ``flight.tlog``: the raw MAVLink stream, written by the link layer (MAVExplorer / QGC open it).
 
 ``read_flight_log(dir)`` loads the CSV back into a dict of numpy arrays (for ``report``).
@@ -169,6 +170,9 @@ class FlightLog:
         self._fh.write(",".join(COLUMNS) + "\n")
         self._last_flush = time.monotonic()
         self.meta.setdefault("started_unix_s", time.time())
+        # the log reads without this package: what the integer codes of flight.csv mean
+        self.meta.setdefault("segment_kind_codes",
+                             {str(code): kind.value for kind, code in SEGMENT_KIND_CODES.items()})
         self._write_meta()
         return self
 
@@ -231,7 +235,14 @@ def read_flight_log(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, 
     csv = directory / CSV_NAME if p.is_dir() else p
     if not csv.exists():
         raise AsmcError(f"{csv}: no flight log here (expected {CSV_NAME} in the log directory)")
-    lines = csv.read_text(encoding="ascii").splitlines()
+    if csv.suffix.lower() == ".tlog":
+        raise AsmcError(f"{csv}: is the raw MAVLink recording (open it with MAVExplorer or "
+                        f"mavlogdump.py); pass the log folder {directory} or its {CSV_NAME}")
+    try:
+        lines = csv.read_text(encoding="ascii").splitlines()
+    except UnicodeDecodeError:
+        raise AsmcError(f"{csv}: is not a text {CSV_NAME} (binary data); pass the log folder "
+                        f"written by fly or its {CSV_NAME}") from None
     if not lines:
         raise AsmcError(f"{csv}: empty file, expected a header line")
     header = [LEGACY_COLUMNS.get(c, c) for c in lines[0].split(",")]
