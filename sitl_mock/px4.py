@@ -63,6 +63,8 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("SYS_AUTOSTART", MAV_PARAM_TYPE_INT32, 1100, 0, 9999999, "", "airframe (SIH quad)"),
     ParamSpec("NAV_DLL_ACT", MAV_PARAM_TYPE_INT32, 0, 0, 6, "", "GCS loss action (not emulated)"),
     ParamSpec("COM_RC_IN_MODE", MAV_PARAM_TYPE_INT32, 4, 0, 4, "", "RC input (4: none)"),
+    ParamSpec("COM_FAIL_ACT_T", MAV_PARAM_TYPE_REAL32, 5.0, 0.0, 25.0, "s",
+              "failsafe: Hold this long before the action (geofence Return / Land)"),
     ParamSpec("GF_ACTION", MAV_PARAM_TYPE_INT32, 2, 0, 5, "",
               "geofence breach: 0 none 1 warning 2 Hold 3 Return 4 terminate 5 Land"),
     ParamSpec("GF_MAX_HOR_DIST", MAV_PARAM_TYPE_REAL32, 0.0, 0.0, 10000.0, "m",
@@ -130,6 +132,7 @@ class Px4Autopilot(AutopilotCore):
         self._stream_start_s: float | None = None
         self._last_sp_s: float | None = None
         self._fence_breached = False
+        self._delayed_action: tuple[float, int, int] | None = None  # (due at, main, sub)
 
     # --- mode -------------------------------------------------------------------------------
 
@@ -264,6 +267,7 @@ class Px4Autopilot(AutopilotCore):
     def check_failsafes(self, t_s: float) -> None:
         self.t_s = t_s
         self._check_geofence()
+        self._run_delayed_action()
         if not (self.armed and self.main == Px4Main.OFFBOARD):
             return
         loss_t = self.params.get("COM_OF_LOSS_T")
@@ -288,6 +292,18 @@ class Px4Autopilot(AutopilotCore):
                 main, sub = Px4Main.AUTO, Px4AutoSub.LAND
             self._enter(main, sub, "failsafe offboard loss")
 
+    def _run_delayed_action(self) -> None:
+        """The failsafe's own action once its Hold delay is over, unless someone changed the
+        mode (or disarmed) meanwhile."""
+        if self._delayed_action is None:
+            return
+        due, main, sub = self._delayed_action
+        if not self.armed or (self.main, self.sub) != (Px4Main.AUTO, Px4AutoSub.LOITER):
+            self._delayed_action = None
+        elif self.t_s >= due:
+            self._delayed_action = None
+            self._enter(main, sub, "failsafe action after the hold delay")
+
     def _check_geofence(self) -> None:
         """PX4's geofence (GF_MAX_HOR_DIST / GF_MAX_VER_DIST from home, GF_ACTION), checked in
         flight in any mode: a breach is the autopilot's failsafe, announced as an event (no
@@ -310,6 +326,13 @@ class Px4Autopilot(AutopilotCore):
             self._enter(Px4Main.AUTO, Px4AutoSub.LOITER, "failsafe termination")
         elif action in _GF_ACTIONS:
             main, sub = _GF_ACTIONS[action]
+            delay = self.params.get("COM_FAIL_ACT_T")
+            hold = (Px4Main.AUTO, Px4AutoSub.LOITER)
+            if delay > 0.1 and (main, sub) != hold:
+                # PX4's failsafe framework (failsafe/framework.cpp): Hold for COM_FAIL_ACT_T
+                # first, the action after it (seen on real SITL: AUTO.LOITER, then AUTO.RTL)
+                self._delayed_action = (self.t_s + delay, main, sub)
+                main, sub = hold
             if (main, sub) != (self.main, self.sub):
                 self._enter(main, sub, "failsafe geofence")
 

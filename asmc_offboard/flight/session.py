@@ -172,6 +172,8 @@ class OffboardSession:
         if self.phase is Phase.DONE:
             return False
         self._watch.stop()  # from here the session asks for modes itself
+        if self.taken_over:
+            self._name_the_cause()
         if self.result.reason is None:
             self.result.reason = exit_reason(exc_type)
             if exc is not None and not self.result.detail:
@@ -203,14 +205,21 @@ class OffboardSession:
         texts = [t for t in self.link.statustexts(since) if t.severity <= MAV_SEVERITY_WARNING]
         return tuple(texts[-TAKEOVER_TEXTS_KEPT:])
 
+    def _name_the_cause(self) -> None:
+        """The takeover with the autopilot's words around it, up to now: a failsafe may name
+        itself in the same burst as its mode change, just after the HEARTBEAT (ArduPilot's
+        'Battery Failsafe' arrived with it on real SITL)."""
+        takeover = self.result.takeover
+        texts = self._cause_texts(takeover.heartbeat_monotonic_s)
+        self.result.takeover = dataclasses.replace(takeover, statustexts=texts)
+        self.result.detail = self.result.takeover.describe()
+
     def _takeover_record(self) -> dict[str, object] | None:
-        """meta.json's account of a takeover, with the autopilot's words around it (a failsafe
-        may name itself just after its mode change shows)."""
+        """meta.json's account of a takeover."""
         takeover = self.result.takeover
         if takeover is None:
             return None
-        texts = self._cause_texts(takeover.heartbeat_monotonic_s)
-        record = dataclasses.replace(takeover, statustexts=texts).record(self._t0_monotonic_s)
+        record = takeover.record(self._t0_monotonic_s)
         record["vehicle_time_boot_s"] = (self._last_sample.time_boot_s
                                          if self._last_sample is not None else None)
         return record
@@ -386,7 +395,7 @@ class OffboardSession:
                 break
         if self.taken_over:  # whatever the last cycle said, the vehicle is someone else's
             self.result.reason = self._stop_reason
-            self.result.detail = self.result.takeover.describe()
+            self._name_the_cause()
         if self.result.reason is None:
             self.result.reason = self._stop_reason or ExitReason.INTERRUPTED
         return self.result

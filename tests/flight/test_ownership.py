@@ -209,3 +209,21 @@ async def test_that_a_takeover_after_the_flight_ended_is_not_fought_by_the_hand_
     s = await fly(link, ScriptedPilot(steps=12))
     assert s.result.reason is ExitReason.FINISHED and s.result.takeover is None
     assert s.result.handback_mode is FlightMode.LAND and s.result.handback_ok
+
+
+async def test_that_a_failsafe_naming_itself_just_after_the_heartbeat_is_still_named():
+    """Real ArduPilot SITL: 'Battery Failsafe' arrived in the same burst as, but after, the
+    HEARTBEAT that showed RTL; the exit detail must still carry it."""
+    class LateWords(FakeLink):
+        def heartbeat(self, mode, armed):
+            super().heartbeat(mode, armed)
+            if mode is FlightMode.RETURN:
+                self.say("Battery Failsafe")
+
+    link = LateWords(AutopilotKind.ARDUPILOT)
+    pilot = ScriptedPilot(steps=500)
+    pilot.on_step = operator_switches(link, FlightMode.RETURN, 10)
+    s = await fly(link, pilot)
+    assert s.result.reason is ExitReason.OPERATOR_TAKEOVER
+    assert "Battery Failsafe" in s.result.detail
+    assert [t.text for t in s.result.takeover.statustexts] == ["Battery Failsafe"]

@@ -150,14 +150,19 @@ async def test_that_px4s_geofence_failsafe_is_yielded_to(mock_factory, tmp_path)
         await asyncio.to_thread(set_param, op, autopilot, "GF_MAX_VER_DIST", 1.4,
                                 MAV_PARAM_TYPE_REAL32)
         await asyncio.to_thread(set_param, op, autopilot, "GF_ACTION", 3, MAV_PARAM_TYPE_INT32)
-        result, (_, mode_at_end) = await fly(mock, CIRCLE, CommandLevel.ATTITUDE,
-                                             tmp_path / "log")
+        result, _ = await fly(mock, CIRCLE, CommandLevel.ATTITUDE, tmp_path / "log")
+        # as real PX4 1.16 does: Hold for COM_FAIL_ACT_T (5 s) first, then its own Return
+        rtl = await asyncio.to_thread(
+            op.wait, "HEARTBEAT", lambda m: m.get_srcComponent() == 1
+            and decode_mode(autopilot, m.custom_mode) is FlightMode.RETURN, 20.0)
     finally:
         op.close()
+    assert rtl.base_mode & 128
+    # the product yielded at the Hold and never commanded again: the Return is PX4's own
     assert result.reason is ExitReason.OPERATOR_TAKEOVER, result.detail
-    assert result.takeover.mode_name == "AUTO.RTL" and mode_at_end is FlightMode.RETURN
+    assert result.takeover.mode_name == "AUTO.LOITER"
     hb_t, ours_after, last_sp = after_takeover(autopilot, tmp_path / "log" / TLOG_NAME,
-                                               FlightMode.RETURN)
+                                               FlightMode.HOLD)
     assert not [m for m in ours_after if m.get_type() in ("COMMAND_LONG", "SET_ATTITUDE_TARGET")]
     assert last_sp - hb_t <= REACTION_BOUND_S
     mock.stop()   # the mock writes its events as it exits

@@ -152,12 +152,15 @@ def fly_and_take_over(tmp_path: Path, ap: Autopilot, name: str, act, prepare=Non
 
 
 def check_takeover(tmp_path: Path, name: str, rc: int, meta: dict, out: str, watch: Watch,
-                   acted: float | None, taken: FlightMode) -> str:
+                   acted: float | None, taken: FlightMode, first: FlightMode | None = None) -> str:
+    """``taken``: the mode that must hold to the end; ``first``: the one the product yields at
+    (default the same; PX4's failsafes Hold first for COM_FAIL_ACT_T)."""
     kind = KIND[name]
     assert acted is not None, "the flight ended before the operator acted: " + out[-2000:]
     assert rc == 5, out[-3000:]
     assert meta["exit_reason"] == "operator_takeover" and meta["handback_mode"] is None
-    hb, ours_after, last_sp = tlog_after_takeover(kind, tmp_path / "log" / TLOG_NAME, taken)
+    hb, ours_after, last_sp = tlog_after_takeover(kind, tmp_path / "log" / TLOG_NAME,
+                                                  first or taken)
     assert hb is not None, "no HEARTBEAT with the new mode in the tlog"
     commands = [m.get_type() for m in ours_after
                 if m.get_type() in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PARAM_SET",
@@ -166,7 +169,8 @@ def check_takeover(tmp_path: Path, name: str, rc: int, meta: dict, out: str, wat
     reaction = last_sp - hb._timestamp
     assert reaction <= REACTION_BOUND_S
     # the operator's mode (or, for the failsafe, the autopilot's) held to the end
-    after = [(t, c, a) for t, c, a in watch.modes if t >= acted + 1.5]
+    settle = 1.5 if first is None else 7.0   # PX4's failsafe: its Hold delay, then the action
+    after = [(t, c, a) for t, c, a in watch.modes if t >= acted + settle]
     assert after, "no HEARTBEAT seen after the takeover"
     assert all(decode_mode(kind, c) is taken or not a for _, c, a in after), \
         [mode_label(kind, c) for _, c, _ in after]
@@ -202,14 +206,15 @@ def test_that_px4s_geofence_failsafe_is_yielded_to(tmp_path):
     _need(Px4Sitl)
     kind = AutopilotKind.PX4
 
-    def fence(op: Client) -> None:   # a ceiling the circle climbs through, Return on breach
+    def fence(op: Client) -> None:   # 12 s in: a ceiling below the vehicle, Return on breach
         set_param(op, kind, "GF_ACTION", 3, 6)
-        set_param(op, kind, "GF_MAX_VER_DIST", 1.5, 9)
+        set_param(op, kind, "GF_MAX_VER_DIST", 1.2, 9)
 
     with Px4Sitl(log_path=tmp_path / "px4.log") as ap:
-        rc, meta, out, watch, acted = fly_and_take_over(tmp_path, ap, "px4", lambda op: None,
-                                                        prepare=fence)
-    print("\n" + check_takeover(tmp_path, "px4", rc, meta, out, watch, acted, FlightMode.RETURN))
+        rc, meta, out, watch, acted = fly_and_take_over(tmp_path, ap, "px4", fence)
+    # PX4 1.16 holds for COM_FAIL_ACT_T (5 s) before its Return: the product yields at the Hold
+    print("\n" + check_takeover(tmp_path, "px4", rc, meta, out, watch, acted, FlightMode.RETURN,
+                                first=FlightMode.HOLD))
 
 
 def test_that_ardupilots_battery_failsafe_is_yielded_to(tmp_path):
