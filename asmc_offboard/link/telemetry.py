@@ -93,7 +93,8 @@ class TelemetryAssembler:
         t_s = time_boot_ms / 1000.0
         pos = (float(e), float(n), -float(d))
         vel = (float(ve), float(vn), -float(vd))
-        if self._implausible(self.gate.check_position(t_s, pos, vel), rx_monotonic_s):
+        if self._implausible(self.gate.check_position(t_s, pos, vel, rx_monotonic_s),
+                             rx_monotonic_s):
             return
         self._pos = (t_s, pos, vel)
         self._pos_rx_s = rx_monotonic_s
@@ -135,15 +136,11 @@ class TelemetryAssembler:
         rx_monotonic_s: float,
     ) -> None:
         q_t = tuple(float(v) for v in q)
-        if self._implausible(self.gate.check_attitude(time_boot_ms / 1000.0, q_t),
-                             rx_monotonic_s):
+        rates_flu = tuple(float(v) for v in frames.rates_frd_to_flu_rad_s(rates_frd))
+        if self._implausible(self.gate.check_attitude(time_boot_ms / 1000.0, q_t, rates_flu,
+                                                      rx_monotonic_s), rx_monotonic_s):
             return
-        self._att = (
-            time_boot_ms / 1000.0,
-            tuple(float(v) for v in q),
-            tuple(float(v) for v in euler),
-            tuple(float(v) for v in frames.rates_frd_to_flu_rad_s(rates_frd)),
-        )
+        self._att = (time_boot_ms / 1000.0, q_t, tuple(float(v) for v in euler), rates_flu)
         self._att_rx_s = rx_monotonic_s
         self._att_new = True
         self._maybe_publish()

@@ -1,9 +1,10 @@
 """The plausibility gate on telemetry, against values worked out by hand.
 
-At dt = 0.02 s with the defaults (A = 20 m/s², margins 0.15 m, 0.75 m/s, 0.3 rad, 5 rad/s):
-position allowance 0.15 + 20·0.02²/8 = 0.151 m; velocity 0.75 + 20·0.02 = 1.15 m/s;
-attitude 0.3 + 5·0.02 = 0.40 rad. Beyond max_gap_s = 0.25 s the allowances stop growing:
-0.15 + 20·0.25²/8 = 0.30625 m.
+At dt = 0.02 s with the defaults (A = 20 m/s², margins 0.10 m, 0.5 m/s, 0.1 rad; 10 rad/s for
+an attitude without body rates): position allowance 0.10 + 20·0.02²/8 = 0.101 m; velocity
+0.5 + 20·0.02 = 0.9 m/s; attitude 0.1 + 10·0.02 = 0.30 rad. Beyond max_gap_s = 0.25 s the
+allowances stop growing: 0.10 + 20·0.25²/8 = 0.25625 m. (The attitude with body rates, and the
+claimed time against arrival, are in test_plausibility_clock.py.)
 """
 
 from __future__ import annotations
@@ -39,47 +40,50 @@ def test_that_the_quaternion_angle_is_the_rotation_between_them():
 def test_that_a_position_follows_the_trapezoid_of_the_velocities():
     g = _gate()
     assert g.check_position(1.00, (0, 0, 1), (1, 0, 0)) is None
-    # 1 m/s -> 1.2 m/s over 20 ms: trapezoid 0.022 m east; 0.151 m allowed around it
-    assert g.check_position(1.02, (0.022 + 0.150, 0, 1), (1.2, 0, 0)) is None
+    # 1 m/s -> 1.2 m/s over 20 ms: trapezoid 0.022 m east; 0.101 m allowed around it
+    assert g.check_position(1.02, (0.022 + 0.100, 0, 1), (1.2, 0, 0)) is None
     g2 = _gate()
     g2.check_position(1.00, (0, 0, 1), (1, 0, 0))
-    why = g2.check_position(1.02, (0.022 + 0.152, 0, 1), (1.2, 0, 0))
-    assert why is not None and "0.15 m" in why
+    why = g2.check_position(1.02, (0.022 + 0.102, 0, 1), (1.2, 0, 0))
+    assert why is not None and "0.10 m away" in why
 
 
 def test_that_velocity_steps_beyond_the_acceleration_bound_are_rejected():
     g = _gate()
     g.check_position(0.0, (0, 0, 1), (0, 0, 0))
-    assert g.check_position(0.02, (0.0114, 0, 1), (1.14, 0, 0)) is None
+    assert g.check_position(0.02, (0.0089, 0, 1), (0.89, 0, 0)) is None
     g = _gate()
     g.check_position(0.0, (0, 0, 1), (0, 0, 0))
-    why = g.check_position(0.02, (0.0116, 0, 1), (1.16, 0, 0))
-    assert why is not None and "velocity changed 1.16 m/s" in why
+    why = g.check_position(0.02, (0.0091, 0, 1), (0.91, 0, 0))
+    assert why is not None and "velocity changed 0.91 m/s" in why
 
 
 def test_that_a_persistent_offset_never_becomes_plausible_with_time():
     g = _gate()
     g.check_position(0.0, (0, 0, 1), (0, 0, 0))
     for t in (0.02, 0.1, 0.25, 0.5, 2.0, 10.0):
-        assert g.check_position(t, (0.31, 0, 1), (0, 0, 0)) is not None, t
-    assert g.check_position(10.02, (0.30, 0, 1), (0, 0, 0)) is None  # 0.30 < 0.30625
+        assert g.check_position(t, (0.26, 0, 1), (0, 0, 0)) is not None, t
+    assert g.check_position(10.02, (0.25, 0, 1), (0, 0, 0)) is None  # 0.25 < 0.25625
 
 
 def test_that_attitude_steps_are_bounded_by_rate_and_margin():
     g = _gate()
     assert g.check_attitude(0.0, _qz(0)) is None
-    assert g.check_attitude(0.02, _qz(22.5)) is None  # 0.393 rad < 0.40
+    assert g.check_attitude(0.02, _qz(17)) is None  # 0.297 rad < 0.30
     g = _gate()
     g.check_attitude(0.0, _qz(0))
-    why = g.check_attitude(0.02, _qz(23.5))  # 0.410 rad
-    assert why is not None and "turned 24°" in why
+    why = g.check_attitude(0.02, _qz(17.5))  # 0.305 rad
+    assert why is not None and "turned 18°" in why
 
 
 def test_that_a_clock_going_back_is_rejected():
     g = _gate()
-    assert g.check_position(0.04, (0, 0, 0), (0, 0, 0)) is None
-    why = g.check_position(0.02, (0, 0, 0), (0, 0, 0))
-    assert why is not None and "clock went back 0.020 s" in why
+    assert g.check_position(0.10, (0, 0, 0), (0, 0, 0)) is None
+    why = g.check_position(0.04, (0, 0, 0), (0, 0, 0))  # 60 ms behind the reference
+    assert why is not None and "clock went back 0.060 s" in why
+    g = _gate()  # up to clock_back_s (50 ms): a reordered datagram, judged as such
+    assert g.check_position(0.10, (0, 0, 0), (0, 0, 0)) is None
+    assert g.check_position(0.06, (0, 0, 0), (0, 0, 0)) is None
 
 
 def test_that_on_the_ground_a_persistent_jump_becomes_the_new_reference_after_half_a_second():

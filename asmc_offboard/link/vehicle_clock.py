@@ -1,0 +1,107 @@
+"""The vehicle's clock against ours: how far a sample's claimed time may run ahead of its arrival.
+
+Every telemetry sample claims a time (``time_boot_ms``, the vehicle's clock); it also arrives at
+a time we measure (``time.monotonic()``). A genuine sample was sent at its claimed time and
+arrived one link latency later, so ``o = t / rate - rx`` (local seconds; ``rate`` = vehicle
+seconds per local second: 1 on a real vehicle, the mock's ``--speedup``) is ``C - latency``:
+never above ``C - min latency``. A sample whose ``o`` lies above the best ``o`` of the genuine
+stream claims a time its arrival does not allow: it was dated into the future (a forger trying
+to buy a large allowance, or a clock gone wrong) and is rejected.
+
+How the two clocks are related is measured, not assumed:
+- ``rate`` is the median, over the last few windows of `WINDOW_S`, of the slope between the
+  least-delayed samples of consecutive windows. A machine too busy to keep a mock on schedule
+  makes single windows late; the median ignores them. It is re-measured only while disarmed:
+  armed, a forger inside the tolerance could otherwise bend it.
+- ``o_ref``, the least-delayed offset, is re-measured every window. On the ground it follows the
+  vehicle freely (a reboot, a new stream). Armed it may rise by at most `drift` seconds per
+  second (clock drift and the rate's measuring error; what a forger inside the tolerance can
+  gain) and fall by at most `FALL_S_PER_S` (a vehicle clock running slow; slowly, so that a
+  mock catching up after a lag never looks dated ahead).
+
+Pure bookkeeping on numbers it is given; no clock of its own.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections import deque
+
+WINDOW_S = 0.25  # local seconds per measuring window
+SLOPES_FOR_RATE = 2  # windows' slopes before the rate is trusted (~0.75 s of telemetry)
+SLOPES_KEPT = 7
+FALL_S_PER_S = 0.01  # armed: how fast o_ref may follow a vehicle clock that runs slow
+
+
+class VehicleClock:
+    """Relates claimed vehicle time (s) to local arrival time (s); see the module docstring."""
+
+    def __init__(self, lead_s: float, drift: float) -> None:
+        self.lead_s = float(lead_s)  # a sample may lead the genuine stream's best by this much
+        self.drift = float(drift)  # armed: o_ref's largest rise, s per s
+        self.frozen = False  # armed: the rate is kept, o_ref moves within bounds only
+        self.rate: float | None = None  # vehicle s per local s, once measured
+        self.o_ref: float | None = None
+        self._o_ref_rx = 0.0  # local time o_ref was last set
+        self._slopes: deque[float] = deque(maxlen=SLOPES_KEPT)
+        self._win_start: float | None = None
+        self._win_best: tuple[float, float] | None = None  # (rx, t), the least delayed
+        self._prev_best: tuple[float, float] | None = None
+
+    @property
+    def ready(self) -> bool:
+        return self.rate is not None and self.o_ref is not None
+
+    def lead(self, t_s: float, rx_s: float) -> float:
+        """Local seconds by which `t_s` is dated ahead of what arrival at `rx_s` allows
+        (<= 0 for a genuine sample); 0 while the clocks are not yet related."""
+        if self.rate is None or self.o_ref is None:
+            return 0.0
+        allowed = self.o_ref + self.lead_s
+        if self.frozen:
+            allowed += self.drift * max(0.0, rx_s - self._o_ref_rx)
+        return (t_s / self.rate - rx_s) - allowed
+
+    def send_time(self, t_s: float, rx_s: float) -> float:
+        """The earliest local time a sample claiming `t_s` can have been sent (<= rx_s)."""
+        if self.rate is None or self.o_ref is None:
+            return rx_s
+        return min(rx_s, t_s / self.rate - self.o_ref)
+
+    def accepted(self, t_s: float, rx_s: float) -> None:
+        """A sample the gate accepted: measure the clocks with it."""
+        if self._win_start is None:
+            self._win_start = rx_s
+        if rx_s - self._win_start >= WINDOW_S:
+            self._close_window(rx_s)
+            self._win_start = rx_s
+        best = self._win_best
+        if best is None or self._offset(t_s, rx_s) > self._offset(*reversed(best)):
+            self._win_best = (rx_s, t_s)
+
+    def _offset(self, t_s: float, rx_s: float) -> float:
+        return t_s / (self.rate or 1.0) - rx_s
+
+    def _close_window(self, now_s: float) -> None:
+        best, prev = self._win_best, self._prev_best
+        self._win_best, self._prev_best = None, best
+        if best is None:
+            return
+        learning = not self.frozen or self.rate is None
+        if prev is not None and learning and best[0] - prev[0] >= 0.5 * WINDOW_S:
+            slope = (best[1] - prev[1]) / (best[0] - prev[0])
+            if math.isfinite(slope) and slope > 0:
+                self._slopes.append(slope)
+            if len(self._slopes) >= SLOPES_FOR_RATE:
+                self.rate = statistics.median(self._slopes)
+        if self.rate is None:
+            return
+        o_best = best[1] / self.rate - best[0]
+        if self.o_ref is None or learning:
+            self.o_ref = o_best
+        else:
+            dt = max(0.0, now_s - self._o_ref_rx)
+            self.o_ref = min(max(o_best, self.o_ref - FALL_S_PER_S * dt),
+                             self.o_ref + self.drift * dt)
+        self._o_ref_rx = now_s

@@ -1,0 +1,224 @@
+"""The plausibility gate against a sender's clock: claimed time (time_boot_ms) vs arrival time.
+
+The streams here are what the pymavlink backend feeds the gate: vehicle time t (s) and local
+arrival time rx (s; time.monotonic()), rx = t / rate + latency, with a seeded latency of
+2-7 ms. Issue 23's numbers, before this gate: a sample dated +20 s and 50 m away was accepted;
+one dated +10 s with a 1.5 rad roll was accepted; a forger 1 ms after each genuine sample,
++0.29 rad, +0.14 m, +0.74 m/s, was accepted 500 of 500; a real PX4 roll of 52° in 120 ms
+was rejected.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import re
+
+from asmc_offboard.link.plausibility import PlausibilityGate, PlausibilityLimits
+
+SPEED_M_S = 2.5  # east, level flight
+
+
+def _roll(rad: float) -> tuple[float, float, float, float]:
+    return (math.cos(rad / 2), math.sin(rad / 2), 0.0, 0.0)
+
+
+class Stream:
+    """A genuine 50 Hz stream of position + attitude, with the link's latency."""
+
+    def __init__(self, gate: PlausibilityGate, rate: float = 1.0, seed: int = 7) -> None:
+        self.gate, self.rate = gate, rate
+        self.rng = random.Random(seed)
+        self.t = 100.0  # vehicle clock, s
+        self.offset = 5000.0  # local clock minus vehicle clock / rate, s
+        self.rejected: list[str] = []
+
+    def rx(self, t: float) -> float:
+        return t / self.rate + self.offset + 0.002 + 0.005 * self.rng.random()
+
+    def pos(self, t: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        return (SPEED_M_S * (t - 100.0), 0.0, 10.0), (SPEED_M_S, 0.0, 0.0)
+
+    def step(self, dt: float = 0.02) -> float:
+        """One genuine sample of each kind; returns its arrival time."""
+        self.t += dt
+        rx = self.rx(self.t)
+        pos, vel = self.pos(self.t)
+        for why in (self.gate.check_position(self.t, pos, vel, rx),
+                    self.gate.check_attitude(self.t, _roll(0.0), (0.0, 0.0, 0.0), rx)):
+            if why is not None:
+                self.rejected.append(why)
+        return rx
+
+    def fly(self, seconds: float) -> None:
+        for _ in range(round(seconds / 0.02)):
+            self.step()
+
+
+def _armed(rate: float = 1.0) -> Stream:
+    """3 s (local) on the ground: the clocks get related; then armed."""
+    s = Stream(PlausibilityGate(), rate)
+    s.fly(3.0 * rate)
+    s.gate.active = True
+    s.fly(1.0 * rate)
+    assert s.rejected == []
+    assert s.gate.clock.rate is not None and abs(s.gate.clock.rate - rate) < 3e-3 * rate  # < clock_drift
+    return s
+
+
+def test_that_a_sample_dated_20_s_ahead_and_50_m_away_is_rejected_and_the_stream_goes_on():
+    s = _armed()
+    rx = s.step()
+    pos, vel = s.pos(s.t + 20.0)  # where the vehicle would be 20 s on: 50 m east
+    why = s.gate.check_position(s.t + 20.0, pos, vel, rx + 0.001)
+    assert why is not None and re.search(r"dated (19\.9|20\.0)\d* s \(our clock\) ahead", why)
+    s.fly(2.0)
+    assert s.rejected == []  # no "clock went back" lock-out after it
+    assert s.gate.dated_ahead == 1
+
+
+def test_that_a_sample_dated_10_s_ahead_with_a_roll_of_1_5_rad_is_rejected():
+    s = _armed()
+    rx = s.step()
+    why = s.gate.check_attitude(s.t + 10.0, _roll(1.5), (0.0, 0.0, 0.0), rx + 0.001)
+    assert why is not None and re.search(r"dated (9\.9|10\.0)\d* s \(our clock\) ahead", why)
+    s.fly(2.0)
+    assert s.rejected == []
+
+
+def test_that_a_sample_dated_just_inside_the_tolerance_buys_no_allowance_and_no_lockout():
+    """Dated 25 ms ahead (inside clock_lead_s) and 1.5 rad rolled: the attitude is judged over
+    the local time since the genuine sample (1 ms + the tolerance), not the claimed gap."""
+    s = _armed()
+    rx = s.step()
+    why = s.gate.check_attitude(s.t + 0.025, _roll(1.5), (0.0, 0.0, 0.0), rx + 0.001)
+    assert why is not None and "attitude 86°" in why
+    pos, vel = s.pos(s.t + 0.025)
+    assert s.gate.check_position(s.t + 0.025, pos, vel, rx + 0.001) is None  # consistent: taken
+    s.fly(2.0)
+    assert s.rejected == []  # the genuine stream, 5 ms "behind" it, is not locked out
+
+
+def test_that_a_forger_1_ms_after_each_genuine_sample_is_rejected_500_of_500():
+    s = _armed()
+    accepted = 0
+    for _ in range(500):
+        rx = s.step()
+        t = s.t + 0.001
+        pos, vel = s.pos(t)
+        forged_pos = (pos[0] + 0.14, pos[1], pos[2])
+        forged_vel = (vel[0] + 0.74, vel[1], vel[2])
+        ok_pos = s.gate.check_position(t, forged_pos, forged_vel, rx + 0.001) is None
+        ok_att = s.gate.check_attitude(t, _roll(0.29), (0.0, 0.0, 0.0), rx + 0.001) is None
+        accepted += ok_pos + ok_att
+    assert accepted == 0
+    assert s.rejected == []  # 500 of 500 genuine samples of each kind accepted
+
+
+def test_that_a_forger_inside_the_margins_cannot_walk_the_position_away():
+    """What the gate cannot tell from noise (the margin) is all a forger gets: trying to walk
+    0.09 m further with every sample, its accepted offset never exceeds pos_margin_m."""
+    s = _armed()
+    worst = 0.0
+    for k in range(1, 200):
+        rx = s.step()
+        pos, vel = s.pos(s.t + 0.001)
+        offset = 0.09 * k
+        forged = (pos[0] + offset, pos[1], pos[2])
+        if s.gate.check_position(s.t + 0.001, forged, vel, rx + 0.001) is None:
+            worst = max(worst, offset)
+    assert 0.0 < worst <= PlausibilityLimits().pos_margin_m
+
+
+def _brisk_roll(gate: PlausibilityGate, hz: float, rx0: float, t0: float) -> list[str]:
+    """Roll at 200 rad/s² to 8 rad/s (40 ms), hold, and back: 52° in the 120 ms around the
+    peak, as the real PX4 flight of issue 23. Attitude and rates as an estimator reports
+    them (the attitude integrates the rates; 4 ms between rate and attitude stamps)."""
+    rejected = []
+    dt = 1.0 / hz
+    roll, rate, t = 0.0, 0.0, 0.0
+    while t < 0.4:
+        accel = 200.0 if t < 0.04 else (-200.0 if 0.2 <= t < 0.24 else 0.0)
+        rate_next = rate + accel * dt
+        roll += 0.5 * (rate + rate_next) * dt
+        rate, t = rate_next, t + dt
+        skew = 0.004 * accel  # rates stamped 4 ms away from the attitude
+        why = gate.check_attitude(t0 + t, _roll(roll), (rate + skew, 0.0, 0.0), rx0 + t + 0.003)
+        if why is not None:
+            rejected.append(why)
+    assert math.degrees(roll) > 90  # the manoeuvre did happen
+    return rejected
+
+
+def test_that_a_brisk_real_roll_at_8_rad_s_passes_at_50_and_250_hz():
+    for hz in (50.0, 250.0):
+        s = _armed()
+        rx = s.step()
+        assert _brisk_roll(s.gate, hz, rx, s.t) == [], hz
+
+
+def test_that_a_learned_speedup_3_clock_rejects_a_sample_dated_ahead_in_its_own_time():
+    s = _armed(rate=3.0)
+    s.fly(10.0)
+    assert s.rejected == []
+    rx = s.step()
+    pos, vel = s.pos(s.t + 0.3)  # 0.3 vehicle s = 0.1 local s ahead
+    why = s.gate.check_position(s.t + 0.3, pos, vel, rx + 0.001)
+    assert why is not None and re.search(r"dated 0\.(09|10)\d* s \(our clock\) ahead", why)
+
+
+def test_that_late_and_bunched_genuine_samples_pass():
+    """A 150 ms stall of the link, then the held samples all at once, then on time again."""
+    s = _armed()
+    held = []
+    for _ in range(8):
+        s.t += 0.02
+        held.append(s.t)
+    burst_rx = s.rx(s.t) + 0.01
+    for t in held:
+        pos, vel = s.pos(t)
+        assert s.gate.check_position(t, pos, vel, burst_rx) is None
+        assert s.gate.check_attitude(t, _roll(0.0), (0.0, 0.0, 0.0), burst_rx) is None
+    s.fly(1.0)
+    assert s.rejected == []
+
+
+def test_that_a_vehicle_clock_that_lags_and_catches_up_passes():
+    """A busy machine: the mock's clock stops 0.2 s (its samples come late), then catches up
+    (its next samples come fast, back on schedule), several times while armed."""
+    s = _armed(rate=3.0)
+    for _ in range(5):
+        for _ in range(10):  # 10 samples arriving 0.2 s late in total, spread out
+            s.offset += 0.02
+            s.step()
+        s.offset -= 0.2  # back on schedule
+        s.fly(0.5)
+    assert s.rejected == []
+
+
+def test_that_on_the_ground_a_rebooted_vehicle_clock_is_followed():
+    s = Stream(PlausibilityGate())
+    s.fly(3.0)
+    s.t = 1.0  # rebooted: time_boot_ms starts again
+    s.offset += 105.0
+    s.fly(3.0)
+    assert s.gate.resets >= 1
+    tail = len(s.rejected)
+    s.fly(1.0)
+    assert len(s.rejected) == tail  # followed: nothing rejected any more
+
+
+def test_that_a_roll_of_52_deg_in_120_ms_across_lost_samples_passes():
+    """7.6 rad/s for 0.4 s at 50 Hz with 5 samples lost in a row: 52° between two samples
+    120 ms apart. Before the body rates were used: 6 of these 15 genuine samples rejected."""
+    s = _armed()
+    rx0, t0 = s.step(), s.t
+    rejected = []
+    for k in range(1, 21):
+        if 10 <= k < 15:
+            continue  # lost
+        t = 0.02 * k
+        why = s.gate.check_attitude(t0 + t, _roll(7.6 * t), (7.6, 0.0, 0.0), rx0 + t)
+        if why is not None:
+            rejected.append(why)
+    assert rejected == []
