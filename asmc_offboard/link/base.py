@@ -146,9 +146,11 @@ class LinkStats:
     telemetry_age_s: float  # since the last complete Telemetry sample
     telemetry_samples: int
     rx_rejected: int = 0  # signing on: unsigned, wrongly signed or replayed packets dropped
-    rx_spoofed: int = 0  # the autopilot's ids from another address than its pinned one
+    rx_spoofed: int = 0  # UDP: datagrams from another address than the pinned one (unparsed);
+    # tcpin: the autopilot's ids from another host
     rx_implausible: int = 0  # position/attitude samples the plausibility gate dropped
     signed: bool = False  # this link signs what it sends and checks what it receives
+    rx_overflow: int = 0  # parsed messages dropped because the event loop fell behind
 
 
 @dataclass(frozen=True)

@@ -332,8 +332,9 @@ class MavsdkLink(BackendBase):
     # --- telemetry ----------------------------------------------------------------------------
     def _backend_counters(self) -> dict[str, Any]:
         # MAVSDK exposes no parse errors, sequence gaps or signing (LinkStats: -1 = not seen)
+        # nor what mavsdk_server drops before it: its receive path is its own (docs/security.md)
         return {"rx_bad": -1, "rx_lost": -1, "rx_rejected": -1, "rx_spoofed": -1,
-                "signed": False}
+                "signed": False, "rx_overflow": -1}
 
     # --- commands -----------------------------------------------------------------------------
     async def command_long(

@@ -5,15 +5,21 @@ Wire protocol, as this driver speaks it:
 * Transport from pymavlink's ``mavutil`` classes (udpin/udpout/tcp/tcpin/serial), with the
   parser replaced by a MAVLink 2 ``ardupilotmega`` one (a superset of ``common``; it also
   parses MAVLink 1) so no environment variable decides the protocol version.
-* A daemon reader thread blocks in ``select`` on the transport, parses everything available
-  and hands the batch, stamped with ``time.monotonic()``, to the asyncio loop with
-  ``call_soon_threadsafe``. All state lives in the loop's thread; sends happen there too.
+* A daemon reader thread blocks in ``select`` on the transport and parses datagram by datagram;
+  each datagram's messages, stamped with ``time.monotonic()``, go at once into a bounded queue
+  (``RX_QUEUE_MAX``; beyond it they are dropped, ``rx_overflow``) that the asyncio loop drains
+  (one ``call_soon_threadsafe`` wake-up per drain). All state lives in the loop's thread;
+  sends happen there too.
+* Receive path bounded against floods: once the autopilot's UDP address is pinned, datagrams
+  from any other address are dropped before parsing (``rx_spoofed``), so they are never parsed,
+  logged or handled; datagrams over ``MAX_DATAGRAM_BYTES`` are dropped unparsed (``rx_bad``);
+  parser tables and the parameter-name table are bounded.
 * Garbage (bytes that are not a valid MAVLink packet, CRC failures) arrives from the parser
   as ``BAD_DATA``: counted in ``LinkStats.rx_bad`` and dropped.
 * UDP is read datagram by datagram with one parser per source address, so every message is
   known to come from one address and a sender's broken bytes never mix with another's. The
-  autopilot's address is pinned at its first HEARTBEAT: afterwards packets claiming its system
-  id from any other address are dropped (``rx_spoofed``), and setpoints go to that address only
+  autopilot's address is pinned at its first HEARTBEAT: afterwards datagrams from any other
+  address are dropped unparsed (``rx_spoofed``), and setpoints go to that address only
   (pymavlink's udpin would otherwise send to everyone who ever wrote to the port). On tcpin the
   client's host is pinned the same way; tcp and serial have one peer, the connection itself.
 * With a `SigningConfig` every outgoing packet is signed and every incoming one is checked by
@@ -84,6 +90,12 @@ from asmc_offboard.link.wire import (
     result_name,
 )
 
+# MAVLink 2's largest packet is 280 bytes; autopilots put several in one datagram (PX4 fills
+# up to its MTU). Anything larger is not MAVLink traffic: dropped unparsed (rx_bad).
+MAX_DATAGRAM_BYTES = 4096
+RX_QUEUE_MAX = 4096  # messages parsed but not yet handled: beyond this, dropped (rx_overflow)
+MAX_PARAM_NAMES = 4096  # parameter types remembered (a vehicle has ~1,000 parameters)
+
 
 class PymavlinkLink(BackendBase):
     """`Link` over a pymavlink transport. Create with `open_link` / `Link.connect`."""
@@ -118,6 +130,10 @@ class PymavlinkLink(BackendBase):
         self.transport_eof = False
         self._rx_bad = 0
         self._rx_spoofed = 0
+        self._rx_overflow = 0  # parsed messages dropped because the loop fell behind
+        self._rxq: deque[tuple[Any, float, Any]] = deque()
+        self._rxq_lock = threading.Lock()
+        self._wake_pending = False
         self.vehicle_signs = False  # a signed HEARTBEAT came from the vehicle
         self._pinned: Any = None  # the autopilot's UDP address, from its first HEARTBEAT
         self._is_udp = isinstance(conn, mavutil.mavudp)
@@ -269,10 +285,10 @@ class PymavlinkLink(BackendBase):
             self._save_timestamp()
 
     # --- receive path -------------------------------------------------------------------------
-    def _read_available(self) -> tuple[list[tuple[Any, float, Any]], int]:
-        """Everything readable now, parsed: ([(message, rx time, source address)], bytes)."""
+    def _read_available(self) -> int:
+        """Read what is readable now; hand each datagram's messages to the loop at once.
+        Returns the bytes read."""
         conn = self._conn
-        out: list[tuple[Any, float, Any]] = []
         nbytes = 0
         if self._is_udp:
             for _ in range(256):
@@ -281,9 +297,15 @@ class PymavlinkLink(BackendBase):
                 except (BlockingIOError, InterruptedError, ConnectionRefusedError):
                     break  # nothing more, or an ICMP reply to an earlier send
                 nbytes += len(data)
-                rx = time.monotonic()
-                out.extend((m, rx, addr) for m in self._parse(addr, data))
-            return out, nbytes
+                pinned = self._pinned
+                if pinned is not None and addr != pinned:
+                    self._rx_spoofed += 1  # not the autopilot: never parsed, never logged
+                    continue
+                if len(data) > MAX_DATAGRAM_BYTES:
+                    self._rx_bad += 1
+                    continue
+                self._enqueue(self._parse(addr, data), time.monotonic(), addr)
+            return nbytes
         for _ in range(64):
             data = conn.recv(4096)  # tcp, tcpin and serial: one peer, non-blocking
             if not data:
@@ -291,10 +313,34 @@ class PymavlinkLink(BackendBase):
             if isinstance(data, str):
                 data = data.encode("latin-1")
             nbytes += len(data)
-            rx = time.monotonic()
             peer = self._tcpin_peer()
-            out.extend((m, rx, peer) for m in self._parse(peer, data))
-        return out, nbytes
+            self._enqueue(self._parse(peer, data), time.monotonic(), peer)
+        return nbytes
+
+    def _enqueue(self, msgs: list[Any], rx_s: float, addr: Any) -> None:
+        """Reader thread: queue the messages (bounded) and wake the loop if it is not woken."""
+        if not msgs:
+            return
+        with self._rxq_lock:
+            room = RX_QUEUE_MAX - len(self._rxq)
+            if room < len(msgs):
+                self._rx_overflow += len(msgs) - max(room, 0)
+                msgs = msgs[:max(room, 0)]
+            self._rxq.extend((m, rx_s, addr) for m in msgs)
+            wake = not self._wake_pending
+            self._wake_pending = True
+        if wake:
+            try:
+                self._loop.call_soon_threadsafe(self._drain_rx)
+            except RuntimeError:  # loop closed: the link is gone
+                self._stop.set()
+
+    def _drain_rx(self) -> None:
+        with self._rxq_lock:
+            batch = list(self._rxq)
+            self._rxq.clear()
+            self._wake_pending = False
+        self._dispatch(batch)
 
     def _tcpin_peer(self) -> Any:
         """tcpin: the connected client's host (a reconnecting autopilot keeps its host, not its
@@ -319,9 +365,8 @@ class PymavlinkLink(BackendBase):
         conn = self._conn
         idle_readable = 0  # select() said readable but no byte came: EOF or a dead peer
         while not self._stop.is_set():
-            batch: list[tuple[Any, float, Any]] = []
             try:
-                batch, nbytes = self._read_available()
+                nbytes = self._read_available()
                 if nbytes:
                     idle_readable = 0
                 elif conn.select(0.05):
@@ -332,11 +377,6 @@ class PymavlinkLink(BackendBase):
             except Exception:  # noqa: BLE001 - a transport hiccup must not kill the reader
                 self.reader_errors += 1
                 time.sleep(0.05)
-            if batch:
-                try:
-                    self._loop.call_soon_threadsafe(self._dispatch, batch)
-                except RuntimeError:  # loop closed: the link is gone
-                    return
 
     def _dispatch(self, batch: list[tuple[Any, float, Any]]) -> None:
         for msg, rx_s, addr in batch:
@@ -452,7 +492,11 @@ class PymavlinkLink(BackendBase):
         fut.set_result(CommandAck(msg.command, msg.result, result_name(msg.result)))
 
     def _on_param_value(self, msg: Any, rx_s: float) -> None:
-        self._on_param_bytes(param_id_str(msg.param_id), param_value_bytes(msg), msg.param_type)
+        name = param_id_str(msg.param_id)
+        if name not in self._param_types and len(self._param_types) >= MAX_PARAM_NAMES and \
+                name not in self._param_waiters:
+            return  # a flood of invented names must not grow the table without bound
+        self._on_param_bytes(name, param_value_bytes(msg), msg.param_type)
 
     def _on_statustext(self, msg: Any, rx_s: float) -> None:
         self.statustexts.append((int(msg.severity), param_id_str(msg.text)))
@@ -502,6 +546,7 @@ class PymavlinkLink(BackendBase):
             "rx_rejected": self._verifier.rejected if self._verifier is not None else 0,
             "rx_spoofed": self._rx_spoofed,
             "signed": self._signing is not None,
+            "rx_overflow": self._rx_overflow,
         }
 
     # --- commands -----------------------------------------------------------------------------

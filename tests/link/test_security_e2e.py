@@ -111,12 +111,15 @@ def test_that_setup_installs_the_key_and_a_signed_flight_ignores_an_unsigned_spo
     assert result.reason is ExitReason.FINISHED and result.handback_ok
     assert rmse < RMSE_BOUND_M
     assert stats.signed and spoofer.sent > 400
-    assert 0.9 * spoofer.sent <= stats.rx_rejected <= spoofer.sent  # (a loaded loopback drops)
+    # it sends from another address than the pinned one: dropped before parsing, so before
+    # the signature check too (a loaded loopback drops a few)
+    assert 0.9 * spoofer.sent <= stats.rx_spoofed + stats.rx_rejected <= spoofer.sent
+    assert stats.rx_spoofed >= 0.9 * spoofer.sent
     assert stats.rx_implausible == 0  # nothing forged got as far as the gate
     assert meta["link"]["signing_key_id"] == cfg.fingerprint
     # meta.json is written as the flight ends; the spoofer runs until fly_mission returns, so a
     # few of its packets (2 at 100 pkt/s in a loaded run, 2026-12-15) are counted after that
-    assert stats.rx_rejected - 10 <= meta["link"]["rx_rejected"] <= stats.rx_rejected
+    assert stats.rx_spoofed - 10 <= meta["link"]["rx_spoofed"] <= stats.rx_spoofed
     # the key is nowhere in the log directory, and the timestamp file moved on
     for f in (tmp_path / "log").iterdir():
         blob = f.read_bytes()
