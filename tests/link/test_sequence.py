@@ -13,7 +13,9 @@ def test_that_an_unbroken_sequence_across_the_wrap_loses_nothing():
 def test_that_a_gap_across_the_wrap_counts_the_missing_packets():
     t = SequenceTracker()
     t.observe(1, 1, 254)
-    assert t.observe(1, 1, 2) == 3          # 255, 0, 1 missing
+    assert t.observe(1, 1, 2) == 0          # a jump: not yet a loss
+    assert t.observe(1, 1, 3) == 0
+    assert t.observe(1, 1, 4) == 3          # the numbering went on from it: 255, 0, 1 missing
     assert t.lost == 3
 
 
@@ -24,7 +26,8 @@ def test_that_senders_are_counted_apart():
         t.observe(1, 1, a)
         t.observe(1, 100, b)
     assert t.lost == 0
-    t.observe(1, 100, 205)                  # 203, 204 lost from the camera only
+    for seq in (205, 206, 207):             # 203, 204 lost from the camera only
+        t.observe(1, 100, seq)
     assert t.per_sender_lost == {(1, 100): 2}
 
 
@@ -37,3 +40,27 @@ def test_that_a_duplicate_or_late_packet_is_not_255_losses():
     assert t.observe(1, 1, 9) == 0          # the stream goes on where it was
     assert (t.lost, t.reordered) == (0, 2)
     assert t.lost >= 0
+
+
+def test_that_a_forger_interleaving_its_own_numbering_is_not_counted_as_the_autopilots_loss():
+    """The autopilot numbers 0, 1, 2, ...; a forger with its ids sends pairs (position,
+    attitude) numbered its own way between them: 500 of each, no genuine packet lost."""
+    t = SequenceTracker()
+    forged = 100
+    for k in range(500):
+        t.observe(1, 1, k & 0xFF)
+        for _ in range(2):
+            t.observe(1, 1, forged & 0xFF)
+            forged += 1
+    assert t.lost == 0
+    # every forged packet is a contradicted jump, or (when its number happens to fall just
+    # behind the genuine one) a "late" packet
+    assert t.interleaved + t.reordered == 1000
+    assert t.interleaved > 500
+
+
+def test_that_a_real_burst_loss_in_between_is_still_counted():
+    t = SequenceTracker()
+    for seq in list(range(0, 50)) + list(range(80, 120)):  # 30 lost, then the stream goes on
+        t.observe(1, 1, seq)
+    assert (t.lost, t.interleaved) == (30, 0)
