@@ -151,6 +151,8 @@ class LinkStats:
     rx_implausible: int = 0  # position/attitude samples the plausibility gate dropped
     signed: bool = False  # this link signs what it sends and checks what it receives
     rx_overflow: int = 0  # parsed messages dropped because the event loop fell behind
+    io_errors: int = 0  # file errors (tlog, signing timestamp) reported, never raised
+    rx_interleaved: int = 0  # packets numbered apart from their sender's sequence (a forger)
 
 
 @dataclass(frozen=True)

@@ -334,7 +334,9 @@ class MavsdkLink(BackendBase):
         # MAVSDK exposes no parse errors, sequence gaps or signing (LinkStats: -1 = not seen)
         # nor what mavsdk_server drops before it: its receive path is its own (docs/security.md)
         return {"rx_bad": -1, "rx_lost": -1, "rx_rejected": -1, "rx_spoofed": -1,
-                "signed": False, "rx_overflow": -1}
+                "signed": False, "rx_overflow": -1,
+                "io_errors": self._tlog.errors if self._tlog is not None else 0,
+                "rx_interleaved": -1}
 
     # --- commands -----------------------------------------------------------------------------
     async def command_long(

@@ -40,6 +40,7 @@ Wire protocol, as this driver speaks it:
 from __future__ import annotations
 
 import asyncio
+import logging
 import threading
 import time
 from collections import deque
@@ -74,6 +75,7 @@ from asmc_offboard.link.signing import (
     TIMESTAMP_SAVE_PERIOD_S,
     SignatureVerifier,
     SigningConfig,
+    SigningError,
     Verdict,
     is_signed,
     load_timestamp,
@@ -89,6 +91,8 @@ from asmc_offboard.link.wire import (
     RATES_TYPE_MASK,
     result_name,
 )
+
+_log = logging.getLogger(__name__)
 
 # MAVLink 2's largest packet is 280 bytes; autopilots put several in one datagram (PX4 fills
 # up to its MTU). Anything larger is not MAVLink traffic: dropped unparsed (rx_bad).
@@ -131,6 +135,8 @@ class PymavlinkLink(BackendBase):
         self._rx_bad = 0
         self._rx_spoofed = 0
         self._rx_overflow = 0  # parsed messages dropped because the loop fell behind
+        self.io_errors: deque[str] = deque(maxlen=20)  # tlog, timestamp file, close: newest
+        self._io_error_count = 0
         self._rxq: deque[tuple[Any, float, Any]] = deque()
         self._rxq_lock = threading.Lock()
         self._wake_pending = False
@@ -218,11 +224,21 @@ class PymavlinkLink(BackendBase):
         """Packets that passed the signature check so far (0 without signing)."""
         return self._verifier.counts[Verdict.OK] if self._verifier is not None else 0
 
+    def _io_error(self, what: str) -> None:
+        """Record a file error: reported (LinkStats.io_errors, the log), never raised into a
+        send, the receive path or the companion heartbeat."""
+        self._io_error_count += 1
+        self.io_errors.append(what)
+        _log.error("%s", what)
+
     def _save_timestamp(self) -> None:
         cfg = self._signing
         self._timestamp_saved_at = time.monotonic()
         if cfg is not None and cfg.timestamp_file is not None:
-            save_timestamp(cfg.timestamp_file, self._conn.mav.signing.timestamp)
+            try:
+                save_timestamp(cfg.timestamp_file, self._conn.mav.signing.timestamp)
+            except SigningError as exc:  # the link goes on; the next save tries again
+                self._io_error(str(exc))
 
     def _advance_timestamp(self) -> None:
         """Keep our signing clock at or above the wall clock and above what the vehicle uses."""
@@ -258,6 +274,8 @@ class PymavlinkLink(BackendBase):
             ) from None
 
     async def close(self) -> None:
+        """Stop everything and close everything; each failure is recorded in `io_errors`
+        (and logged), none stops the rest from closing, none is raised."""
         if self._closed:
             return
         self._closed = True
@@ -267,6 +285,8 @@ class PymavlinkLink(BackendBase):
                 await self._hb_task
             except asyncio.CancelledError:
                 pass
+            except Exception as exc:  # noqa: BLE001 - reported, and the rest still closes
+                self._io_error(f"companion heartbeat of {self.url} had failed: {exc!r}")
         self._stop.set()
         if self._thread is not None:
             await asyncio.to_thread(self._thread.join, 1.0)
@@ -276,13 +296,21 @@ class PymavlinkLink(BackendBase):
                 fut.set_exception(closed)
         try:
             self._conn.close()
-        except OSError:
-            pass
-        if self._tlog is not None:
-            self._tlog.close()
+        except OSError as exc:
+            self._io_error(f"closing {self.url}: {exc}")
         if self._signing is not None:
-            self._advance_timestamp()
+            try:
+                self._advance_timestamp()
+            except SigningError as exc:
+                self._io_error(str(exc))
             self._save_timestamp()
+        if self._tlog is not None:
+            errors = self._tlog.errors
+            self._tlog.close()
+            if self._tlog.errors > errors or errors:
+                self._io_error(f"tlog: {self._tlog.errors} write errors, "
+                               f"{self._tlog.packets_dropped} packets not recorded "
+                               f"(last: {self._tlog.last_error})")
 
     # --- receive path -------------------------------------------------------------------------
     def _read_available(self) -> int:
@@ -547,6 +575,8 @@ class PymavlinkLink(BackendBase):
             "rx_spoofed": self._rx_spoofed,
             "signed": self._signing is not None,
             "rx_overflow": self._rx_overflow,
+            "io_errors": self._io_error_count + (self._tlog.errors if self._tlog else 0),
+            "rx_interleaved": self._seq.interleaved,
         }
 
     # --- commands -----------------------------------------------------------------------------

@@ -135,6 +135,7 @@ def save_timestamp(path: Path, timestamp: int) -> None:
     tmp = path.with_name(path.name + ".tmp")
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        os.fchmod(fd, 0o600)  # a leftover .tmp keeps its old mode through O_TRUNC
         with os.fdopen(fd, "w") as f:
             f.write(f"{int(timestamp)}\n")
         os.replace(tmp, path)
