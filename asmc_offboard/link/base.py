@@ -225,10 +225,14 @@ class LinkStats:
     telemetry_age_s: float  # since the last complete Telemetry sample
     telemetry_samples: int
     rx_rejected: int = 0  # signing on: unsigned, wrongly signed or replayed packets dropped
-    rx_spoofed: int = 0  # the autopilot's ids from another address than its pinned one
+    rx_spoofed: int = 0  # UDP: datagrams from another address than the pinned one (unparsed);
+    # tcpin: the autopilot's ids from another host
     rx_implausible: int = 0  # position/attitude samples the plausibility gate dropped
     signed: bool = False  # this link signs what it sends and checks what it receives
     setpoints_withheld: int = 0  # setpoints dropped because the link relinquished the vehicle
+    rx_overflow: int = 0  # parsed messages dropped because the event loop fell behind
+    io_errors: int = 0  # file errors (tlog, signing timestamp) reported, never raised
+    rx_interleaved: int = 0  # packets numbered apart from their sender's sequence (a forger)
 
 
 @dataclass(frozen=True)
