@@ -45,7 +45,7 @@ PILOT_TESTS = ("tests/flight/test_safety.py", "tests/flight/test_session_closed_
                "tests/cli/test_fly_exit_codes.py")
 # who flies the vehicle: the watch, the session's use of it, and the link's relinquish latch
 OWNERSHIP_TESTS = ("tests/flight/test_ownership.py", "tests/flight/test_takeover_e2e.py")
-RELINQUISH_TESTS = ("tests/link/test_relinquish.py", "tests/flight/test_takeover_e2e.py")
+RELINQUISH_TESTS = ("tests/link/test_relinquish_latch.py",)
 
 
 @dataclass(frozen=True)
@@ -269,6 +269,8 @@ def run_tests(copy: Path, tests: tuple[str, ...], timeout_s: float) -> tuple[boo
     wall = time.monotonic() - t0
     if proc.returncode == 0:
         return True, "", wall
+    if proc.returncode == 5:   # pytest ran no test: nothing could kill it, so it survives
+        return True, "(no test ran: the mutation's tests are all e2e or deselected)", wall
     m = re.search(r"^(?:FAILED|ERROR) (\S+)", proc.stdout, re.MULTILINE)
     if m:
         return False, m.group(1), wall
