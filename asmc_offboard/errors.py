@@ -28,14 +28,40 @@ class LinkTimeout(AsmcError, TimeoutError):
     """Nothing (or nothing fresh) arrived from the vehicle within the allowed time."""
 
 
-class ImplausibleTelemetry(LinkTimeout):
+class ImplausibleTelemetry(AsmcError):
     """Telemetry kept arriving but none of it was physically plausible (link/plausibility.py):
-    spoofed packets from the autopilot's address, or an estimator jump. The flight holds."""
+    spoofed packets from the autopilot's address, or an estimator jump. The flight holds.
+
+    A sibling of `LinkTimeout`, not a kind of it: the link is alive, what it carries cannot be
+    trusted, so every handler names both outcomes and the order of ``except`` clauses decides
+    nothing (STYLE 17)."""
+
+
+class LinkTooSlow(AsmcError):
+    """The link cannot carry the control loop's rate (by its baud rate before connecting, or by
+    the sample rate measured before arming): the session refuses to arm."""
+
+
+class SigningError(AsmcError, ValueError):
+    """A key file or timestamp file that cannot be used (the message names the file)."""
 
 
 class SigningRequired(AsmcError):
     """The autopilot signs its MAVLink traffic and will ignore this unsigned link (or the
     backend cannot sign at all)."""
+
+
+class SessionInterrupted(AsmcError):
+    """Ctrl-C / SIGTERM arrived before the flight began: nothing more is asked of the vehicle
+    (no mode change, no arming); the session hands back and closes its log."""
+
+
+class MissingExtra(AsmcError):
+    """A command needs a package of an optional extra that is not installed."""
+
+
+class MockExited(AsmcError):
+    """The bundled mock vehicle's process ended while `fly` still needed it."""
 
 
 class CommandRejected(AsmcError):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
 
-from asmc_offboard.errors import AsmcError, ConfigError
+from asmc_offboard.errors import ConfigError, MockExited
 from asmc_offboard.link.loopback import loopback_urls, stop_process
 from asmc_offboard.link.modes import AutopilotKind
 
@@ -29,9 +29,6 @@ T = TypeVar("T")
 POLL_S = 0.05        # how often the watch looks at the child
 LOG_TAIL_LINES = 4   # lines of mock.log quoted when the child died
 
-
-class MockExited(AsmcError):
-    """The bundled mock vehicle's process ended while `fly` still needed it."""
 
 
 def check_mock_options(speedup: float, scenario: str | None) -> None:

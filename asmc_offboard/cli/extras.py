@@ -8,7 +8,7 @@ import importlib
 from types import ModuleType
 from typing import Any
 
-from asmc_offboard.errors import AsmcError
+from asmc_offboard.errors import MissingExtra
 
 # module -> (the extra that installs it, the third-party package it needs)
 EXTRAS: dict[str, tuple[str, str]] = {
@@ -17,9 +17,6 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "asmc_offboard.sim.tune": ("tune", "scipy"),
 }
 
-
-class MissingExtra(AsmcError):
-    """A command needs a package of an optional extra that is not installed."""
 
 
 def optional(module: str, purpose: str, alternative: str = "") -> ModuleType:

@@ -20,7 +20,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from asmc_offboard.cli.embedded_mock import MockExited, MockProcess, check_mock_options, start_mock
+from asmc_offboard.cli.embedded_mock import MockProcess, check_mock_options, start_mock
 from asmc_offboard.cli.paths import UsageError, output_dir
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import (
@@ -30,7 +30,7 @@ from asmc_offboard.config.bundled import (
     mission_path,
 )
 from asmc_offboard.control.asmc import ControllerKind
-from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout, SigningRequired
+from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout, MockExited, SigningRequired
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
 from asmc_offboard.flight.pilot import fly_mission
 from asmc_offboard.flight.settings import load_offboard

@@ -38,7 +38,7 @@ def exit_reason(exc_type: type[BaseException] | None) -> ExitReason:
         return ExitReason.INTERRUPTED
     if issubclass(exc_type, ImplausibleTelemetry):
         return ExitReason.SAFETY_BREACH  # as in flight: never fly on it
-    if issubclass(exc_type, LinkTimeout):
+    if issubclass(exc_type, LinkTimeout):  # a sibling of ImplausibleTelemetry (errors.py)
         return ExitReason.LINK_LOST
     return ExitReason.ERROR
 
@@ -100,7 +100,7 @@ class HandBack:
         while time.monotonic() < deadline and not self._abort_wait:
             try:
                 tel = await self.link.next_telemetry(timeout_s=min(1.0, timeout_s))
-            except LinkTimeout:
+            except (LinkTimeout, ImplausibleTelemetry):  # landing anyway: keep looking
                 tel = self.link.latest_telemetry()
             if tel is not None and not tel.armed:
                 return

@@ -28,7 +28,7 @@ from asmc_offboard.config import (
 )
 from asmc_offboard.control.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
 from asmc_offboard.control.trajectories import RefSample
-from asmc_offboard.errors import AsmcError, LinkTimeout, VehicleTakenOver
+from asmc_offboard.errors import AsmcError, LinkTimeout, SessionInterrupted, VehicleTakenOver
 from asmc_offboard.flight.attitude_lead import AttitudeLead
 from asmc_offboard.flight.log import (
     INNER_NOT_RUN,
@@ -54,7 +54,6 @@ from asmc_offboard.flight.types import (
     CommandLevel,
     Phase,
     PilotOutput,
-    SessionInterrupted,
     SessionResult,
 )
 from asmc_offboard.frames import euler_to_quat

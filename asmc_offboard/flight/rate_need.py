@@ -10,13 +10,14 @@ from asmc_offboard.config import (
     ControllerConfig,
 )
 from asmc_offboard.control.asmc import ControllerKind
+from asmc_offboard.errors import LinkTooSlow
 from asmc_offboard.flight.settings import (
     OffboardConfig,
     outer_controller,
     rates_level_controller,
 )
 from asmc_offboard.flight.types import CommandLevel, SessionOptions
-from asmc_offboard.link.budget import LinkPlan, LinkTooSlow, plan_link, serial_baud
+from asmc_offboard.link.budget import LinkPlan, plan_link, serial_baud
 
 # The fastest mode of a loop closed over the link may advance at most this much per sample
 # (λ T, rad). A sample-and-hold lags by ω T / 2 at frequency ω, so at the fastest loop's crossover

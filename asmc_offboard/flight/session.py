@@ -43,6 +43,7 @@ from asmc_offboard.errors import (
     ConfigError,
     ImplausibleTelemetry,
     LinkTimeout,
+    SessionInterrupted,
     VehicleAlreadyArmed,
     VehicleTakenOver,
 )
@@ -63,7 +64,6 @@ from asmc_offboard.flight.types import (
     Phase,
     Pilot,
     PilotOutput,
-    SessionInterrupted,
     SessionOptions,
     SessionResult,
 )

@@ -103,21 +103,30 @@ class SetpointStream:
             return task.exception()
         return None
 
+    async def _last_known(self, stale_check: bool) -> Telemetry | None:
+        """The sample to keep streaming against when no new one came: the last known one,
+        bounded (with ``stale_check``, LinkTimeout once telemetry is twice the stale age old)."""
+        tel = self.last_sample
+        if stale_check and tel is not None and \
+                self.link.telemetry_age_s() > 2.0 * self.stale_after_s:
+            raise LinkTimeout(f"telemetry went stale ({self.link.telemetry_age_s():.2f} s)"
+                              f" during {self.phase().value}: not engaging")
+        await asyncio.sleep(0.02)
+        return tel
+
     async def _run(self) -> None:
         t0: float | None = None
         while not self._stop.is_set():
             try:
                 tel = await self.link.next_telemetry(timeout_s=self.stale_after_s)
-            except LinkTimeout as exc:
-                tel = self.last_sample  # keep streaming the last known setpoint, bounded:
-                engaging = self.phase() in ENGAGING_PHASES
-                if engaging and isinstance(exc, ImplausibleTelemetry):
+            except ImplausibleTelemetry:
+                if self.phase() in ENGAGING_PHASES:
                     raise  # e.g. two telemetry streams: no origin can be trusted, never arm
-                if engaging and tel is not None and \
-                        self.link.telemetry_age_s() > 2.0 * self.stale_after_s:
-                    raise LinkTimeout(f"telemetry went stale ({self.link.telemetry_age_s():.2f} s)"
-                                      f" during {self.phase().value}: not engaging")
-                await asyncio.sleep(0.02)
+                tel = await self._last_known(stale_check=False)
+                if tel is None:
+                    continue
+            except LinkTimeout:
+                tel = await self._last_known(stale_check=self.phase() in ENGAGING_PHASES)
                 if tel is None:
                     continue
             if self._stop.is_set():

@@ -9,9 +9,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from asmc_offboard.errors import (
-    AsmcError,
-)
 from asmc_offboard.flight.ownership import Takeover
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode
@@ -27,10 +24,6 @@ class Phase(enum.Enum):
     HANDING_BACK = "handing_back"
     DONE = "done"
 
-
-class SessionInterrupted(AsmcError):
-    """Ctrl-C / SIGTERM arrived before the flight began: nothing more is asked of the vehicle
-    (no mode change, no arming); the session hands back and closes its log."""
 
 
 class ExitReason(enum.Enum):

@@ -30,8 +30,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from asmc_offboard.errors import AsmcError
-
 BITS_PER_BYTE = 10  # 8N1
 HEADER_BYTES = 10  # MAVLink 2: magic, len, incompat, compat, seq, sysid, compid, msgid (3)
 CRC_BYTES = 2
@@ -226,6 +224,3 @@ def required_baud(rate_hz: float, signed: bool = False,
     return STANDARD_BAUDS[-1]
 
 
-class LinkTooSlow(AsmcError):
-    """The link cannot carry the control loop's rate (by its baud rate before connecting, or by
-    the sample rate measured before arming): the session refuses to arm."""

@@ -30,7 +30,7 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
-from asmc_offboard.errors import AsmcError
+from asmc_offboard.errors import SigningError
 
 EPOCH_2015_UNIX_S = 1_420_070_400
 TICKS_PER_S = 100_000  # 10 µs units
@@ -44,9 +44,6 @@ TIMESTAMP_SUFFIX = ".timestamp"
 TIMESTAMP_SAVE_PERIOD_S = 10.0
 RESTART_MARGIN_TICKS = int(2 * TIMESTAMP_SAVE_PERIOD_S * TICKS_PER_S)
 
-
-class SigningError(AsmcError, ValueError):
-    """A key file or timestamp file that cannot be used (the message names the file)."""
 
 
 def parse_key(raw: bytes, source: str = "key") -> bytes:

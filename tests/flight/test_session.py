@@ -11,13 +11,12 @@ import pytest
 from bundled_configs import bundled_offboard
 from fakes import Q_LEVEL, FakeLink, ScriptedPilot
 
-from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout
+from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout, SessionInterrupted
 from asmc_offboard.flight.log import COLUMNS, FlightLog, read_flight_log
 from asmc_offboard.flight.session import OffboardSession
 from asmc_offboard.flight.types import (
     ExitReason,
     Phase,
-    SessionInterrupted,
 )
 from asmc_offboard.link.modes import AutopilotKind, FlightMode
 

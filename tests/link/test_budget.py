@@ -11,12 +11,12 @@ from fakes import FakeLink
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from asmc_offboard.control.asmc import ControllerKind
+from asmc_offboard.errors import LinkTooSlow
 from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
 from asmc_offboard.flight.session import OffboardSession
 from asmc_offboard.flight.types import CommandLevel, Phase
 from asmc_offboard.link import budget
 from asmc_offboard.link.budget import (
-    LinkTooSlow,
     frame_bytes,
     plan_link,
     required_baud,

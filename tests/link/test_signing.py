@@ -14,11 +14,11 @@ import stat
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
+from asmc_offboard.errors import SigningError
 from asmc_offboard.link.signing import (
     RESTART_MARGIN_TICKS,
     SignatureVerifier,
     SigningConfig,
-    SigningError,
     Verdict,
     is_signed,
     load_key_file,
