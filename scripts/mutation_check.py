@@ -194,8 +194,9 @@ MUTATIONS: list[Mutation] = [
        "if False:\n            self.result.reason = self._stop_reason",
        "Ctrl-C while engaging does not stop the arming"),
     _m("engage-stale-ignored", ST,
-       "engaging = self.phase() in ENGAGING_PHASES",
-       "engaging = False", "stale telemetry while engaging does not abort"),
+       "tel = await self._last_known(stale_check=self.phase() in ENGAGING_PHASES)",
+       "tel = await self._last_known(stale_check=False)",
+       "stale telemetry while engaging does not abort"),
     # ---- ownership.py, session.py, handback.py, link/shared.py: the operator always wins
     _m("own-armed-ignored", OW, "if self.armed is not None and state.armed is not self.armed:",
        "if False:", "an unrequested disarm (or arm) is not a takeover"),
