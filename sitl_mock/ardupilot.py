@@ -48,7 +48,6 @@ LAND_DISARM_S = 2.0  # recorded: disarm about 2 s after touchdown
 # HEARTBEAT) is replaced by the initial mode STABILIZE (tests/fixtures/ardupilot-4.7-boot-guided-
 # takeoff.tlog: GUIDED at the first HEARTBEAT -> STABILIZE; GUIDED again at 3.4 s stays)
 BOOT_READY_S = 2.451
-FORCE_MAGIC = 21196.0
 
 COPTER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MOT_THST_HOVER", MAV_PARAM_TYPE_REAL32, 0.39, 0.125, 0.6875, "norm",
@@ -121,6 +120,11 @@ class CopterAutopilot(AutopilotCore):
                     | ml.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                     | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                     | ml.MAV_PROTOCOL_CAPABILITY_MISSION_INT)
+    usb_vendor_id = 0x1209
+    banner = "ArduCopter V4.7.0-dev (sitl_mock)"
+    supports_signing_setup = True
+    reports_commanded_thrust = False  # the actual throttle output (docs/mavlink.md)
+    disarm_in_air_refusal = (ml.MAV_RESULT_FAILED, "Disarm: vehicle is flying")
 
     @staticmethod
     def make_params() -> ParamTable:
@@ -161,9 +165,10 @@ class CopterAutopilot(AutopilotCore):
         self.set_nav(nav)
         self.event(f"mode {old} -> {mode.name} ({why})")
 
-    def set_mode(self, number: float) -> int:
+    def set_mode(self, custom_mode: int) -> int:
+        """DO_SET_MODE param2 / SET_MODE custom_mode: the mode number; returns MAV_RESULT."""
         try:
-            mode = CopterMode(int(number))
+            mode = CopterMode(int(custom_mode))
         except ValueError:
             return ml.MAV_RESULT_FAILED
         if mode in _NEEDS_POSITION and not self.ready() and self.armed:
@@ -316,28 +321,19 @@ class CopterAutopilot(AutopilotCore):
 
     # --- arming ------------------------------------------------------------------------------
 
-    def arm_request(self, force: bool) -> int:
-        if self.armed:
-            return ml.MAV_RESULT_ACCEPTED
-        if not force and self.params.get_int("ARMING_CHECK") != 0:
-            if self.mode not in _ARMABLE:
-                self.say(ml.MAV_SEVERITY_CRITICAL, "Arm: Mode not armable")
-                return ml.MAV_RESULT_FAILED
-            if self.mode in _NEEDS_POSITION and not self.ready():
-                self.say(ml.MAV_SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
-                return ml.MAV_RESULT_FAILED
-        self.arm("command")
-        self._enter(self.mode, "armed")
-        return ml.MAV_RESULT_ACCEPTED
-
-    def disarm_request(self, force: bool) -> int:
-        if not self.armed:
-            return ml.MAV_RESULT_ACCEPTED
-        if not self.landed() and not force:
-            self.say(ml.MAV_SEVERITY_CRITICAL, "Disarm: vehicle is flying")
+    def arm_refusal(self) -> int | None:
+        if self.params.get_int("ARMING_CHECK") == 0:
+            return None
+        if self.mode not in _ARMABLE:
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Arm: Mode not armable")
             return ml.MAV_RESULT_FAILED
-        self.disarm("command" + (" (forced)" if force else ""))
-        return ml.MAV_RESULT_ACCEPTED
+        if self.mode in _NEEDS_POSITION and not self.ready():
+            self.say(ml.MAV_SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
+            return ml.MAV_RESULT_FAILED
+        return None
+
+    def on_armed(self) -> None:
+        self._enter(self.mode, "armed")
 
     def prearm_disarm_delay_s(self) -> float:
         return float(self.params.get_int("DISARM_DELAY"))
@@ -368,11 +364,9 @@ class CopterAutopilot(AutopilotCore):
         if command == ml.MAV_CMD_DO_SET_MODE:
             if not int(command_param(p[0])) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return [ml.MAV_RESULT_FAILED]
-            return [self.set_mode(command_param(p[1]))]
+            return [self.set_mode(int(command_param(p[1])))]
         if command == ml.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = abs(command_param(p[1]) - FORCE_MAGIC) < 0.5
-            arm = command_param(p[0]) >= 0.5
-            return [self.arm_request(force) if arm else self.disarm_request(force)]
+            return [self.arm_disarm_command(p)]
         if command == ml.MAV_CMD_NAV_TAKEOFF:
             return [self._takeoff(command_param(p[6]))]
         if command == ml.MAV_CMD_NAV_LAND:
@@ -387,10 +381,6 @@ class CopterAutopilot(AutopilotCore):
         self.start_takeoff(max(height_m, 0.5))
         self.event(f"guided takeoff to {height_m:.2f} m")
         return ml.MAV_RESULT_ACCEPTED
-
-    def system_status(self) -> int:
-        return ml.MAV_STATE_ACTIVE if self.armed else ml.MAV_STATE_STANDBY
-
 
 
 __all__ = [

@@ -19,20 +19,25 @@ Everything here runs on simulated time ``t_s``; no clocks, no sockets. ENU world
 
 from __future__ import annotations
 
+import abc
 import enum
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from asmc_offboard.config import VehicleParams
+from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.sim.vehicle_sim import VehicleSim, VehicleState
 from sitl_mock.params import ParamTable
+from sitl_mock.protocol import mavlink as ml
 
 LANDED_DEBOUNCE_S = 0.2  # on the ground this long before the motors are cut in LAND
 TAKEOFF_DONE_TOL_M = 0.15
 RETURN_ARRIVE_TOL_M = 0.3
 REF_DECEL_M_S2 = 1.0  # references slow down before their target (a trapezoid, not a step)
+FORCE_MAGIC = 21196.0  # COMPONENT_ARM_DISARM param2 that forces the arm or disarm
 
 
 def command_param(v: float) -> float:
@@ -82,11 +87,27 @@ class AutopilotEvent:
     text: str
 
 
-class AutopilotCore:
-    """Flight behaviours and arming state; personalities subclass it (px4.py, ardupilot.py)."""
+class AutopilotCore(abc.ABC):
+    """Flight behaviours and arming state; personalities subclass it (px4.py, ardupilot.py).
 
+    Everything `tick`, the message handlers (handlers.py) and the telemetry (telemetry.py) use
+    of a personality is declared here: the class attributes below and the abstract methods.
+    """
+
+    kind: ClassVar[AutopilotKind]
+    mav_autopilot: ClassVar[int]  # HEARTBEAT.autopilot (MAV_AUTOPILOT)
+    flight_sw_version: ClassVar[int]  # AUTOPILOT_VERSION.flight_sw_version
+    capabilities: ClassVar[int]  # AUTOPILOT_VERSION.capabilities (MAV_PROTOCOL_CAPABILITY bits)
+    usb_vendor_id: ClassVar[int]  # AUTOPILOT_VERSION.vendor_id
+    banner: ClassVar[str]  # the firmware banner DO_SEND_BANNER answers with
     #: hover-thrust parameter name of the personality (MPC_THR_HOVER / MOT_THST_HOVER)
-    hover_param = "MPC_THR_HOVER"
+    hover_param: ClassVar[str]
+    #: SETUP_SIGNING installs a key (ArduPilot); False: the message is refused (PX4 v1.16)
+    supports_signing_setup: ClassVar[bool]
+    #: ATTITUDE_TARGET reports the commanded thrust (PX4); False: the actual output (ArduPilot)
+    reports_commanded_thrust: ClassVar[bool]
+    #: (MAV_RESULT, STATUSTEXT) of a disarm refused because the vehicle is flying
+    disarm_in_air_refusal: ClassVar[tuple[int, str]]
 
     def __init__(self, sim: VehicleSim, vehicle: VehicleParams, params: ParamTable,
                  ready_after_s: float) -> None:
@@ -180,6 +201,89 @@ class AutopilotCore:
         self.sim.command_motors_off()
         self.event(f"disarmed ({reason})")
 
+    def arm_request(self, force: bool) -> int:
+        """An arm command; returns MAV_RESULT (``force``: the personality's checks skipped)."""
+        if self.armed:
+            return ml.MAV_RESULT_ACCEPTED
+        if not force:
+            refusal = self.arm_refusal()
+            if refusal is not None:
+                return refusal
+        self.arm("command")
+        self.on_armed()
+        return ml.MAV_RESULT_ACCEPTED
+
+    def disarm_request(self, force: bool) -> int:
+        """A disarm command; returns MAV_RESULT (refused in the air unless ``force``)."""
+        if not self.armed:
+            return ml.MAV_RESULT_ACCEPTED
+        if not self.landed() and not force:
+            result, text = self.disarm_in_air_refusal
+            self.say(ml.MAV_SEVERITY_CRITICAL, text)
+            return result
+        self.disarm("command" + (" (forced)" if force else ""))
+        return ml.MAV_RESULT_ACCEPTED
+
+    def arm_disarm_command(self, p: tuple[float, ...]) -> int:
+        """MAV_CMD_COMPONENT_ARM_DISARM (param1 >= 0.5 arms; param2 = 21196 forces)."""
+        force = abs(command_param(p[1]) - FORCE_MAGIC) < 0.5
+        arm = command_param(p[0]) >= 0.5
+        return self.arm_request(force) if arm else self.disarm_request(force)
+
+    def system_status(self) -> int:
+        """HEARTBEAT.system_status (MAV_STATE)."""
+        return ml.MAV_STATE_ACTIVE if self.armed else ml.MAV_STATE_STANDBY
+
+    # --- what each personality defines ---------------------------------------------------------
+
+    @staticmethod
+    @abc.abstractmethod
+    def make_params() -> ParamTable:
+        """The personality's parameter table, at its defaults."""
+
+    @abc.abstractmethod
+    def custom_mode(self) -> int:
+        """HEARTBEAT.custom_mode of the current mode."""
+
+    @abc.abstractmethod
+    def mode_name(self) -> str:
+        """The current mode as the autopilot names it (AUTO.LOITER, GUIDED)."""
+
+    @abc.abstractmethod
+    def set_mode(self, custom_mode: int) -> int:
+        """A mode request, the mode encoded as HEARTBEAT.custom_mode encodes it (SET_MODE's
+        field); returns MAV_RESULT."""
+
+    @abc.abstractmethod
+    def check_failsafes(self, t_s: float) -> None:
+        """The autopilot's own failsafes at sim time ``t_s``, before the tick's command."""
+
+    @abc.abstractmethod
+    def handle_command(self, command: int, p: tuple[float, ...],
+                       home_alt_amsl_m: float) -> list[int]:
+        """A flight command (COMMAND_LONG / COMMAND_INT params ``p``); one MAV_RESULT per
+        COMMAND_ACK to send, [MAV_RESULT_UNSUPPORTED] for a command it does not know."""
+
+    @abc.abstractmethod
+    def handle_attitude_target(self, msg: object, t_s: float) -> str:
+        """SET_ATTITUDE_TARGET at sim time ``t_s``: 'ok' or why it was ignored (a counter)."""
+
+    @abc.abstractmethod
+    def handle_position_target(self, msg: object, t_s: float) -> str:
+        """SET_POSITION_TARGET_LOCAL_NED at sim time ``t_s``: 'ok' or why it was ignored."""
+
+    @abc.abstractmethod
+    def arm_refusal(self) -> int | None:
+        """The MAV_RESULT refusing an unforced arm now (after saying why), or None to arm."""
+
+    @abc.abstractmethod
+    def on_armed(self) -> None:
+        """Start the current mode's behaviour once armed by a command."""
+
+    @abc.abstractmethod
+    def external_command(self, sp: Setpoint, dt_s: float) -> None:
+        """Apply a companion setpoint to the sim (personalities map the thrust field)."""
+
     # --- behaviour switching ---------------------------------------------------------------------
 
     def _capture_position(self) -> None:
@@ -232,10 +336,6 @@ class AutopilotCore:
 
     def return_height_m(self) -> float:
         return 10.0
-
-    def external_command(self, sp: Setpoint, dt_s: float) -> None:
-        """Apply a companion setpoint to the sim (personalities map the thrust field)."""
-        raise NotImplementedError
 
     # --- the tick --------------------------------------------------------------------------------
 

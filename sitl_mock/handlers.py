@@ -23,9 +23,6 @@ from sitl_mock.streams import DATA_STREAM_GROUPS
 if TYPE_CHECKING:
     from sitl_mock.vehicle import MockVehicle
 
-_BANNER = {"px4": "PX4 v1.16.0 (sitl_mock)", "ardupilot": "ArduCopter V4.7.0-dev (sitl_mock)"}
-
-
 class MessageHandlers:
     """Dispatch table from message type to handler, bound to one `MockVehicle`."""
 
@@ -124,7 +121,7 @@ class MessageHandlers:
         for link in self.v.links:
             for k, val in link.counters.as_dict().items():
                 c[k] = c.get(k, 0) + val
-        ap.say(ml.MAV_SEVERITY_INFO, _BANNER[ap.kind.value])
+        ap.say(ml.MAV_SEVERITY_INFO, ap.banner)
         ap.say(ml.MAV_SEVERITY_INFO,
                f"mock rx ok={c['messages_accepted']} bytes={c['bytes_received']}")
         ap.say(ml.MAV_SEVERITY_INFO, f"mock drop bad={c['bad_frames']} unk={c['unknown_messages']}"
@@ -137,7 +134,7 @@ class MessageHandlers:
         key is active at once on every link; an all-zero key with timestamp 0 turns signing off.
         PX4 v1.16 has no signing: its personality ignores the message."""
         ap = self.v.ap
-        if ap.kind.value != "ardupilot":
+        if not ap.supports_signing_setup:
             self.reject("setup_signing_unsupported")
             return
         if ap.armed:
@@ -152,9 +149,6 @@ class MessageHandlers:
         ap = self.v.ap
         if not int(m.base_mode) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             result = ml.MAV_RESULT_DENIED
-        elif ap.kind.value == "px4":
-            cm = int(m.custom_mode)
-            result = ap.set_mode((cm >> 16) & 0xFF, (cm >> 24) & 0xFF)
         else:
             result = ap.set_mode(int(m.custom_mode))
         self._ack(li, m, ml.MAVLINK_MSG_ID_SET_MODE, result)

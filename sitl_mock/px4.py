@@ -36,7 +36,6 @@ from sitl_mock.protocol import mavlink as ml
 
 OFFBOARD_STREAM_MIN_S = 1.0  # setpoints must have streamed this long before arming in OFFBOARD
 MODE_ACK_COPIES = 2
-FORCE_MAGIC = 21196.0
 
 PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_THR_HOVER", MAV_PARAM_TYPE_REAL32, 0.5, 0.1, 0.8, "norm", "hover thrust"),
@@ -116,6 +115,11 @@ class Px4Autopilot(AutopilotCore):
                     | ml.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                     | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                     | ml.MAV_PROTOCOL_CAPABILITY_MISSION_INT)
+    usb_vendor_id = 0x26AC
+    banner = "PX4 v1.16.0 (sitl_mock)"
+    supports_signing_setup = False  # PX4 v1.16 has no signing: SETUP_SIGNING is ignored
+    reports_commanded_thrust = True
+    disarm_in_air_refusal = (ml.MAV_RESULT_TEMPORARILY_REJECTED, "Disarming denied: not landed")
 
     @staticmethod
     def make_params() -> ParamTable:
@@ -182,8 +186,13 @@ class Px4Autopilot(AutopilotCore):
     def on_takeoff_complete(self) -> None:
         self._enter(Px4Main.AUTO, Px4AutoSub.LOITER, "takeoff complete", self._target_pos.copy())
 
-    def set_mode(self, main: int, sub: int) -> int:
-        """DO_SET_MODE / SET_MODE body; returns MAV_RESULT."""
+    def set_mode(self, custom_mode: int) -> int:
+        """SET_MODE body: ``custom_mode = main << 16 | sub << 24``; returns MAV_RESULT."""
+        cm = int(custom_mode)
+        return self._set_main_sub((cm >> 16) & 0xFF, (cm >> 24) & 0xFF)
+
+    def _set_main_sub(self, main: float, sub: float) -> int:
+        """DO_SET_MODE / SET_MODE body on (main, sub); returns MAV_RESULT."""
         try:
             main = Px4Main(int(main))
             sub = Px4AutoSub(int(sub)) if main == Px4Main.AUTO else 0
@@ -315,34 +324,23 @@ class Px4Autopilot(AutopilotCore):
 
     # --- arming ------------------------------------------------------------------------------
 
-    def arm_request(self, force: bool) -> int:
-        if self.armed:
-            return ml.MAV_RESULT_ACCEPTED
-        if not force:
-            if self.main == Px4Main.OFFBOARD and self.stream_duration_s() < OFFBOARD_STREAM_MIN_S:
-                return ml.MAV_RESULT_TEMPORARILY_REJECTED  # as recorded: no STATUSTEXT
-            if not self.ready():
-                self.say(ml.MAV_SEVERITY_CRITICAL, "Arming denied: no valid position estimate")
-                return ml.MAV_RESULT_TEMPORARILY_REJECTED
-            if (self.main, self.sub) in {(Px4Main.AUTO, Px4AutoSub.LAND),
-                                         (Px4Main.AUTO, Px4AutoSub.RTL)}:
-                self.say(ml.MAV_SEVERITY_CRITICAL, "Arming denied: not in an armable mode")
-                return ml.MAV_RESULT_TEMPORARILY_REJECTED
-        self.arm("command")
+    def arm_refusal(self) -> int | None:
+        if self.main == Px4Main.OFFBOARD and self.stream_duration_s() < OFFBOARD_STREAM_MIN_S:
+            return ml.MAV_RESULT_TEMPORARILY_REJECTED  # as recorded: no STATUSTEXT
+        if not self.ready():
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Arming denied: no valid position estimate")
+            return ml.MAV_RESULT_TEMPORARILY_REJECTED
+        if (self.main, self.sub) in {(Px4Main.AUTO, Px4AutoSub.LAND),
+                                     (Px4Main.AUTO, Px4AutoSub.RTL)}:
+            self.say(ml.MAV_SEVERITY_CRITICAL, "Arming denied: not in an armable mode")
+            return ml.MAV_RESULT_TEMPORARILY_REJECTED
+        return None
+
+    def on_armed(self) -> None:
         if (self.main, self.sub) == (Px4Main.AUTO, Px4AutoSub.TAKEOFF):
             self.start_takeoff(self._takeoff_height_m)
         else:
             self._enter(self.main, self.sub, "armed")
-        return ml.MAV_RESULT_ACCEPTED
-
-    def disarm_request(self, force: bool) -> int:
-        if not self.armed:
-            return ml.MAV_RESULT_ACCEPTED
-        if not self.landed() and not force:
-            self.say(ml.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
-            return ml.MAV_RESULT_TEMPORARILY_REJECTED
-        self.disarm("command" + (" (forced)" if force else ""))
-        return ml.MAV_RESULT_ACCEPTED
 
     def prearm_disarm_delay_s(self) -> float:
         return self.params.get("COM_DISARM_PRFLT")
@@ -379,17 +377,15 @@ class Px4Autopilot(AutopilotCore):
         if command == ml.MAV_CMD_DO_SET_MODE:
             if not int(command_param(p[0])) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return [ml.MAV_RESULT_DENIED] * MODE_ACK_COPIES
-            return [self.set_mode(command_param(p[1]), command_param(p[2]))] * MODE_ACK_COPIES
+            return [self._set_main_sub(command_param(p[1]), command_param(p[2]))] * MODE_ACK_COPIES
         if command == ml.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = abs(command_param(p[1]) - FORCE_MAGIC) < 0.5
-            arm = command_param(p[0]) >= 0.5
-            return [self.arm_request(force) if arm else self.disarm_request(force)]
+            return [self.arm_disarm_command(p)]
         if command == ml.MAV_CMD_NAV_TAKEOFF:
             return [self._takeoff_command(p[6], home_alt_amsl_m)]
         if command == ml.MAV_CMD_NAV_LAND:
-            return [self.set_mode(Px4Main.AUTO, Px4AutoSub.LAND)]
+            return [self._set_main_sub(Px4Main.AUTO, Px4AutoSub.LAND)]
         if command == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return [self.set_mode(Px4Main.AUTO, Px4AutoSub.RTL)]
+            return [self._set_main_sub(Px4Main.AUTO, Px4AutoSub.RTL)]
         if command == ml.MAV_CMD_DO_FLIGHTTERMINATION:
             if command_param(p[0]) >= 0.5:
                 self.say(ml.MAV_SEVERITY_EMERGENCY, "Flight termination active")
@@ -408,7 +404,4 @@ class Px4Autopilot(AutopilotCore):
         self._begin_takeoff(height)
         self.event(f"mode -> AUTO.TAKEOFF to {height:.2f} m")
         return ml.MAV_RESULT_ACCEPTED
-
-    def system_status(self) -> int:
-        return ml.MAV_STATE_ACTIVE if self.armed else ml.MAV_STATE_STANDBY
 

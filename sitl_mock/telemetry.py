@@ -172,7 +172,7 @@ class TelemetryBuilder:
         actual = ap.thrust_n_to_norm(ap.st.thrust_n)
         if ap.nav is Nav.EXTERNAL and sp is not None and sp.kind is not SetpointKind.POSITION:
             # PX4 reports the commanded thrust; ArduPilot the actual throttle output (docs/mavlink.md, ArduPilot Copter)
-            thrust = sp.thrust_norm if ap.kind.value == "px4" else actual
+            thrust = sp.thrust_norm if ap.reports_commanded_thrust else actual
             mask = 7 if sp.kind is SetpointKind.ATTITUDE else 128
             rates = frames.rates_flu_to_frd_rad_s(sp.rates_flu_rad_s)
             return ml.MAVLink_attitude_target_message(self._time_boot_ms(), mask, sp.q_ned_frd,
@@ -245,7 +245,7 @@ class TelemetryBuilder:
         ap = self.ap
         return ml.MAVLink_autopilot_version_message(
             ap.capabilities, ap.flight_sw_version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-            0x26AC if ap.kind.value == "px4" else 0x1209, 0x0011, 0x4D4F434B00000001)
+            ap.usb_vendor_id, 0x0011, 0x4D4F434B00000001)
 
 
 _BUILDERS = {

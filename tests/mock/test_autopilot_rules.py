@@ -10,6 +10,7 @@ from bundled_configs import bundled_scenario
 from conftest_mock import autopilot_on_sim
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
+from asmc_offboard.link.modes import px4_custom_mode
 from sitl_mock.ardupilot import CopterAutopilot, CopterMode
 from sitl_mock.autopilot import Nav
 from sitl_mock.px4 import OFFBOARD_STREAM_MIN_S, Px4Autopilot
@@ -32,7 +33,7 @@ class _AttTarget:
 
 def test_that_px4_arming_in_offboard_needs_one_second_of_setpoints():
     ap, sim = autopilot_on_sim(Px4Autopilot)
-    assert ap.set_mode(6, 0) == ml.MAV_RESULT_ACCEPTED
+    assert ap.set_mode(px4_custom_mode(6, 0)) == ml.MAV_RESULT_ACCEPTED
     assert ap.arm_request(False) == ml.MAV_RESULT_TEMPORARILY_REJECTED
     results = []
 
@@ -59,7 +60,7 @@ def test_that_px4_offboard_loss_switches_to_the_configured_mode_after_com_of_los
             a.handle_attitude_target(_AttTarget(thrust=0.55), t)
             last["t"] = t
         if t >= 1.2 and not a.armed:
-            assert a.set_mode(6, 0) == 0 and a.arm_request(False) == 0
+            assert a.set_mode(px4_custom_mode(6, 0)) == 0 and a.arm_request(False) == 0
 
     _run(ap, sim, 3.0, every=stream)
     fs = [e for e in ap.events if "failsafe" in e.text and "->" in e.text]
@@ -116,7 +117,7 @@ def _offboard_flight(make_target, seconds: float):
                 a.handle_attitude_target
             assert kind(target, t) == "ok"
         if t >= 1.2 and not a.armed:
-            assert a.set_mode(6, 0) == 0 and a.arm_request(False) == 0
+            assert a.set_mode(px4_custom_mode(6, 0)) == 0 and a.arm_request(False) == 0
 
     _run(ap, sim, seconds, every=stream)
     return ap, sim.state()
@@ -181,7 +182,7 @@ def test_that_scenario_c_payload_is_an_uncertainty_the_hover_thrust_does_not_kno
             if round(t / 0.002) % 10 == 0:
                 a.handle_attitude_target(_AttTarget(thrust=thrust), t)
             if t >= 1.2 and not a.armed:
-                assert a.set_mode(6, 0) == 0 and a.arm_request(False) == 0
+                assert a.set_mode(px4_custom_mode(6, 0)) == 0 and a.arm_request(False) == 0
 
         _run(ap, sim, 3.0, every=stream)
         st = sim.state()
@@ -190,3 +191,33 @@ def test_that_scenario_c_payload_is_an_uncertainty_the_hover_thrust_does_not_kno
     low, high = results.values()
     assert low == pytest.approx(0.0, abs=1e-6)  # MPC_THR_HOVER thrust cannot lift the payload
     assert high > 0.02  # thrust scaled by the true mass does
+
+
+@pytest.mark.parametrize("cls", [Px4Autopilot, CopterAutopilot])
+def test_that_each_personality_defines_the_whole_declared_interface(cls):
+    from sitl_mock.autopilot import AutopilotCore
+
+    assert not getattr(cls, "__abstractmethods__", None)
+    for name in ("kind", "mav_autopilot", "flight_sw_version", "capabilities", "usb_vendor_id",
+                 "banner", "hover_param", "supports_signing_setup", "reports_commanded_thrust",
+                 "disarm_in_air_refusal"):
+        assert name in AutopilotCore.__annotations__ and hasattr(cls, name), name
+    ap, sim = autopilot_on_sim(cls)
+    with pytest.raises(TypeError, match="abstract"):
+        AutopilotCore(sim, ap.vehicle, ap.params, 0.0)
+
+
+@pytest.mark.parametrize(("cls", "custom_mode", "do_set_mode", "name"), [
+    (Px4Autopilot, px4_custom_mode(4, 3), (1, 4, 3), "AUTO.LOITER"),
+    (CopterAutopilot, int(CopterMode.GUIDED_NOGPS), (1, int(CopterMode.GUIDED_NOGPS), 0),
+     "GUIDED_NOGPS"),
+])
+def test_that_set_mode_takes_the_heartbeat_custom_mode_as_do_set_mode_does(cls, custom_mode,
+                                                                           do_set_mode, name):
+    by_set_mode, _ = autopilot_on_sim(cls)
+    by_command, _ = autopilot_on_sim(cls)
+    assert by_set_mode.set_mode(custom_mode) == ml.MAV_RESULT_ACCEPTED
+    results = by_command.handle_command(ml.MAV_CMD_DO_SET_MODE, (*do_set_mode, 0, 0, 0, 0), 0.0)
+    assert set(results) == {ml.MAV_RESULT_ACCEPTED}
+    assert by_set_mode.mode_name() == by_command.mode_name() == name
+    assert by_set_mode.custom_mode() == by_command.custom_mode() == custom_mode

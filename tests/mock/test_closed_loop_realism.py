@@ -36,7 +36,7 @@ import asmc_offboard.flight.pilot as pilot_mod
 from asmc_offboard.config import load_controller
 from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, config_dir
 from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
-from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.mission_flight import fly_mission
 from asmc_offboard.flight.rate_need import ControlRateNeed
 from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel, ExitReason

@@ -16,6 +16,7 @@ from bundled_configs import bundled_mock_options, bundled_realism
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
 from asmc_offboard.errors import ConfigError
+from asmc_offboard.link.modes import px4_custom_mode
 from sitl_mock.ardupilot import BOOT_READY_S, CopterMode
 from sitl_mock.realism import Channel, EstimateError, Response, _Shaper, load_realism
 from sitl_mock.streams import PX4_DEFAULT_RATES_HZ, StreamScheduler
@@ -71,7 +72,7 @@ def _px4_flight(realism: bool) -> dict:
             ap.handle_attitude_target(_AttTarget(thrust), t)
             out["t_last"] = t
         if k == 750:
-            assert ap.set_mode(6, 0) == ml.MAV_RESULT_ACCEPTED
+            assert ap.set_mode(px4_custom_mode(6, 0)) == ml.MAV_RESULT_ACCEPTED
             assert ap.arm_request(False) == ml.MAV_RESULT_ACCEPTED
             out["z0"] = float(ap.st.pos_enu_m[2])
         if k == 750 + 1500:
@@ -80,7 +81,7 @@ def _px4_flight(realism: bool) -> dict:
         k += 1
         if "t_fs" not in out and t > 6.5 and ap.mode_name() != "OFFBOARD":
             out["t_fs"] = sim.t_s
-            assert ap.set_mode(4, 6) == ml.MAV_RESULT_ACCEPTED  # AUTO.LAND at once
+            assert ap.set_mode(px4_custom_mode(4, 6)) == ml.MAV_RESULT_ACCEPTED  # AUTO.LAND at once
         if "t_fs" in out:
             out["z_max"] = max(out.get("z_max", 0.0), float(ap.st.pos_enu_m[2]))
             if 11.0 < ap.st.pos_enu_m[2] < 14.5:
