@@ -24,7 +24,7 @@ from asmc_offboard.cli.embedded_mock import mock_command
 from asmc_offboard.cli.fly_cmd import connect_with_retry
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.flight.log import TLOG_NAME
-from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.mission_flight import fly_mission
 from asmc_offboard.flight.types import CommandLevel
 from asmc_offboard.link.loopback import stop_process
 from asmc_offboard.link.modes import AutopilotKind

@@ -39,6 +39,13 @@ class ScriptedPilot:
         self.steps, self.breach_at, self.raise_at, self.on_step = steps, breach_at, raise_at, on_step
         self.n = 0
         self.began_with = None
+        self.configured_with = None
+
+    def wanted_params(self, autopilot):
+        return ()
+
+    def configure(self, params, autopilot=None):
+        self.configured_with = (dict(params), autopilot)
 
     def begin(self, tel, hover_thrust_norm):
         self.began_with = (tel.sample_index, hover_thrust_norm)

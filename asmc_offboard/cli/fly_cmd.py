@@ -32,7 +32,7 @@ from asmc_offboard.config.bundled import (
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout, MockExited, SigningRequired
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
-from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.mission_flight import fly_mission
 from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Link

@@ -7,18 +7,12 @@ maps the force to normalised thrust (`thrust.py`, freezing the outer integrators
 saturates) and, at the `rates` level, runs the inner ASMC (`asmc.InnerAsmc`) and converts its torque
 to a body-rate setpoint (`rates.py`). Every cycle goes to the flight log.
 
-`fly_mission(...)` ties link, session, pilot and log together for the CLI and the tests.
+`flight.mission_flight.fly_mission` ties link, session, pilot and log together.
 """
 
 from __future__ import annotations
 
-import asyncio
-import dataclasses
 import math
-import signal
-import sys
-from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
@@ -28,7 +22,7 @@ from asmc_offboard.config import (
 )
 from asmc_offboard.control.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
 from asmc_offboard.control.trajectories import RefSample
-from asmc_offboard.errors import AsmcError, LinkTimeout, SessionInterrupted, VehicleTakenOver
+from asmc_offboard.errors import LinkTimeout
 from asmc_offboard.flight.attitude_lead import AttitudeLead
 from asmc_offboard.flight.log import (
     INNER_NOT_RUN,
@@ -37,10 +31,8 @@ from asmc_offboard.flight.log import (
     InnerLoopRecord,
     LogRow,
 )
-from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
 from asmc_offboard.flight.rates import RateModel, euler_rates_from_body, torque_to_body_rates
-from asmc_offboard.flight.safety import check_limits
-from asmc_offboard.flight.session import OffboardSession
+from asmc_offboard.flight.safety import Breach, check_limits
 from asmc_offboard.flight.settings import (
     LEAD_PARAMS,
     OffboardConfig,
@@ -52,14 +44,12 @@ from asmc_offboard.flight.thrust import Saturation, ThrustCommand, ThrustMap, ma
 from asmc_offboard.flight.types import (
     AttitudeTarget,
     CommandLevel,
-    Phase,
     PilotOutput,
-    SessionResult,
 )
 from asmc_offboard.frames import euler_to_quat
-from asmc_offboard.link.base import Link, Telemetry
+from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import AutopilotKind, LandedState
-from asmc_offboard.mission import Mission, SegmentKind
+from asmc_offboard.mission import Mission, Reference, Segment, SegmentKind
 
 TOUCHDOWN_ERR_M = 0.08   # land segment: this far above the reference and no longer descending...
 TOUCHDOWN_VZ_M_S = 0.05  # ...(vertical speed above -this): the ground holds it, hand over to LAND
@@ -142,6 +132,44 @@ class AsmcPilot:
     def step(self, tel: Telemetry, link_age_s: float) -> PilotOutput:
         if self.tmap is None:
             raise RuntimeError("AsmcPilot.step() called before begin()")
+        dt = self._advance_clock(tel)
+        if dt is None:
+            return self._last  # type: ignore[return-value]  # None only after a first cycle
+        t_m = tel.time_boot_s - self._t0_s
+        ref = self.mission.reference(t_m)
+        seg = self.mission.segments[ref.segment_index]
+        pos = np.array(tel.pos_enu_m, dtype=float)
+        vel = np.array(tel.vel_enu_m_s, dtype=float)
+        ref_pos = self.origin_enu_m + ref.pos_enu_m
+        err = pos - ref_pos
+        err_norm = float(np.linalg.norm(err))
+        self.errors_m.append(err_norm)
+        breach = self._check_limits(seg, pos, vel, tel.euler_rad)
+        cmd, thrust = self._outer_step(tel, pos, vel, ref, ref_pos, dt)
+        sp, inner, sent = self._setpoint(tel, seg.kind, pos, cmd, thrust, dt)
+        finished = t_m >= self.mission.duration_s or self._touched_down(tel, seg.kind, err, vel)
+        out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
+                          pos_err_m=err_norm,
+                          land_handover=finished and self.mission.ends_with_land)
+        self._last = out
+        if self.log is not None:
+            self.log.write(LogRow(
+                t_boot_s=tel.time_boot_s, t_mission_s=t_m, dt_s=dt,
+                segment=ref.segment_index, segment_kind=SEGMENT_KIND_CODES[seg.kind],
+                ref_pos_enu_m=ref_pos, ref_vel_enu_m_s=ref.vel_enu_m_s,
+                ref_acc_enu_m_s2=ref.acc_enu_m_s2, ref_yaw_rad=ref.yaw_rad,
+                pos_enu_m=pos, vel_enu_m_s=vel, euler_rad=tuple(tel.euler_rad),
+                body_rates_flu_rad_s=tel.body_rates_flu_rad_s, err_enu_m=err,
+                s=cmd.s, gamma_hat=cmd.gamma_hat, c_hat=cmd.c_hat,
+                acc_cmd_enu_m_s2=cmd.acc_cmd_enu_m_s2, thrust_n=thrust.thrust_n,
+                thrust_norm=thrust.thrust_norm, thrust_saturation=thrust.saturation.value,
+                att_cmd_rad=(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad), inner=inner,
+                link_age_s=link_age_s, att_sent_rad=sent))
+        return out
+
+    def _advance_clock(self, tel: Telemetry) -> float | None:
+        """The controller dt [s] by the vehicle clock (clamped to [1e-4, max_dt_s]), or None
+        for the same vehicle instant again (the caller repeats its last output)."""
         dt = tel.time_boot_s - self._last_t_s
         if dt <= 0.0 and self._last is not None:
             # the same vehicle instant (a re-sent message): repeat, but not forever: a vehicle
@@ -150,25 +178,25 @@ class AsmcPilot:
             if self._clock_repeats > MAX_CLOCK_REPEATS:
                 raise LinkTimeout(f"the vehicle clock has not advanced for {self._clock_repeats} "
                                   f"samples (time_boot {tel.time_boot_s:.3f} s): stopping")
-            return self._last
+            return None
         self._clock_repeats = 0
-        dt = min(max(dt, 1e-4), self.cfg.max_dt_s)
         self._last_t_s = tel.time_boot_s
-        t_m = tel.time_boot_s - self._t0_s
-        ref = self.mission.reference(t_m)
-        seg = self.mission.segments[ref.segment_index]
-        pos = np.array(tel.pos_enu_m, dtype=float)
-        vel = np.array(tel.vel_enu_m_s, dtype=float)
-        roll, pitch, yaw = tel.euler_rad
-        ref_pos = self.origin_enu_m + ref.pos_enu_m
-        err = pos - ref_pos
-        err_norm = float(np.linalg.norm(err))
-        self.errors_m.append(err_norm)
+        return min(max(dt, 1e-4), self.cfg.max_dt_s)
 
+    def _check_limits(self, seg: Segment, pos: np.ndarray, vel: np.ndarray,
+                      euler_rad: tuple[float, float, float]) -> Breach | None:
+        """The mission's safety limits, relative to the arming origin (minimum altitude only
+        between takeoff and land)."""
+        roll, pitch, _ = euler_rad
         airborne = seg.kind not in (SegmentKind.TAKEOFF, SegmentKind.LAND)
         breach = check_limits(self.mission.safety, pos - self.origin_enu_m, vel, roll, pitch,
                               airborne)
+        return breach
 
+    def _outer_step(self, tel: Telemetry, pos: np.ndarray, vel: np.ndarray, ref: Reference,
+                    ref_pos: np.ndarray, dt: float) -> tuple[OuterCommand, ThrustCommand]:
+        """The outer ASMC on this sample and its force as normalised thrust."""
+        roll, pitch, yaw = tel.euler_rad
         rs = RefSample(ref_pos, ref.vel_enu_m_s, ref.acc_enu_m_s2, ref.yaw_rad,
                        ref.yaw_rate_rad_s, ref.yaw_acc_rad_s2)
         # At the attitude level the autopilot turns to the reference yaw, so roll and pitch must
@@ -180,51 +208,39 @@ class AsmcPilot:
         thrust = map_thrust(self.tmap, cmd.thrust_n, acc_z, roll, pitch)
         if thrust.saturation is not Saturation.NONE:
             self.outer.hold_integrators()  # anti-windup: hold ∫e and Γ̂ while thrust saturates
+        return cmd, thrust
 
+    def _setpoint(self, tel: Telemetry, kind: SegmentKind, pos: np.ndarray, cmd: OuterCommand,
+                  thrust: ThrustCommand, dt: float
+                  ) -> tuple[AttitudeTarget, InnerLoopRecord, tuple[float, float]]:
+        """The setpoint of the command level, the inner loop's log record and the (roll, pitch)
+        sent [rad] (NaN at the rates level)."""
         if self.level is CommandLevel.RATES:
-            if seg.kind is SegmentKind.TAKEOFF and pos[2] - self.origin_enu_m[2] < GROUND_HOLD_M:
+            if kind is SegmentKind.TAKEOFF and pos[2] - self.origin_enu_m[2] < GROUND_HOLD_M:
                 # still on (or just above) the ground: the ground, not the rate loop, holds the
                 # attitude, so the inner loop's integrators and adaptive gains would only wind up
                 # against it (on real PX4 that whipped the yaw at lift-off); keep them at rest
                 self.inner.reset()
             sp, inner = self._rates_setpoint(tel, cmd, thrust, dt)
-            sent = (math.nan, math.nan)
-        else:
-            roll_sp, pitch_sp = cmd.roll_rad, cmd.pitch_rad
-            if self.lead is not None:
-                roll_sp, pitch_sp = self.lead.update(roll_sp, pitch_sp, dt)
-            q = euler_to_quat((roll_sp, pitch_sp, cmd.yaw_rad))
-            sp = AttitudeTarget(CommandLevel.ATTITUDE, thrust.thrust_norm,
-                          q_enu_flu=tuple(float(v) for v in q))
-            inner = INNER_NOT_RUN
-            sent = (roll_sp, pitch_sp)
+            return sp, inner, (math.nan, math.nan)
+        roll_sp, pitch_sp = cmd.roll_rad, cmd.pitch_rad
+        if self.lead is not None:
+            roll_sp, pitch_sp = self.lead.update(roll_sp, pitch_sp, dt)
+        q = euler_to_quat((roll_sp, pitch_sp, cmd.yaw_rad))
+        sp = AttitudeTarget(CommandLevel.ATTITUDE, thrust.thrust_norm,
+                            q_enu_flu=tuple(float(v) for v in q))
+        return sp, INNER_NOT_RUN, (roll_sp, pitch_sp)
 
-        # touchdown before the land segment's end: hand over to the autopilot's LAND at once.
-        # On real PX4 the estimate's altitude drifted +0.27 m in a flight, so the vehicle sat on
-        # the ground while the reference still descended, and the horizontal channels wound up
-        # against ground friction into a tilt breach (2 of 3 MAVSDK runs)
-        touchdown = seg.kind is SegmentKind.LAND and (
+    @staticmethod
+    def _touched_down(tel: Telemetry, kind: SegmentKind, err: np.ndarray,
+                      vel: np.ndarray) -> bool:
+        """Touchdown before the land segment's end: hand over to the autopilot's LAND at once.
+        On real PX4 the estimate's altitude drifted +0.27 m in a flight, so the vehicle sat on
+        the ground while the reference still descended, and the horizontal channels wound up
+        against ground friction into a tilt breach (2 of 3 MAVSDK runs)."""
+        return kind is SegmentKind.LAND and (
             tel.landed_state is LandedState.ON_GROUND
             or (err[2] > TOUCHDOWN_ERR_M and vel[2] > -TOUCHDOWN_VZ_M_S))
-        finished = t_m >= self.mission.duration_s or touchdown
-        out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
-                          pos_err_m=err_norm,
-                          land_handover=finished and self.mission.ends_with_land)
-        self._last = out
-        if self.log is not None:
-            self.log.write(LogRow(
-                t_boot_s=tel.time_boot_s, t_mission_s=t_m, dt_s=dt,
-                segment=ref.segment_index, segment_kind=SEGMENT_KIND_CODES[seg.kind],
-                ref_pos_enu_m=ref_pos, ref_vel_enu_m_s=ref.vel_enu_m_s,
-                ref_acc_enu_m_s2=ref.acc_enu_m_s2, ref_yaw_rad=ref.yaw_rad,
-                pos_enu_m=pos, vel_enu_m_s=vel, euler_rad=(roll, pitch, yaw),
-                body_rates_flu_rad_s=tel.body_rates_flu_rad_s, err_enu_m=err,
-                s=cmd.s, gamma_hat=cmd.gamma_hat, c_hat=cmd.c_hat,
-                acc_cmd_enu_m_s2=cmd.acc_cmd_enu_m_s2, thrust_n=thrust.thrust_n,
-                thrust_norm=thrust.thrust_norm, thrust_saturation=thrust.saturation.value,
-                att_cmd_rad=(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad), inner=inner,
-                link_age_s=link_age_s, att_sent_rad=sent))
-        return out
 
     def _rates_setpoint(self, tel: Telemetry, cmd: OuterCommand, thrust: ThrustCommand,
                         dt: float) -> tuple[AttitudeTarget, InnerLoopRecord]:
@@ -243,85 +259,3 @@ class AsmcPilot:
                                  s=tuple(ic.s), gamma_hat=tuple(ic.gamma_hat),
                                  c_hat=tuple(ic.c_hat))
         return AttitudeTarget(CommandLevel.RATES, thrust.thrust_norm, rates_flu_rad_s=rates_sp), logged
-
-
-async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboard: OffboardConfig,
-                      log_dir: str | Path | None = None,
-                      status: Callable[[str], None] | None = None, *,
-                      controller: ControllerConfig, vehicle: VehicleParams,
-                      handle_signals: bool = True,
-                      kind: ControllerKind = ControllerKind.ASMC,
-                      ) -> tuple[SessionResult, AsmcPilot]:
-    """Fly ``mission`` over an open ``link``; Ctrl-C / SIGTERM end it into LAND.
-
-    On a serial link (``/dev/ttyX,BAUD``) the telemetry rate is lowered to what the baud rate
-    carries (`link.budget`, printed to stderr); if that is below what the controller's gains need
-    (`min_control_rate_hz`) it raises `LinkTooSlow` before asking anything of the vehicle. On
-    every link the session refuses to arm if the rate measured while streaming is below it.
-
-    Returns the session result and the pilot (its ``errors_m`` for summaries). The flight log
-    (if ``log_dir``) is closed with the exit reason on every path.
-    """
-    meta = {"mission": mission.name, "mission_file": mission.source, "level": level.value,
-            "autopilot": link.autopilot.value, "url": link.url,
-            "offboard_config": offboard.source, "controller": ControllerKind(kind).value}
-    need = min_control_rate_hz(controller, level, offboard, kind)
-    meta["min_control_rate_hz"] = round(need.min_rate_hz, 2)
-    telemetry_rate_hz = offboard.telemetry_rate_hz(level)
-    log = FlightLog(log_dir, meta).open() if log_dir is not None else None
-    try:
-        # a serial link: stream at what its baud rate carries, or refuse before anything is
-        # asked of the vehicle (no stream request, no mode change, no arming)
-        plan = plan_serial_link(link.url, telemetry_rate_hz, need,
-                                signed=getattr(link, "signing", None) is not None)
-        if plan is not None:
-            telemetry_rate_hz = plan.rate_hz
-            print(plan.describe(), file=sys.stderr, flush=True)
-        if log is not None:
-            log.meta["telemetry_rate_hz"] = telemetry_rate_hz
-            if plan is not None:
-                log.meta["link_plan"] = {
-                    "baud": plan.baud, "signed": plan.signed, "rate_hz": plan.rate_hz,
-                    "max_telemetry_hz": round(plan.max_telemetry_hz, 2),
-                    "max_setpoint_hz": round(plan.max_setpoint_hz, 2),
-                    "downlink_load": round(plan.downlink_load, 3),
-                    "uplink_load": round(plan.uplink_load, 3)}
-        pilot = AsmcPilot(mission, level, offboard, controller, vehicle, log, kind)
-    except BaseException as exc:
-        if log is not None:
-            log.close(exit_reason="error", exit_detail=f"{type(exc).__name__}: {exc}")
-        raise
-    options = dataclasses.replace(offboard.session, level=level,
-                                  pilot_params=pilot.wanted_params(link.autopilot),
-                                  telemetry_rate_hz=telemetry_rate_hz,
-                                  min_telemetry_rate_hz=need.min_rate_hz)
-    session = OffboardSession(link, options, log, status)
-    loop = asyncio.get_running_loop()
-    installed: list[int] = []
-    if handle_signals:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                loop.add_signal_handler(sig, session.interrupt)
-                installed.append(sig)
-            except (NotImplementedError, RuntimeError, ValueError):
-                pass
-    try:
-        async with session:
-            if log is not None:
-                log.meta["telemetry_measured_hz"] = getattr(session, "measured_telemetry_hz", None)
-            await session.fly(pilot)
-    except SessionInterrupted:
-        pass   # Ctrl-C before the flight began: handed back, result.reason says so
-    except VehicleTakenOver:
-        pass   # someone else flies it (result.reason, result.takeover say who and when)
-    except AsmcError:
-        # after arming, a lost link or a refused mode change is the flight's outcome (handed
-        # back, result.reason says which); before it, the refusal to fly propagates
-        if not session.armed_by_us and not session.taken_over:
-            raise
-    finally:
-        for sig in installed:
-            loop.remove_signal_handler(sig)
-        if log is not None and session.phase is not Phase.DONE:
-            log.close(exit_reason="error")
-    return session.result, pilot

@@ -94,6 +94,9 @@ class OffboardSession:
         self.phase = Phase.IDLE
         self.hover_thrust_norm = math.nan
         self.autopilot_params: dict[str, float] = {}
+        # distinct samples per second of vehicle time while streaming before arming (NaN until
+        # measured; the log's telemetry_measured_hz)
+        self.measured_telemetry_hz = math.nan
         self._stop_reason: ExitReason | None = None
         self._last_sample: Telemetry | None = None
         self._last_output: PilotOutput | None = None
@@ -356,9 +359,7 @@ class OffboardSession:
         tel = self._last_sample or link.latest_telemetry()
         if tel is None:
             tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
-        configure = getattr(pilot, "configure", None)
-        if configure is not None:
-            configure(self.autopilot_params, link.autopilot)
+        pilot.configure(self.autopilot_params, link.autopilot)
         pilot.begin(tel, self.hover_thrust_norm)
         while self._stop_reason is None:
             try:

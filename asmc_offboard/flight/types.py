@@ -11,7 +11,7 @@ from typing import Protocol
 
 from asmc_offboard.flight.ownership import Takeover
 from asmc_offboard.link.base import Telemetry
-from asmc_offboard.link.modes import FlightMode
+from asmc_offboard.link.modes import AutopilotKind, FlightMode
 
 
 class Phase(enum.Enum):
@@ -86,7 +86,14 @@ class PilotOutput:
 
 
 class Pilot(Protocol):
-    """The controller the session flies: one call per fresh telemetry sample."""
+    """The controller the session flies: one call per fresh telemetry sample. Everything the
+    session and `fly_mission` ask of a pilot is declared here (STYLE 16)."""
+
+    def wanted_params(self, autopilot: AutopilotKind) -> tuple[str, ...]:
+        """Autopilot parameters the pilot wants read in preflight (handed to `configure`)."""
+
+    def configure(self, params: dict[str, float], autopilot: AutopilotKind | None = None) -> None:
+        """Called once before `begin`, with the parameters of `wanted_params` that answered."""
 
     def begin(self, tel: Telemetry, hover_thrust_norm: float) -> None:
         """Called once when armed, with the sample that defines the mission origin."""

@@ -24,7 +24,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from asmc_offboard.flight.log import read_flight_log
-from asmc_offboard.flight.pilot import AsmcPilot, fly_mission
+from asmc_offboard.flight.mission_flight import fly_mission
+from asmc_offboard.flight.pilot import AsmcPilot
 from asmc_offboard.flight.safety import BreachKind, check_limits, tilt_rad
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry

@@ -16,7 +16,7 @@ from fakes import SimLink
 from flight_metrics import steady_rmse
 
 from asmc_offboard.flight.log import read_flight_log
-from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.mission_flight import fly_mission
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState

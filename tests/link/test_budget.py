@@ -212,6 +212,12 @@ OPTS = bundled_offboard(stream_before_s=1.0, stale_after_s=0.2, status_period_s=
 
 
 class _Done:
+    def wanted_params(self, autopilot):
+        return ()
+
+    def configure(self, params, autopilot=None):
+        pass
+
     def begin(self, tel, hover):
         pass
 

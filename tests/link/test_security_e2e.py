@@ -27,7 +27,7 @@ from asmc_offboard.cli import main
 from asmc_offboard.cli.fly_cmd import connect_with_retry
 from asmc_offboard.errors import ImplausibleTelemetry
 from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
-from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.mission_flight import fly_mission
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.signing import SigningConfig, write_new_key
 from asmc_offboard.mission import compile_mission
