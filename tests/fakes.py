@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from bundled_configs import bundled_controller, bundled_vehicle
 
-from asmc_offboard.errors import CommandRejected, ControlRelinquished, LinkTimeout
+from asmc_offboard.errors import CommandRejected, ControlRelinquished, LinkTimeout, SigningRequired
 from asmc_offboard.flight.types import AttitudeTarget, CommandLevel, PilotOutput
 from asmc_offboard.frames import euler_to_quat, quat_to_euler
 from asmc_offboard.link.base import CommandAck, Link, LinkStats, StatusText, Telemetry, VehicleState
@@ -65,9 +65,16 @@ class HeartbeatFake:
     """What both fakes do about who flies the vehicle, as the real backends do: a HEARTBEAT
     (mode, armed) to the `on_vehicle_state` listener every `heartbeat_every` samples, the
     STATUSTEXTs `say` queued, and `relinquish`: afterwards a setpoint is counted in `withheld`
-    (not sent) and a command raises ControlRelinquished, both recorded in `after_relinquish`."""
+    (not sent) and a command raises ControlRelinquished, both recorded in `after_relinquish`.
+    Unsigned, as the MAVSDK backend is (`Link.signing` and the rest)."""
 
     heartbeat_every = 5
+    signing = None
+    vehicle_signs = False
+    supports_signing_setup = False
+
+    def send_setup_signing(self, key: bytes, initial_timestamp: int) -> None:
+        raise SigningRequired("a fake link cannot sign")
 
     def _init_heartbeats(self) -> None:
         self.listener = None

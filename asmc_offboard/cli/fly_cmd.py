@@ -138,7 +138,7 @@ def load_signing(path: Path | None) -> SigningConfig | None:
 def check_signing(link: Link, signing: SigningConfig | None) -> None:
     """Before anything is asked of the vehicle: an unsigned link to a signing autopilot is
     refused (the autopilot would silently drop every command and setpoint)."""
-    if signing is None and getattr(link, "vehicle_signs", False):
+    if signing is None and link.vehicle_signs:
         raise SigningRequired(
             f"the autopilot at {link.url} signs its MAVLink messages (signed HEARTBEAT from "
             f"system {link.target_system}) and ignores unsigned commands and setpoints: pass "

@@ -67,7 +67,7 @@ def run_new_key(args: argparse.Namespace) -> int:
 async def _connect(args: argparse.Namespace) -> Link:
     expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None
     link = await Link.connect(args.connect, timeout_s=args.connect_timeout, autopilot=expected)
-    if not hasattr(link, "send_setup_signing"):
+    if not link.supports_signing_setup:
         await link.close()
         raise SigningRequired(f"{args.connect}: this backend cannot sign; use a pymavlink URL")
     if link.is_armed():
@@ -78,7 +78,7 @@ async def _connect(args: argparse.Namespace) -> Link:
 
 async def _send_setup(link: Link, key: bytes, initial_timestamp: int) -> None:
     for _ in range(SETUP_SENDS):
-        link.send_setup_signing(key, initial_timestamp)  # type: ignore[attr-defined]
+        link.send_setup_signing(key, initial_timestamp)
         await asyncio.sleep(0.1)
 
 

@@ -52,7 +52,7 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
         # a serial link: stream at what its baud rate carries, or refuse before anything is
         # asked of the vehicle (no stream request, no mode change, no arming)
         plan = plan_serial_link(link.url, telemetry_rate_hz, need,
-                                signed=getattr(link, "signing", None) is not None)
+                                signed=link.signing is not None)
         if plan is not None:
             telemetry_rate_hz = plan.rate_hz
             print(plan.describe(), file=sys.stderr, flush=True)

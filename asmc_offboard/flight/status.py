@@ -24,13 +24,9 @@ def security_status(st: LinkStats) -> str:
 def link_record(link: Link) -> dict[str, object]:
     """The link's counters and security state for meta.json (never the key itself)."""
     rec: dict[str, object] = dict(dataclasses.asdict(link.stats()))
-    signing = getattr(link, "signing", None)
+    signing = link.signing
     rec["signing_key_id"] = signing.fingerprint if signing is not None else None
-    pinned = getattr(link, "pinned_address", None)
-    if isinstance(pinned, tuple):
-        pinned = f"{pinned[0]}:{pinned[1]}"  # UDP: host and port; tcpin: the host alone
-    rec["pinned_address"] = pinned or None
-    return rec
+    return rec  # pinned_address: LinkStats's (UDP: host and port; tcpin: the host alone)
 
 
 def status_to_stderr(line: str) -> None:

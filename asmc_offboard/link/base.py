@@ -49,9 +49,13 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
+from typing import TYPE_CHECKING
 
 from asmc_offboard.errors import AsmcError
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
+
+if TYPE_CHECKING:
+    from asmc_offboard.link.signing import SigningConfig
 
 DEFAULT_URL = "udpin:0.0.0.0:14540"
 DEFAULT_CONNECT_TIMEOUT_S = 10.0
@@ -229,6 +233,9 @@ class LinkStats:
     rx_implausible: int = 0  # position/attitude samples the plausibility gate dropped
     signed: bool = False  # this link signs what it sends and checks what it receives
     setpoints_withheld: int = 0  # setpoints dropped because the link relinquished the vehicle
+    # the one address the autopilot is believed from ("host:port" on UDP, the host on tcpin);
+    # None: not pinned (yet), or a backend that does not pin (MAVSDK)
+    pinned_address: str | None = None
 
 
 @dataclass(frozen=True)
@@ -441,6 +448,28 @@ class Link(abc.ABC):
         """SET_ATTITUDE_TARGET, type_mask 128 (body rates + thrust, attitude ignored).
 
         Body rates (p, q, r) about FLU axes in rad/s, converted to FRD."""
+
+    # --- signing ------------------------------------------------------------------------------
+    @property
+    @abc.abstractmethod
+    def signing(self) -> SigningConfig | None:
+        """The key this link signs with and checks against; None: unsigned (MAVSDK: always)."""
+
+    @property
+    @abc.abstractmethod
+    def vehicle_signs(self) -> bool:
+        """A signed HEARTBEAT came from the vehicle (it will ignore an unsigned link); False
+        where the backend cannot see signatures (MAVSDK)."""
+
+    @property
+    @abc.abstractmethod
+    def supports_signing_setup(self) -> bool:
+        """`send_setup_signing` can install a key on the vehicle (pymavlink; not MAVSDK)."""
+
+    @abc.abstractmethod
+    def send_setup_signing(self, key: bytes, initial_timestamp: int) -> None:
+        """Send SETUP_SIGNING with ``key`` (32 bytes); `SigningRequired` where the backend
+        cannot (``supports_signing_setup`` False)."""
 
     # --- lifetime -----------------------------------------------------------------------------
     @abc.abstractmethod

@@ -67,6 +67,7 @@ from asmc_offboard.link.modes import AutopilotKind, FlightMode, ModeCommand, off
 from asmc_offboard.link.params import param_id_str
 from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.shared import BackendBase
+from asmc_offboard.link.signing import SigningConfig
 from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.wire import (
     result_name,
@@ -344,8 +345,25 @@ class MavsdkLink(BackendBase):
     # --- telemetry ----------------------------------------------------------------------------
     def _backend_counters(self) -> dict[str, Any]:
         # MAVSDK exposes no parse errors, sequence gaps or signing (LinkStats: -1 = not seen)
+        # and pins no address
         return {"rx_bad": -1, "rx_lost": -1, "rx_rejected": -1, "rx_spoofed": -1,
-                "signed": False}
+                "signed": False, "pinned_address": None}
+
+    # --- signing: MAVSDK-Python cannot sign (connect refuses a signing key) ---------------------
+    @property
+    def signing(self) -> SigningConfig | None:
+        return None
+
+    @property
+    def vehicle_signs(self) -> bool:
+        return False  # signatures are not visible through MAVSDK
+
+    @property
+    def supports_signing_setup(self) -> bool:
+        return False
+
+    def send_setup_signing(self, key: bytes, initial_timestamp: int) -> None:
+        raise SigningRequired(f"{self.url}: the MAVSDK backend cannot sign; use a pymavlink URL")
 
     # --- commands -----------------------------------------------------------------------------
     async def command_long(

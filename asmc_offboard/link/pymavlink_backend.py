@@ -62,7 +62,7 @@ from asmc_offboard.link.pymavlink_transport import (
     reset_tcpin,
 )
 from asmc_offboard.link.sequence import SequenceTracker
-from asmc_offboard.link.shared import BackendBase
+from asmc_offboard.link.shared import BackendBase, address_text
 from asmc_offboard.link.signing import (
     TIMESTAMP_SAVE_PERIOD_S,
     SignatureVerifier,
@@ -86,6 +86,9 @@ from asmc_offboard.link.wire import (
 
 class PymavlinkLink(BackendBase):
     """`Link` over a pymavlink transport. Create with `open_link` / `Link.connect`."""
+
+    vehicle_signs = False  # `Link.vehicle_signs`; set on the instance by the receive path
+    supports_signing_setup = True  # `Link.supports_signing_setup`: send_setup_signing works
 
     def __init__(
         self,
@@ -500,6 +503,7 @@ class PymavlinkLink(BackendBase):
             "rx_rejected": self._verifier.rejected if self._verifier is not None else 0,
             "rx_spoofed": self._rx_spoofed,
             "signed": self._signing is not None,
+            "pinned_address": address_text(self._pinned),
         }
 
     # --- commands -----------------------------------------------------------------------------

@@ -124,7 +124,7 @@ class BackendBase(Link):
 
     def _backend_counters(self) -> dict[str, Any]:
         """The LinkStats fields only this backend can observe (rx_bad, rx_lost, rx_rejected,
-        rx_spoofed, signed); -1 for a counter it cannot see."""
+        rx_spoofed, signed, pinned_address); -1 for a counter it cannot see."""
         raise NotImplementedError
 
     def stats(self) -> LinkStats:
@@ -277,3 +277,11 @@ class BackendBase(Link):
         if echoed != wanted:
             raise CommandRejected(f"parameter {name}: asked for {value!r}, vehicle kept {echoed!r}")
         return echoed
+
+
+def address_text(addr: object) -> str | None:
+    """A pinned address for `LinkStats.pinned_address`: a (host, port) tuple (UDP) as
+    "host:port", a host (tcpin) as it is; None when nothing is pinned."""
+    if isinstance(addr, tuple):
+        return f"{addr[0]}:{addr[1]}"
+    return str(addr) if addr else None
