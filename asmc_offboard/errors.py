@@ -37,6 +37,11 @@ class ImplausibleTelemetry(AsmcError):
     nothing (STYLE 17)."""
 
 
+class LinkUnavailable(AsmcError):
+    """The link cannot be opened at all (a serial device that does not exist, a backend whose
+    package is not installed): waiting longer would not help."""
+
+
 class LinkTooSlow(AsmcError):
     """The link cannot carry the control loop's rate (by its baud rate before connecting, or by
     the sample rate measured before arming): the session refuses to arm."""

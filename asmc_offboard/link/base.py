@@ -32,6 +32,7 @@ URL                                backend     meaning
 ``mavsdk+tcp://HOST:PORT``, ...    mavsdk      any MAVSDK connection URL after ``mavsdk+``
 =================================  ==========  =========================================
 
+The grammar and its one parser are in `asmc_offboard.link.urls` (`parse_url`, `ConnectionUrl`).
 MAVSDK-style URLs without ``mavsdk+`` are translated to the pymavlink form (`MAVSDK_SCHEMES`):
 ``udp://:14540`` and ``udpin://0.0.0.0:14540`` -> ``udpin:0.0.0.0:14540``, ``tcp://H:P`` and
 ``tcpout://H:P`` -> ``tcp:H:P``, ``serial:///dev/ttyACM0:57600`` -> ``/dev/ttyACM0,57600``.
@@ -45,14 +46,15 @@ import abc
 import importlib
 import math
 import os
-import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import TYPE_CHECKING
 
-from asmc_offboard.errors import AsmcError
+from asmc_offboard.errors import LinkUnavailable as LinkUnavailable  # re-exported
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
+from asmc_offboard.link.urls import parse_url
+from asmc_offboard.link.urls import resolve_url as resolve_url  # re-exported
 
 if TYPE_CHECKING:
     from asmc_offboard.link.signing import SigningConfig
@@ -68,56 +70,13 @@ BACKENDS: dict[str, str] = {
     "pymavlink": "asmc_offboard.link.pymavlink_backend",
     "mavsdk": "asmc_offboard.link.mavsdk_backend",
 }
-# URL prefix -> backend name; checked in order, first match wins
-URL_PREFIXES: tuple[tuple[str, str], ...] = (
-    ("mavsdk+", "mavsdk"),
-    ("pymavlink+", "pymavlink"),
-    ("udpin:", "pymavlink"),
-    ("udpout:", "pymavlink"),
-    ("udp:", "pymavlink"),
-    ("udpbcast:", "pymavlink"),
-    ("tcpin:", "pymavlink"),
-    ("tcp:", "pymavlink"),
-    ("/dev/", "pymavlink"),
-    ("com", "pymavlink"),
-)
-
-# MAVSDK URL scheme -> pymavlink prefix (MAVSDK's udp:// and udpin:// listen, tcp:// connects)
-MAVSDK_SCHEMES: dict[str, str] = {"udp": "udpin", "udpin": "udpin", "udpout": "udpout",
-                                  "tcp": "tcp", "tcpout": "tcp", "tcpin": "tcpin"}
-_MAVSDK_URL = re.compile(r"^(?P<scheme>[a-z]+)://(?P<host>[^:/]*):(?P<port>\d+)/?$")
-_MAVSDK_SERIAL = re.compile(r"^serial://(?P<device>/?[^:]+)(:(?P<baud>\d+))?$")
-
-
-class LinkUnavailable(AsmcError):
-    """The link cannot be opened at all (a serial device that does not exist, a backend whose
-    package is not installed): waiting longer would not help."""
-
-
-def translate_mavsdk_url(url: str) -> str:
-    """A MAVSDK-style URL (``udp://:14540``, ``tcp://H:P``, ``serial:///dev/X:BAUD``) in the
-    pymavlink form; any other URL unchanged. ValueError for a ``scheme://`` URL with no
-    translation, naming the accepted forms."""
-    if "://" not in url:
-        return url
-    m = _MAVSDK_SERIAL.match(url)
-    if m:
-        return m["device"] + (f",{m['baud']}" if m["baud"] else "")
-    m = _MAVSDK_URL.match(url)
-    if m and m["scheme"].lower() in MAVSDK_SCHEMES:
-        host = m["host"] or "0.0.0.0"
-        return f"{MAVSDK_SCHEMES[m['scheme'].lower()]}:{host}:{m['port']}"
-    raise ValueError(
-        f"unrecognised connection URL {url!r}: no such scheme {url.partition('://')[0]}://; "
-        "of the MAVSDK forms udp://:PORT, "
-        "udpin://, udpout://, tcp://HOST:PORT, tcpin:// and serial:///dev/X:BAUD are "
-        "translated, mavsdk+URL goes to MAVSDK")
 
 
 def check_serial_device(url: str) -> None:
-    """A serial URL (``/dev/X[,BAUD]``) naming a device that does not exist: LinkUnavailable."""
-    device = url.partition(",")[0]
-    if device.startswith("/dev/") and not os.path.exists(device):
+    """A serial URL (``/dev/X[,BAUD]``, pymavlink's form) naming a device that does not exist:
+    LinkUnavailable."""
+    device = parse_url(url, "pymavlink").device
+    if device is not None and device.startswith("/dev/") and not os.path.exists(device):
         raise LinkUnavailable(
             f"serial device {device} does not exist: is the autopilot plugged in and powered? "
             "(ls /dev/ttyACM* /dev/ttyUSB* /dev/serial/by-id/)")
@@ -125,34 +84,6 @@ def check_serial_device(url: str) -> None:
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
-
-
-def resolve_url(url: str, backend: str | None = None) -> tuple[str, str]:
-    """Connection URL -> (backend name, the URL that backend understands).
-
-    ``backend`` forces a backend (then the URL is passed through, minus a ``<backend>+``
-    prefix). Raises ValueError for URLs no backend claims, listing the accepted forms.
-    """
-    if not isinstance(url, str) or not url.strip():
-        raise ValueError(f"connection URL must be a non-empty string, got {url!r}")
-    url = url.strip()
-    if backend is not None:
-        if backend not in BACKENDS:
-            raise ValueError(f"unknown link backend {backend!r}; choose from {sorted(BACKENDS)}")
-        prefix = backend + "+"
-        return backend, url.removeprefix(prefix)
-    if not url.lower().startswith(("mavsdk+", "pymavlink+")):
-        url = translate_mavsdk_url(url)
-    lowered = url.lower()
-    for prefix, name in URL_PREFIXES:
-        if lowered.startswith(prefix):
-            inner = url[len(prefix) :] if prefix.endswith("+") else url
-            return name, inner
-    raise ValueError(
-        f"unrecognised connection URL {url!r}; expected one of udpin:HOST:PORT, "
-        "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, /dev/ttyXXX[,BAUD], "
-        "or mavsdk+<mavsdk url> (e.g. mavsdk+udpin://0.0.0.0:14540)"
-    )
 
 
 @dataclass(frozen=True)
@@ -281,7 +212,8 @@ class Link(abc.ABC):
         """
         if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
             raise ValueError(f"timeout_s must be a positive number of seconds, got {timeout_s!r}")
-        name, inner = resolve_url(url, backend)
+        parsed = parse_url(url, backend)
+        name, inner = parsed.backend, parsed.url
         expected = AutopilotKind.parse(autopilot) if autopilot is not None else None
         if name == "pymavlink":
             check_serial_device(inner)

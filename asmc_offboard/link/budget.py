@@ -30,12 +30,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from asmc_offboard.link.urls import parse_url
+
 BITS_PER_BYTE = 10  # 8N1
 HEADER_BYTES = 10  # MAVLink 2: magic, len, incompat, compat, seq, sysid, compid, msgid (3)
 CRC_BYTES = 2
 SIGNATURE_BYTES = 13  # link id (1) + timestamp (6) + signature (6)
-DEFAULT_SERIAL_BAUD = 115200  # what the pymavlink transport opens '/dev/ttyX' (no baud) with
-MAVSDK_DEFAULT_BAUD = 57600  # MAVSDK's serial:// default when the URL has no baud rate
 DEFAULT_USABLE_FRACTION = 0.6
 
 # full MAVLink 2 payload lengths (extensions included) of the messages the loop uses
@@ -82,37 +82,21 @@ def bytes_per_s(baud: int) -> float:
     return baud / BITS_PER_BYTE
 
 
-def _int_baud(text: str, url: str) -> int:
-    try:
-        baud = int(text)
-    except ValueError:
-        raise ValueError(f"serial baud rate must be an integer in {url!r}") from None
-    if baud <= 0:
-        raise ValueError(f"serial baud rate must be positive in {url!r}")
-    return baud
-
-
 def serial_baud(url: str) -> int | None:
-    """The baud rate of a serial connection URL, None for UDP / TCP.
+    """The baud rate of a serial connection URL, None for UDP / TCP (`link.urls.parse_url`).
 
     ``/dev/ttyACM0,921600`` -> 921600, ``/dev/ttyUSB0`` -> 115200 (the transport's default),
     ``COM3,57600``, ``pymavlink+/dev/ttyS1,57600``, ``mavsdk+serial:///dev/ttyACM0:921600`` or
-    ``serial:///dev/ttyACM0:921600`` (MAVSDK's form; its default 57600). ValueError for a serial URL whose baud is not a positive
-    integer."""
+    ``serial:///dev/ttyACM0:921600`` (MAVSDK's form, a MAVSDK link's own url; its default
+    57600). ValueError for a serial URL whose baud is not a positive integer."""
     u = url.strip()
-    if u.lower().startswith("mavsdk+"):
-        u = u[len("mavsdk+"):]
-        if not u.lower().startswith("serial://"):
-            return None
     if u.lower().startswith("serial://"):  # MAVSDK's form (the MAVSDK link's own url)
-        _, sep, baud = u[len("serial://"):].rpartition(":")
-        return _int_baud(baud, url) if sep else MAVSDK_DEFAULT_BAUD
-    u = u.removeprefix("pymavlink+")
-    lowered = u.lower()
-    if not (lowered.startswith("/dev/") or (lowered.startswith("com") and lowered[3:4].isdigit())):
-        return None
-    _, sep, baud = u.partition(",")
-    return _int_baud(baud, url) if sep else DEFAULT_SERIAL_BAUD
+        u = "mavsdk+" + u
+    try:
+        parsed = parse_url(u)
+    except ValueError:
+        return None  # no backend's URL, so no serial link
+    return parsed.baud
 
 
 @dataclass(frozen=True)

@@ -69,6 +69,7 @@ from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.shared import BackendBase
 from asmc_offboard.link.signing import SigningConfig
 from asmc_offboard.link.tlog import TlogWriter
+from asmc_offboard.link.urls import parse_url
 from asmc_offboard.link.wire import (
     result_name,
 )
@@ -100,17 +101,6 @@ def _route_logs_once() -> None:
     if not _logs_routed:
         log_subscribe(_route_mavsdk_logs)
         _logs_routed = True
-
-
-def mavsdk_url(url: str) -> str:
-    """Our URL forms -> MAVSDK's: 'udpin:H:P' -> 'udpin://H:P', 'tcp://' -> 'tcpout://'."""
-    for scheme in ("udpin", "udpout", "tcpin", "tcpout", "tcp", "serial"):
-        if url.startswith(scheme + ":") and not url.startswith(scheme + "://"):
-            url = f"{scheme}://{url[len(scheme) + 1 :]}"
-            break
-    if url.startswith("tcp://"):
-        url = "tcpout://" + url[len("tcp://") :]
-    return url
 
 
 class MavsdkLink(BackendBase):
@@ -494,7 +484,8 @@ async def open_link(
     _route_logs_once()
     mavsdk = Mavsdk(Configuration.create_manual(int(source_system), COMPANION_COMPONENT_ID, True))
     try:
-        await asyncio.wait_for(mavsdk.add_any_connection(mavsdk_url(url)), timeout_s)
+        await asyncio.wait_for(
+            mavsdk.add_any_connection(parse_url(url, "mavsdk").mavsdk_form()), timeout_s)
         system = await mavsdk.first_autopilot(timeout_s=timeout_s)
         if system is None:
             raise LinkTimeout(f"no autopilot HEARTBEAT on {url} within {timeout_s:.1f} s (MAVSDK)")

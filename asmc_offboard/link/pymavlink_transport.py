@@ -7,31 +7,30 @@ from typing import Any
 
 from pymavlink import mavutil
 
+from asmc_offboard.link.urls import parse_url
+
 
 def open_transport(url: str, connect_timeout_s: float) -> Any:
-    """Open a mavutil transport (blocking: run in a thread). Serial: '/dev/ttyX[,BAUD]'."""
-    if url.startswith("tcp:"):
+    """Open a mavutil transport for a pymavlink-form URL (`link.urls`; blocking: run in a
+    thread). Serial: '/dev/ttyX[,BAUD]'."""
+    parsed = parse_url(url, "pymavlink")
+    scheme, address = parsed.scheme, parsed.rest
+    if scheme == "tcp":
         deadline = time.monotonic() + connect_timeout_s
         while True:
             try:
-                return mavutil.mavtcp(url[4:], retries=0)
+                return mavutil.mavtcp(address, retries=0)
             except OSError:
                 if time.monotonic() >= deadline:
                     raise
                 time.sleep(0.1)
-    if url.startswith("tcpin:"):
-        return mavutil.mavtcpin(url[6:])
-    for prefix, is_input in (("udpin:", True), ("udp:", True), ("udpout:", False)):
-        if url.startswith(prefix):
-            return mavutil.mavudp(url[len(prefix) :], input=is_input)
-    if url.startswith("udpbcast:"):
-        return mavutil.mavudp(url[9:], input=False, broadcast=True)
-    device, _, baud = url.partition(",")
-    try:
-        baud_rate = int(baud) if baud else 115200
-    except ValueError:
-        raise ValueError(f"serial baud rate must be an integer in {url!r}") from None
-    return mavutil.mavserial(device, baud=baud_rate)
+    if scheme == "tcpin":
+        return mavutil.mavtcpin(address)
+    if scheme in ("udpin", "udp", "udpout"):
+        return mavutil.mavudp(address, input=scheme != "udpout")
+    if scheme == "udpbcast":
+        return mavutil.mavudp(address, input=False, broadcast=True)
+    return mavutil.mavserial(parsed.device, baud=parsed.baud)
 
 
 def reset_tcpin(conn: Any) -> None:
