@@ -8,6 +8,7 @@ takes the file it reads: the bundled defaults (bundled.py) are resolved at the c
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -63,14 +64,34 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-class Section:
-    """A view on one mapping of a config file that validates what is read from it."""
+# (dotted key, problem) -> the exception to raise; a Section's default is ConfigError(path, ...)
+Failure = Callable[[str, str], Exception]
 
-    def __init__(self, data: Any, path: str | Path, prefix: str) -> None:
+
+@dataclass(frozen=True)
+class Bound:
+    """An allowed range [lo, hi], or (lo, hi] with ``lo_open``; always of finite numbers."""
+
+    lo: float = -INF
+    hi: float = INF
+    lo_open: bool = False
+
+    def text(self) -> str:
+        return _range(self.lo, self.hi, self.lo_open)
+
+
+class Section:
+    """A view on one mapping of a config file that validates what is read from it: the one
+    validator of the YAML files (configs and missions). ``fail`` makes the exception for a bad
+    value (default: ConfigError naming the file); mission files raise MissionError."""
+
+    def __init__(self, data: Any, path: str | Path, prefix: str,
+                 fail: Failure | None = None) -> None:
         self.path = str(path)
         self.prefix = prefix
+        self.fail: Failure = fail or (lambda key, problem: ConfigError(self.path, key, problem))
         if not isinstance(data, dict):
-            raise ConfigError(self.path, prefix or "<root>", "must be a mapping")
+            raise self.fail(prefix or "<root>", "must be a mapping")
         self.data = data
 
     def key(self, name: str) -> str:
@@ -81,25 +102,31 @@ class Section:
 
     def section(self, name: str) -> Section:
         if name not in self.data:
-            raise ConfigError(self.path, self.key(name), "is missing (a mapping is required)")
-        return Section(self.data[name], self.path, self.key(name))
+            raise self.fail(self.key(name), "is missing (a mapping is required)")
+        return Section(self.data[name], self.path, self.key(name), self.fail)
+
+    def within(self, name: str, bound: Bound, default: float | None = None) -> float:
+        """`number` in ``bound``."""
+        return self.number(name, bound.lo, bound.hi, default, bound.lo_open)
 
     def number(self, name: str, lo: float = -INF, hi: float = INF, default: float | None = None,
                lo_open: bool = False) -> float:
-        """A real number in [lo, hi] (or (lo, hi] with lo_open)."""
+        """A finite real number in [lo, hi] (or (lo, hi] with lo_open): ±inf and NaN are
+        refused whatever the bounds, open or not (one rule for every YAML file)."""
+        allowed = _range(lo, hi, lo_open)
         if name not in self.data:
             if default is not None:
                 return float(default)
-            raise ConfigError(self.path, self.key(name), f"is missing; allowed: {_range(lo, hi, lo_open)}")
+            raise self.fail(self.key(name), f"is missing; allowed: {allowed}")
         value = self.data[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(self.path, self.key(name),
-                              f"must be a number, got {value!r}; allowed: {_range(lo, hi, lo_open)}")
+            raise self.fail(self.key(name), f"must be a number, got {value!r}; allowed: {allowed}")
         value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(self.key(name), f"= {value:g} is not a finite number; allowed: {allowed}")
         bad_lo = value <= lo if lo_open else value < lo
-        if math.isnan(value) or bad_lo or value > hi:
-            raise ConfigError(self.path, self.key(name),
-                              f"= {value:g} is out of range; allowed: {_range(lo, hi, lo_open)}")
+        if bad_lo or value > hi:
+            raise self.fail(self.key(name), f"= {value:g} is out of range; allowed: {allowed}")
         return value
 
     def vector(self, name: str, n: int, lo: float = -INF, hi: float = INF,
@@ -108,8 +135,9 @@ class Section:
             return tuple(float(v) for v in default)
         value = self.data.get(name)
         if not isinstance(value, (list, tuple)) or len(value) != n:
-            raise ConfigError(self.path, self.key(name), f"must be a list of {n} numbers, got {value!r}")
-        sub = Section({str(i): v for i, v in enumerate(value)}, self.path, self.key(name))
+            raise self.fail(self.key(name), f"must be a list of {n} numbers, got {value!r}")
+        sub = Section({str(i): v for i, v in enumerate(value)}, self.path, self.key(name),
+                      self.fail)
         return tuple(sub.number(str(i), lo, hi) for i in range(n))
 
     def boolean(self, name: str, default: bool | None = None) -> bool:
@@ -117,7 +145,7 @@ class Section:
             return default
         value = self.data.get(name)
         if not isinstance(value, bool):
-            raise ConfigError(self.path, self.key(name), f"must be true or false, got {value!r}")
+            raise self.fail(self.key(name), f"must be true or false, got {value!r}")
         return value
 
     def choice(self, name: str, allowed: tuple[Any, ...], default: Any = None) -> Any:
@@ -126,13 +154,13 @@ class Section:
         value = self.data.get(name)
         if value not in allowed:
             options = ", ".join(repr(a) for a in allowed)
-            raise ConfigError(self.path, self.key(name), f"= {value!r} is not allowed; allowed: {options}")
+            raise self.fail(self.key(name), f"= {value!r} is not allowed; allowed: {options}")
         return value
 
     def text(self, name: str, default: str | None = None) -> str:
         value = self.data.get(name, default)
         if not isinstance(value, str):
-            raise ConfigError(self.path, self.key(name), f"must be a string, got {value!r}")
+            raise self.fail(self.key(name), f"must be a string, got {value!r}")
         return value
 
     def reject_unknown(self, known: set[str]) -> None:
@@ -140,7 +168,7 @@ class Section:
         for name in self.data:
             if name not in known:
                 options = ", ".join(sorted(known))
-                raise ConfigError(self.path, self.key(str(name)), f"is not a known key; known keys: {options}")
+                raise self.fail(self.key(str(name)), f"is not a known key; known keys: {options}")
 
 
 def _range(lo: float, hi: float, lo_open: bool = False) -> str:

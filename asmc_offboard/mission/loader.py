@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from asmc_offboard.config import parse_yaml_file
+from asmc_offboard.config import Bound, Section, parse_yaml_file
 from asmc_offboard.errors import ConfigError, MissionError
 from asmc_offboard.mission.model import (
     MIN_JERK_PEAK_SPEED,
@@ -26,61 +26,85 @@ from asmc_offboard.mission.model import (
     shape_function,
 )
 
+# Each range written once: the checks below and the descriptions in SEGMENT_KEYS / SHAPE_KEYS
+ALTITUDE_M = Bound(0.0, 100.0, lo_open=True)
+CLIMB_SPEED_M_S = Bound(0.0, 5.0, lo_open=True)
+YAW_DEG = Bound(-180.0, 180.0)
+GOTO_SPEED_M_S = Bound(0.0, 10.0, lo_open=True)
+LEG_DURATION_S = Bound(0.0, 600.0, lo_open=True)
+TRAJECTORY_DURATION_S = Bound(0.0, 3600.0, lo_open=True)
+LAND_SPEED_M_S = Bound(0.0, 2.0, lo_open=True)
+HANDOVER_ALTITUDE_M = Bound(0.0, 2.0)
+SHAPE_BOUNDS: dict[str, Bound] = {
+    "radius_m": Bound(0.0, 100.0, lo_open=True), "omega_rad_s": Bound(0.0, 5.0, lo_open=True),
+    "climb_m_s": Bound(-2.0, 2.0), "size_x_m": Bound(0.0, 100.0, lo_open=True),
+    "size_y_m": Bound(0.0, 100.0, lo_open=True), "speed_m_s": Bound(0.0, 10.0, lo_open=True)}
+MAX_TILT_DEG = Bound(0.0, 80.0, lo_open=True)
+MAX_SPEED_M_S = Bound(0.0, 30.0, lo_open=True)
+MIN_ALTITUDE_M = Bound(-10.0, 100.0)
+
+
+def _num(bound: Bound, note: str = "") -> str:
+    return f"number in {bound.text()}" + (f", {note}" if note else "")
+
+
+_SHAPE_NUM = {k: _num(b) for k, b in SHAPE_BOUNDS.items()}
+
 # key -> (required, description). The description is what an error message shows as "allowed".
 SEGMENT_KEYS: dict[SegmentKind, dict[str, tuple[bool, str]]] = {
     SegmentKind.TAKEOFF: {
-        "altitude_m": (True, "number in (0, 100], metres above the origin"),
-        "speed_m_s": (False, "number in (0, 5], peak climb speed (default 0.5)"),
-        "yaw_deg": (False, "number in [-180, 180]"),
+        "altitude_m": (True, _num(ALTITUDE_M, "metres above the origin")),
+        "speed_m_s": (False, _num(CLIMB_SPEED_M_S, "peak climb speed (default 0.5)")),
+        "yaw_deg": (False, _num(YAW_DEG)),
     },
     SegmentKind.GOTO: {
         "position_enu_m": (True, "list of 3 numbers [x_east, y_north, z_up], metres"),
-        "speed_m_s": (False, "number in (0, 10], peak speed (give speed_m_s or duration_s)"),
-        "duration_s": (False, "number in (0, 600] (give speed_m_s or duration_s)"),
-        "yaw_deg": (False, "number in [-180, 180]"),
+        "speed_m_s": (False, _num(GOTO_SPEED_M_S, "peak speed (give speed_m_s or duration_s)")),
+        "duration_s": (False, _num(LEG_DURATION_S) + " (give speed_m_s or duration_s)"),
+        "yaw_deg": (False, _num(YAW_DEG)),
     },
     SegmentKind.HOLD: {
-        "duration_s": (True, "number in (0, 600]"),
-        "yaw_deg": (False, "number in [-180, 180] (turns smoothly during the hold)"),
+        "duration_s": (True, _num(LEG_DURATION_S)),
+        "yaw_deg": (False, _num(YAW_DEG) + " (turns smoothly during the hold)"),
     },
     SegmentKind.TRAJECTORY: {
         "shape": (True, "one of " + ", ".join(s.value for s in Shape)),
-        "duration_s": (True, "number in (0, 3600], including the ramps"),
+        "duration_s": (True, _num(TRAJECTORY_DURATION_S, "including the ramps")),
         "ramp_s": (False, "number in [0, duration_s/2] (default 2), speed ramp in and out"),
     },
     SegmentKind.LAND: {
-        "speed_m_s": (False, "number in (0, 2], peak descent speed (default 0.4)"),
+        "speed_m_s": (False, _num(LAND_SPEED_M_S, "peak descent speed (default 0.4)")),
         "handover_altitude_m": (
             False,
-            ("number in [0, 2], altitude above origin where the autopilot's LAND takes over "
-             "(default 0.2)"),
+            _num(HANDOVER_ALTITUDE_M, "altitude above origin where the autopilot's LAND takes "
+                                      "over (default 0.2)"),
         ),
     },
 }
 
 SHAPE_KEYS: dict[Shape, dict[str, tuple[bool, str]]] = {
     Shape.RISING_CIRCLE: {
-        "radius_m": (True, "number in (0, 100]"),
-        "omega_rad_s": (True, "number in (0, 5], angular rate"),
-        "climb_m_s": (True, "number in [-2, 2]"),
+        "radius_m": (True, _SHAPE_NUM["radius_m"]),
+        "omega_rad_s": (True, _SHAPE_NUM["omega_rad_s"] + ", angular rate"),
+        "climb_m_s": (True, _SHAPE_NUM["climb_m_s"]),
     },
     Shape.HELIX: {
-        "radius_m": (True, "number in (0, 100]"),
-        "omega_rad_s": (True, "number in (0, 5], angular rate"),
-        "climb_m_s": (True, "number in [-2, 2]"),
+        "radius_m": (True, _SHAPE_NUM["radius_m"]),
+        "omega_rad_s": (True, _SHAPE_NUM["omega_rad_s"] + ", angular rate"),
+        "climb_m_s": (True, _SHAPE_NUM["climb_m_s"]),
     },
     Shape.CIRCLE: {
-        "radius_m": (True, "number in (0, 100]"),
-        "omega_rad_s": (True, "number in (0, 5], angular rate"),
+        "radius_m": (True, _SHAPE_NUM["radius_m"]),
+        "omega_rad_s": (True, _SHAPE_NUM["omega_rad_s"] + ", angular rate"),
     },
     Shape.FIGURE_EIGHT: {
-        "size_x_m": (True, "number in (0, 100], half-width along x"),
-        "size_y_m": (True, "number in (0, 100], half-height along y"),
-        "omega_rad_s": (True, "number in (0, 5], rate of the x oscillation"),
+        "size_x_m": (True, _SHAPE_NUM["size_x_m"] + ", half-width along x"),
+        "size_y_m": (True, _SHAPE_NUM["size_y_m"] + ", half-height along y"),
+        "omega_rad_s": (True, _SHAPE_NUM["omega_rad_s"] + ", rate of the x oscillation"),
     },
     Shape.LINE: {
         "direction_enu": (True, "list of 3 numbers, not all zero (normalised)"),
-        "speed_m_s": (True, "number in (0, 10]"),
+        "speed_m_s": (True, _SHAPE_NUM["speed_m_s"]),
     },
 }
 
@@ -97,31 +121,19 @@ class _Ctx:
     def fail(self, where: str, key: str, problem: str) -> MissionError:
         return MissionError(f"{self.source}: {where}: key '{key}': {problem}")
 
+    def section(self, where: str, d: dict, prefix: str = "") -> Section:
+        """``d`` read through config.Section (its rules), failing with this file's MissionError."""
+        return Section(d, self.source, prefix,
+                       lambda key, problem: self.fail(where, key, problem))
 
-def _number(ctx: _Ctx, where: str, d: dict, key: str, lo: float, hi: float,
-            lo_open: bool = False, default: float | None = None) -> float:
-    if key not in d:
-        if default is None:
-            raise ctx.fail(where, key, f"missing; required, a number in {'(' if lo_open else '['}"
-                                       f"{lo:g}, {hi:g}]")
-        return default
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ctx.fail(where, key, f"{v!r} is not a finite number")
-    bad = (v <= lo if lo_open else v < lo) or v > hi
-    if bad:
-        raise ctx.fail(where, key, f"{v!r} out of range; allowed {'(' if lo_open else '['}"
-                                   f"{lo:g}, {hi:g}]")
-    return float(v)
+
+def _number(ctx: _Ctx, where: str, d: dict, key: str, bound: Bound,
+            default: float | None = None) -> float:
+    return ctx.section(where, d).within(key, bound, default)
 
 
 def _vec3(ctx: _Ctx, where: str, d: dict, key: str) -> np.ndarray:
-    v = d.get(key)
-    ok = isinstance(v, (list, tuple)) and len(v) == 3 and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
-    if not ok:
-        raise ctx.fail(where, key, f"{v!r} is not a list of 3 finite numbers [x, y, z] (ENU, m)")
-    return np.array(v, dtype=float)
+    return np.array(ctx.section(where, d).vector(key, 3), dtype=float)
 
 
 def _check_keys(ctx: _Ctx, where: str, d: dict, allowed: dict[str, tuple[bool, str]]) -> None:
@@ -136,9 +148,9 @@ def _check_keys(ctx: _Ctx, where: str, d: dict, allowed: dict[str, tuple[bool, s
 def _parse_safety(ctx: _Ctx, raw: Any) -> SafetyLimits:
     where = "safety"
     allowed = {"geofence_enu_m": (False, "{x: [min, max], y: [min, max], z: [min, max]}"),
-               "max_tilt_deg": (False, "number in (0, 80]"),
-               "max_speed_m_s": (False, "number in (0, 30]"),
-               "min_altitude_m": (False, "number in [-10, 100]")}
+               "max_tilt_deg": (False, _num(MAX_TILT_DEG)),
+               "max_speed_m_s": (False, _num(MAX_SPEED_M_S)),
+               "min_altitude_m": (False, _num(MIN_ALTITUDE_M))}
     if raw is None:
         return SafetyLimits()
     if not isinstance(raw, dict):
@@ -150,20 +162,20 @@ def _parse_safety(ctx: _Ctx, raw: Any) -> SafetyLimits:
         g = raw["geofence_enu_m"]
         if not isinstance(g, dict) or set(g) - {"x", "y", "z"}:
             raise ctx.fail(where, "geofence_enu_m", f"{g!r}: allowed a mapping with keys x, y, z")
+        axes = ctx.section(where, g, "geofence_enu_m")  # finite numbers, as everywhere
         for axis, lim in g.items():
-            ok = (isinstance(lim, (list, tuple)) and len(lim) == 2
-                  and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in lim)
-                  and lim[0] < lim[1])
-            if not ok:
+            shaped = isinstance(lim, (list, tuple)) and len(lim) == 2
+            lo, hi = axes.vector(str(axis), 2) if shaped else (0.0, 0.0)
+            if not (shaped and lo < hi):
                 raise ctx.fail(where, f"geofence_enu_m.{axis}",
                                f"{lim!r}: allowed [min, max] numbers with min < max (m)")
-            fence[axis] = (float(lim[0]), float(lim[1]))
-    tilt = _number(ctx, where, raw, "max_tilt_deg", 0.0, 80.0, True, math.degrees(d.max_tilt_rad))
+            fence[axis] = (lo, hi)
+    tilt = _number(ctx, where, raw, "max_tilt_deg", MAX_TILT_DEG, math.degrees(d.max_tilt_rad))
     return SafetyLimits(
         geofence_x_m=fence["x"], geofence_y_m=fence["y"], geofence_z_m=fence["z"],
         max_tilt_rad=math.radians(tilt),
-        max_speed_m_s=_number(ctx, where, raw, "max_speed_m_s", 0.0, 30.0, True, d.max_speed_m_s),
-        min_altitude_m=_number(ctx, where, raw, "min_altitude_m", -10.0, 100.0, False,
+        max_speed_m_s=_number(ctx, where, raw, "max_speed_m_s", MAX_SPEED_M_S, d.max_speed_m_s),
+        min_altitude_m=_number(ctx, where, raw, "min_altitude_m", MIN_ALTITUDE_M,
                                d.min_altitude_m),
     )
 
@@ -171,17 +183,18 @@ def _parse_safety(ctx: _Ctx, raw: Any) -> SafetyLimits:
 def _yaw(ctx: _Ctx, where: str, d: dict, current: float) -> float:
     if "yaw_deg" not in d:
         return current
-    return math.radians(_number(ctx, where, d, "yaw_deg", -180.0, 180.0))
+    return math.radians(_number(ctx, where, d, "yaw_deg", YAW_DEG))
 
 
 def _leg(ctx: _Ctx, where: str, d: dict, start: np.ndarray, end: np.ndarray,
-         speed_default: float | None, speed_max: float) -> float:
-    """Duration of a min-jerk leg from its speed_m_s (peak) or duration_s."""
+         speed_default: float | None, speed_bound: Bound) -> float:
+    """Duration of a min-jerk leg from its speed_m_s (peak, in ``speed_bound``) or duration_s."""
+    speed_max = speed_bound.hi
     dist = float(np.linalg.norm(end - start))
     if "duration_s" in d:
         if "speed_m_s" in d:
             raise ctx.fail(where, "duration_s", "give either speed_m_s or duration_s, not both")
-        dur = _number(ctx, where, d, "duration_s", 0.0, 600.0, True)
+        dur = _number(ctx, where, d, "duration_s", LEG_DURATION_S)
         if dist > 0 and MIN_JERK_PEAK_SPEED * dist / dur > speed_max:
             raise ctx.fail(where, "duration_s", f"{dur:g} s gives a peak speed above "
                                                 f"{speed_max:g} m/s; allowed >= "
@@ -189,7 +202,7 @@ def _leg(ctx: _Ctx, where: str, d: dict, start: np.ndarray, end: np.ndarray,
         return dur
     if speed_default is None and "speed_m_s" not in d:
         raise ctx.fail(where, "speed_m_s", "missing; give speed_m_s (m/s) or duration_s (s)")
-    speed = _number(ctx, where, d, "speed_m_s", 0.0, speed_max, True, speed_default)
+    speed = _number(ctx, where, d, "speed_m_s", speed_bound, speed_default)
     return max(MIN_JERK_PEAK_SPEED * dist / speed, 1.0)
 
 
@@ -205,8 +218,6 @@ def _trajectory(ctx: _Ctx, where: str, d: dict, index: int, t0: float, start: np
     allowed = dict(SEGMENT_KEYS[SegmentKind.TRAJECTORY])
     allowed.update(SHAPE_KEYS[shape])
     _check_keys(ctx, where, d, allowed)
-    ranges = {"radius_m": (0, 100, True), "omega_rad_s": (0, 5, True), "climb_m_s": (-2, 2, False),
-              "size_x_m": (0, 100, True), "size_y_m": (0, 100, True), "speed_m_s": (0, 10, True)}
     params: dict[str, Any] = {}
     for key in SHAPE_KEYS[shape]:
         if key == "direction_enu":
@@ -215,10 +226,9 @@ def _trajectory(ctx: _Ctx, where: str, d: dict, index: int, t0: float, start: np
                 raise ctx.fail(where, key, "is all zero; allowed a non-zero direction [x, y, z]")
             params[key] = vec
         else:
-            lo, hi, lo_open = ranges[key]
-            params[key] = _number(ctx, where, d, key, lo, hi, lo_open)
-    duration = _number(ctx, where, d, "duration_s", 0.0, 3600.0, True)
-    ramp = _number(ctx, where, d, "ramp_s", 0.0, duration / 2.0, False, min(2.0, duration / 2.0))
+            params[key] = _number(ctx, where, d, key, SHAPE_BOUNDS[key])
+    duration = _number(ctx, where, d, "duration_s", TRAJECTORY_DURATION_S)
+    ramp = _number(ctx, where, d, "ramp_s", Bound(0.0, duration / 2.0), min(2.0, duration / 2.0))
     fn = shape_function(shape, params)
     _, v0, a0 = fn(0.0)
     if ramp == 0.0 and (np.linalg.norm(v0) > 1e-9 or np.linalg.norm(a0) > 1e-9):
@@ -248,19 +258,19 @@ def _build_segment(ctx: _Ctx, index: int, raw: Any, t0: float, start: np.ndarray
     yaw_end = _yaw(ctx, where, body, yaw)
     handover = None
     if kind is SegmentKind.TAKEOFF:
-        alt = _number(ctx, where, body, "altitude_m", 0.0, 100.0, True)
+        alt = _number(ctx, where, body, "altitude_m", ALTITUDE_M)
         end = np.array([start[0], start[1], origin_z + alt])
-        dur = _leg(ctx, where, body, start, end, 0.5, 5.0)
+        dur = _leg(ctx, where, body, start, end, 0.5, CLIMB_SPEED_M_S)
     elif kind is SegmentKind.GOTO:
         end = _vec3(ctx, where, body, "position_enu_m")
-        dur = _leg(ctx, where, body, start, end, None, 10.0)
+        dur = _leg(ctx, where, body, start, end, None, GOTO_SPEED_M_S)
     elif kind is SegmentKind.HOLD:
         end = start.copy()
-        dur = _number(ctx, where, body, "duration_s", 0.0, 600.0, True)
+        dur = _number(ctx, where, body, "duration_s", LEG_DURATION_S)
     else:  # LAND
-        handover = _number(ctx, where, body, "handover_altitude_m", 0.0, 2.0, False, 0.2)
+        handover = _number(ctx, where, body, "handover_altitude_m", HANDOVER_ALTITUDE_M, 0.2)
         end = np.array([start[0], start[1], origin_z + handover])
-        dur = _leg(ctx, where, body, start, end, 0.4, 2.0)
+        dur = _leg(ctx, where, body, start, end, 0.4, LAND_SPEED_M_S)
     return Segment(index, kind, t0, dur, start, end, yaw, yaw_end, handover_altitude_m=handover)
 
 

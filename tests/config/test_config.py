@@ -44,6 +44,8 @@ def test_that_default_configs_load_with_spec_values():
     (dict(mass_kg=-1.0), "vehicle.mass_kg", "allowed: (0, 100]"),
     (dict(mass_kg="heavy"), "vehicle.mass_kg", "must be a number"),
     (dict(g_m_s2=3.0), "vehicle.g_m_s2", "allowed: [9, 10]"),
+    (dict(mass_kg=float("inf")), "vehicle.mass_kg", "= inf is not a finite number"),
+    (dict(jr_kg_m2=float("nan")), "vehicle.jr_kg_m2", "= nan is not a finite number"),
     (dict(rotor_limits="yes"), "vehicle.rotor_limits", "true or false"),
     (dict(arm_lenght_m=0.2), "vehicle.arm_lenght_m", "not a known key"),
 ])
@@ -89,3 +91,12 @@ def test_that_unreadable_and_invalid_files_are_reported(tmp_path):
 def test_that_unknown_scenario_lists_the_defined_ones():
     with pytest.raises(ConfigError, match="defined: A, B, C"):
         bundled_scenario("D")
+
+
+@pytest.mark.parametrize("value", [float("inf"), float("-inf"), float("nan")])
+@pytest.mark.parametrize("bounds", [{}, {"lo": 0.0, "lo_open": True}, {"hi": 1e9}])
+def test_that_a_non_finite_value_is_refused_whatever_the_bounds(value, bounds):
+    from asmc_offboard.config import Section
+
+    with pytest.raises(ConfigError, match="is not a finite number"):
+        Section({"x": value}, "f.yaml", "s").number("x", **bounds)
