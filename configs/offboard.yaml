@@ -8,6 +8,12 @@ offboard:
   ready_timeout_s: 60.0           # wall time to wait for the first position + attitude (ArduPilot SITL: ~40 s after boot)
   arm_timeout_s: 20.0             # wall time to keep retrying a TEMPORARILY_REJECTED arm
   land_timeout_s: 30.0            # wall time to wait for disarm after handing back into LAND
+  lost_link_mode_timeout_s: 0.5   # wall time the hand-back's mode request waits after a link loss (no confirmation: the link is gone, the autopilot's own failsafe takes over)
+  arm_retry_period_s: 0.2         # wall time between arm requests while the arm is TEMPORARILY_REJECTED
+  stale_resend_period_s: 0.02     # wall time between re-sends of the last setpoint while no new sample arrives (keeps the autopilot's setpoint stream alive up to stale_after_s)
+  connect_timeout_s: 15.0         # wall time fly / inspect wait for the vehicle's HEARTBEAT on --connect (--connect-timeout overrides)
+  mock_connect_timeout_s: 90.0    # the same for the bundled mock vehicle fly starts itself (it boots first)
+  mavsdk_stall_timeout_s: 0.3     # MAVSDK backend: no setpoint from the control loop this long and the link stops MAVSDK's own 20 Hz re-sending (Offboard.stop: Hold)
   idle_thrust_norm: 0.0           # thrust streamed before arming
   streams_off: [ATTITUDE, ODOMETRY, ATTITUDE_TARGET, GLOBAL_POSITION_INT]  # not needed on this link: stopped to save CPU
   max_dt_s: 0.1                   # controller dt is clipped to this after a telemetry gap

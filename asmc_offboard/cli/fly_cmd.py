@@ -38,6 +38,7 @@ from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Link
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.link.signing import SigningConfig
+from asmc_offboard.link.urls import parse_url
 from asmc_offboard.mission import load_mission
 
 EXIT_CODES = {ExitReason.FINISHED: 0, ExitReason.ERROR: 1, ExitReason.SAFETY_BREACH: 3,
@@ -81,8 +82,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "what is not correctly signed. Install it first with "
                         "'asmc-offboard signing setup'. pymavlink URLs only")
     p.add_argument("--connect-timeout", type=float, default=None,
-                   help="seconds to wait for the vehicle's HEARTBEAT (default 15; 90 for the "
-                        "embedded mock, whose first start may compile its numba kernels)")
+                   help="seconds to wait for the vehicle's HEARTBEAT (default: offboard.yaml "
+                        "connect_timeout_s, 15; mock_connect_timeout_s, 90, for the embedded "
+                        "mock, whose first start may compile its numba kernels)")
     p.add_argument("--offboard-config", type=Path, default=None,
                    help="session settings (default: the bundled offboard.yaml)")
     p.add_argument("--config", type=Path, default=None,
@@ -100,13 +102,17 @@ MOCK_ATTEMPT_S = 2.0
 
 async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKind | None,
                              tlog_path: str | None, signing: SigningConfig | None = None,
-                             mock: MockProcess | None = None) -> Link:
+                             mock: MockProcess | None = None,
+                             mavsdk_stall_timeout_s: float | None = None) -> Link:
     """Link.connect, retried while a TCP server is not listening yet, within timeout_s.
 
     With `mock` (the embedded mock), every attempt is raced against the mock's process: if it
-    exits, MockExited (with its log's last lines) is raised at once."""
+    exits, MockExited (with its log's last lines) is raised at once. A MAVSDK link gets
+    ``mavsdk_stall_timeout_s`` (offboard.yaml; None: a link that will not fly offboard)."""
     deadline = time.monotonic() + timeout_s
-    options = {"signing": signing} if signing is not None else {}
+    options: dict[str, object] = {"signing": signing} if signing is not None else {}
+    if mavsdk_stall_timeout_s is not None and _is_mavsdk(url):
+        options["stall_timeout_s"] = mavsdk_stall_timeout_s
     while True:
         left = deadline - time.monotonic()
         attempt_s = max(left, 0.5) if mock is None else min(max(left, 0.5), MOCK_ATTEMPT_S)
@@ -128,6 +134,13 @@ async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKin
                                       f"{exc}") from exc
                 raise
             await asyncio.sleep(0.2)
+
+
+def _is_mavsdk(url: str) -> bool:
+    try:
+        return parse_url(url).backend == "mavsdk"
+    except ValueError:
+        return False  # Link.connect names the problem
 
 
 def load_signing(path: Path | None) -> SigningConfig | None:
@@ -174,9 +187,11 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
               f"speed-up {args.speedup:g}", file=sys.stderr)
     mock_died = False
     try:
-        timeout = args.connect_timeout or (90.0 if mock is not None else 15.0)
+        timeout = args.connect_timeout or (offboard.mock_connect_timeout_s if mock is not None
+                                           else offboard.connect_timeout_s)
         link = await connect_with_retry(url, timeout, expected,
-                                        str(log_dir / TLOG_NAME), signing, mock=mock)
+                                        str(log_dir / TLOG_NAME), signing, mock=mock,
+                                        mavsdk_stall_timeout_s=offboard.mavsdk_stall_timeout_s)
         try:
             check_signing(link, signing)
             print(f"connected: {link.autopilot.value} at {url}; flying '{mission.name}' "

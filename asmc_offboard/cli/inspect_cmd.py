@@ -48,7 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                    help="MAVLink 2 signing key, as for fly")
     p.add_argument("--connect-timeout", type=float, default=None,
-                   help="seconds to wait for the HEARTBEAT (default 15; 90 for the mock)")
+                   help="seconds to wait for the HEARTBEAT (default: offboard.yaml "
+                        "connect_timeout_s; mock_connect_timeout_s for the mock)")
     p.add_argument("--tlog", type=Path, default=None, metavar="FILE",
                    help="keep the recorded MAVLink stream here (default: a temporary file)")
     p.set_defaults(func=run)
@@ -59,7 +60,8 @@ async def _inspect(args: argparse.Namespace, tlog: Path) -> Inspection:
     from asmc_offboard.cli.fly_cmd import connect_with_retry, load_signing, start_mock
     from asmc_offboard.flight.settings import load_offboard
 
-    rate_hz = load_offboard(DEFAULT_OFFBOARD).telemetry_rate_hz(CommandLevel(args.level))
+    offboard = load_offboard(DEFAULT_OFFBOARD)
+    rate_hz = offboard.telemetry_rate_hz(CommandLevel(args.level))
     expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None
     signing = load_signing(args.signing_key)
     mock, url = None, args.connect
@@ -70,7 +72,8 @@ async def _inspect(args: argparse.Namespace, tlog: Path) -> Inspection:
         print(f"started the bundled mock vehicle (pid {mock.proc.pid}) at {url}", file=sys.stderr)
     try:
         print(f"waiting for a HEARTBEAT on {url} ...", file=sys.stderr)
-        timeout = args.connect_timeout or (90.0 if mock is not None else 15.0)
+        timeout = args.connect_timeout or (offboard.mock_connect_timeout_s if mock is not None
+                                           else offboard.connect_timeout_s)
         link = await connect_with_retry(url, timeout, expected, str(tlog), signing)
         try:
             print(f"connected: {link.autopilot.value}, system {link.target_system}; "

@@ -81,10 +81,11 @@ class HandBack:
         if not lost:
             stream = SetpointStream(
                 link, lambda t: hover_setpoint(t, hover_thrust_norm, opt.idle_thrust_norm),
-                opt.stale_after_s, lambda: Phase.HANDING_BACK, last_sample=last_sample).start()
+                opt.stale_after_s, lambda: Phase.HANDING_BACK, last_sample=last_sample,
+                resend_period_s=opt.stale_resend_period_s).start()
+        timeout_s = opt.lost_link_mode_timeout_s if lost else opt.command_timeout_s
         try:
-            await link.set_mode(mode, timeout_s=0.5 if lost else opt.command_timeout_s,
-                                confirm=not lost)
+            await link.set_mode(mode, timeout_s=timeout_s, confirm=not lost)
             self.result.handback_ok = True
         except (AsmcError, ValueError, OSError) as exc:  # a dead socket must not mask the cause
             self.result.notes.append(f"hand-back to {mode.value} failed: {exc}")

@@ -290,6 +290,7 @@ class OffboardSession:
 
         stream = SetpointStream(link, idle, opt.stale_after_s, lambda: self.phase,
                                 last_sample=self._last_sample,
+                                resend_period_s=opt.stale_resend_period_s,
                                 duration_s=opt.stream_before_s).start()
         try:
             # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (docs/mavlink.md)
@@ -347,7 +348,7 @@ class OffboardSession:
                 if time.monotonic() > deadline:
                     raise CommandRejected(f"arming refused until the {self.options.arm_timeout_s:g}"
                                           f" s timeout: {exc}") from exc
-                await asyncio.sleep(0.2)
+                await asyncio.sleep(self.options.arm_retry_period_s)
 
     # ------------------------------------------------------------------ flight
 

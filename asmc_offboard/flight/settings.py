@@ -26,6 +26,9 @@ class OffboardConfig:
     tilt_comp_max_rad: float
     rate_time_constant_s: tuple[float, float, float]
     rate_max_rad_s: tuple[float, float, float]
+    connect_timeout_s: float  # fly / inspect: wall time for the HEARTBEAT on --connect
+    mock_connect_timeout_s: float  # the same for the bundled mock fly starts
+    mavsdk_stall_timeout_s: float  # MAVSDK backend: setpoint stall that stops its re-sending
     lead_enabled: bool = False
     lead_filter_omega_rad_s: float = 20.0
     lead_time_constant_s: tuple[float, float] | None = None  # None: from the autopilot's params
@@ -56,7 +59,9 @@ def load_offboard(path: str | Path, **session_overrides: object) -> OffboardConf
     sec.reject_unknown({"telemetry_rate_hz", "stream_before_s", "stale_after_s",
                         "command_timeout_s", "arm_timeout_s", "land_timeout_s", "ready_timeout_s",
                         "idle_thrust_norm", "max_dt_s", "thrust", "rates", "streams_off",
-                        "attitude_lead"})
+                        "attitude_lead", "lost_link_mode_timeout_s", "arm_retry_period_s",
+                        "stale_resend_period_s", "connect_timeout_s", "mock_connect_timeout_s",
+                        "mavsdk_stall_timeout_s"})
     thr = sec.section("thrust")
     thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
     rat = sec.section("rates")
@@ -74,6 +79,9 @@ def load_offboard(path: str | Path, **session_overrides: object) -> OffboardConf
         ready_timeout_s=sec.number("ready_timeout_s", 0.1, 600.0),
         land_timeout_s=sec.number("land_timeout_s", 0.0, 600.0),
         idle_thrust_norm=sec.number("idle_thrust_norm", 0.0, 0.3),
+        lost_link_mode_timeout_s=sec.number("lost_link_mode_timeout_s", 0.05, 5.0),
+        arm_retry_period_s=sec.number("arm_retry_period_s", 0.01, 5.0),
+        stale_resend_period_s=sec.number("stale_resend_period_s", 0.005, 0.2),
         streams_off=_names(sec, "streams_off"),
     )
     if session_overrides:
@@ -82,6 +90,9 @@ def load_offboard(path: str | Path, **session_overrides: object) -> OffboardConf
     return OffboardConfig(
         session=session,
         max_dt_s=sec.number("max_dt_s", 0.001, 1.0),
+        connect_timeout_s=sec.number("connect_timeout_s", 0.1, 600.0),
+        mock_connect_timeout_s=sec.number("mock_connect_timeout_s", 0.1, 600.0),
+        mavsdk_stall_timeout_s=sec.number("mavsdk_stall_timeout_s", 0.05, 2.0),
         thrust_min_norm=lo,
         thrust_max_norm=thr.number("max_norm", max(lo, 0.5), 1.0, lo_open=True),
         tilt_compensation=thr.boolean("tilt_compensation", True),

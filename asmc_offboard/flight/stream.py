@@ -62,8 +62,10 @@ class SetpointStream:
 
     def __init__(self, link: Link, make: Callable[[Telemetry | None], AttitudeTarget],
                  stale_after_s: float, phase: Callable[[], Phase], *,
-                 last_sample: Telemetry | None = None, duration_s: float = 0.0) -> None:
+                 last_sample: Telemetry | None = None, duration_s: float = 0.0,
+                 resend_period_s: float) -> None:
         self.link = link
+        self.resend_period_s = resend_period_s
         self.make = make
         self.stale_after_s = stale_after_s
         self.phase = phase
@@ -111,7 +113,7 @@ class SetpointStream:
                 self.link.telemetry_age_s() > 2.0 * self.stale_after_s:
             raise LinkTimeout(f"telemetry went stale ({self.link.telemetry_age_s():.2f} s)"
                               f" during {self.phase().value}: not engaging")
-        await asyncio.sleep(0.02)
+        await asyncio.sleep(self.resend_period_s)
         return tel
 
     async def _run(self) -> None:

@@ -119,6 +119,9 @@ class SessionOptions:
     arm_timeout_s: float  # wall time to keep retrying a temporarily rejected arm
     land_timeout_s: float  # wall time to wait for disarm after handing back into LAND
     idle_thrust_norm: float
+    lost_link_mode_timeout_s: float  # wall time the hand-back's mode request waits after a loss
+    arm_retry_period_s: float  # wall time between arm requests while temporarily rejected
+    stale_resend_period_s: float  # wall time between re-sends of the last setpoint, no sample
     level: CommandLevel = CommandLevel.ATTITUDE
     set_guid_options: bool = False  # ArduPilot: allowed to set GUID_OPTIONS bit 3 ourselves
     # autopilot parameters the pilot models the autopilot's loops with (read in preflight,

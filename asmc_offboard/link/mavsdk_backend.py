@@ -15,8 +15,10 @@ How it maps the interface onto MAVSDK (docs/mavlink.md):
   FRD deg/s). Entering OFFBOARD (PX4) / GUIDED (ArduPilot) is ``Offboard.start()``.
 * Watchdog: after ``Offboard.start()`` MAVSDK re-sends the last setpoint at 20 Hz by itself,
   even if our control loop has died. A task checks every 50 ms; if the caller has not sent a
-  setpoint for ``stall_timeout_s`` (default 0.3 s), or reported itself unhealthy, it calls
-  ``Offboard.stop()`` (the vehicle goes to Hold) and counts ``watchdog_trips``.
+  setpoint for ``stall_timeout_s`` (configs/offboard.yaml ``mavsdk_stall_timeout_s``), or
+  reported itself unhealthy, it calls ``Offboard.stop()`` (the vehicle goes to Hold) and counts
+  ``watchdog_trips``. A link opened without a stall timeout (inspect, signing) refuses to
+  enter offboard at all.
 
 Known limits: MAVSDK's core sends its own HEARTBEAT (type GENERIC, component 191) that this
 backend cannot pause; the companion HEARTBEAT of docs/mavlink.md (ONBOARD_CONTROLLER) is sent in addition,
@@ -76,7 +78,6 @@ from asmc_offboard.link.wire import (
 
 log = logging.getLogger(__name__)
 WATCHDOG_PERIOD_S = 0.05
-DEFAULT_STALL_TIMEOUT_S = 0.3
 INFLIGHT_CLOSE_WAIT_S = 8.0  # MAVSDK gives up on an unanswered command after about 5 s
 _MAVSDK_LOG_LEVELS = {
     LogLevel.DEBUG: logging.DEBUG,
@@ -116,7 +117,7 @@ class MavsdkLink(BackendBase):
         source_system: int,
         tlog: TlogWriter | None,
         healthy: bool,
-        stall_timeout_s: float,
+        stall_timeout_s: float | None,
         plausibility: PlausibilityLimits | None = None,
     ) -> None:
         self.url = url
@@ -130,7 +131,8 @@ class MavsdkLink(BackendBase):
         self._offboard = OffboardAsync(system)
         self._tlog = tlog
         self._healthy = bool(healthy)
-        self.stall_timeout_s = float(stall_timeout_s)
+        # None: opened for no flight (inspect, signing): offboard is refused, see _request_mode
+        self.stall_timeout_s = stall_timeout_s
         self._init_shared(plausibility)
         self._tel.autopilot = autopilot
         self._offboard_started = False
@@ -307,7 +309,8 @@ class MavsdkLink(BackendBase):
             await asyncio.sleep(WATCHDOG_PERIOD_S)
             if not self._offboard_started:
                 continue
-            stalled = time.monotonic() - self._last_setpoint_s > self.stall_timeout_s
+            stalled = (self.stall_timeout_s is None
+                       or time.monotonic() - self._last_setpoint_s > self.stall_timeout_s)
             if stalled or not self._healthy:
                 self.watchdog_trips += 1
                 await self._stop_offboard("control loop stalled" if stalled else "unhealthy")
@@ -397,6 +400,11 @@ class MavsdkLink(BackendBase):
         """OFFBOARD / GUIDED through MAVSDK's offboard plugin (it owns the setpoint re-sending);
         any other mode by DO_SET_MODE, after stopping that re-sending."""
         if mode is offboard_mode(self.autopilot):
+            if self.stall_timeout_s is None:
+                raise CommandRejected(
+                    f"{mode.name} refused: this MAVSDK link was opened without a setpoint stall "
+                    "timeout (offboard.yaml mavsdk_stall_timeout_s), so nothing would stop "
+                    "MAVSDK's re-sending if the control loop died")
             if time.monotonic() - self._last_setpoint_s > self.stall_timeout_s:
                 raise CommandRejected(
                     f"{mode.name} needs a live setpoint stream first "
@@ -469,7 +477,7 @@ async def open_link(
     tlog_path: str | None,
     healthy: bool,
     source_system: int = 1,
-    stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S,
+    stall_timeout_s: float | None = None,
     signing: object | None = None,
     plausibility: PlausibilityLimits | None = None,
 ) -> MavsdkLink:
@@ -479,7 +487,7 @@ async def open_link(
             "the MAVSDK backend cannot sign MAVLink messages (MAVSDK-Python has no signing "
             "API), and flying unsigned was not asked for: use a pymavlink connection URL "
             "(e.g. udpin:0.0.0.0:14540 or tcp:HOST:5760) with --signing-key")
-    if not stall_timeout_s > 0:
+    if stall_timeout_s is not None and not stall_timeout_s > 0:
         raise ValueError(f"stall_timeout_s must be positive, got {stall_timeout_s!r}")
     _route_logs_once()
     mavsdk = Mavsdk(Configuration.create_manual(int(source_system), COMPANION_COMPONENT_ID, True))

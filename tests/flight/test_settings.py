@@ -63,3 +63,35 @@ def test_that_an_unknown_outer_gain_key_is_refused(tmp_path):
     bad = {"x": {"k9": 1.0}}
     with pytest.raises(ConfigError, match=r"k9"):
         load_offboard(_edited(tmp_path, lambda o: o["rates"].update(outer_gains=bad)))
+
+
+def test_that_the_session_and_link_timings_come_from_offboard_yaml():
+    off = load_offboard(DEFAULT_OFFBOARD)
+    raw = yaml.safe_load(Path(DEFAULT_OFFBOARD).read_text())["offboard"]
+    assert off.session.lost_link_mode_timeout_s == raw["lost_link_mode_timeout_s"] == 0.5
+    assert off.session.arm_retry_period_s == raw["arm_retry_period_s"] == 0.2
+    assert off.session.stale_resend_period_s == raw["stale_resend_period_s"] == 0.02
+    assert (off.connect_timeout_s, off.mock_connect_timeout_s) == (15.0, 90.0)
+    assert off.mavsdk_stall_timeout_s == raw["mavsdk_stall_timeout_s"] == 0.3
+
+
+@pytest.mark.parametrize(("key", "value"), [("mavsdk_stall_timeout_s", 0.0),
+                                            ("stale_resend_period_s", 1.0),
+                                            ("lost_link_mode_timeout_s", float("inf"))])
+def test_that_a_timing_out_of_range_is_refused_naming_its_key(tmp_path, key, value):
+    path = _edited(tmp_path, lambda d: d.__setitem__(key, value))
+    with pytest.raises(ConfigError, match=f"offboard.{key}"):
+        load_offboard(path)
+
+
+async def test_that_a_mavsdk_link_opened_without_a_stall_timeout_refuses_offboard():
+    pytest.importorskip("mavsdk")
+    from asmc_offboard.errors import CommandRejected
+    from asmc_offboard.link.mavsdk_backend import MavsdkLink
+    from asmc_offboard.link.modes import AutopilotKind, FlightMode, encode_mode
+
+    link = MavsdkLink.__new__(MavsdkLink)  # as open_link makes it for inspect / signing
+    link.autopilot, link.stall_timeout_s = AutopilotKind.PX4, None
+    with pytest.raises(CommandRejected, match="mavsdk_stall_timeout_s"):
+        await link._request_mode(FlightMode.OFFBOARD,
+                                 encode_mode(AutopilotKind.PX4, FlightMode.OFFBOARD), 1.0)

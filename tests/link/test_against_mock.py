@@ -13,6 +13,7 @@ import sys
 import time
 
 import pytest
+from bundled_configs import bundled_offboard
 from conftest_mock import ECHO_VEHICLE_ARGS
 
 from asmc_offboard.errors import CommandRejected, LinkTimeout
@@ -68,7 +69,10 @@ async def test_that_the_link_detects_configures_and_arms_the_mock(backend, autop
     )
     try:
         prefix = "mavsdk+" if backend == "mavsdk" else ""
-        link = await Link.connect(prefix + url, timeout_s=20.0)
+        # a MAVSDK link that flies offboard gets offboard.yaml's stall timeout, as fly gives it
+        options = ({"stall_timeout_s": bundled_offboard().mavsdk_stall_timeout_s}
+                   if backend == "mavsdk" else {})
+        link = await Link.connect(prefix + url, timeout_s=20.0, **options)
         try:
             assert link.autopilot is AutopilotKind(autopilot)
             await link.request_telemetry(rate_hz=50.0)
