@@ -22,6 +22,11 @@ def _g(x: float) -> str:
     return f"{x:.3g}"
 
 
+def _roll_torque(ctl: dict) -> dict:
+    """The roll torque's metrics: 'u2_roll_n_m', or 'u2_roll_nm' in metrics written before."""
+    return ctl["u2_roll_n_m"] if "u2_roll_n_m" in ctl else ctl["u2_roll_nm"]
+
+
 def row(scenario: str, name: str, m: dict) -> str:
     ax, ctl = m["axes"], m["controls"]
     over = [ax[a]["overshoot_pct"] for a in "xyz"]
@@ -31,7 +36,7 @@ def row(scenario: str, name: str, m: dict) -> str:
         "–" if v is None else f"{v:.2f}" for v in settle)
     return (f"| {scenario} | {name} | {m['ss_rmse_3d_m']:.4f} | {m['rmse_3d_m']:.3f} | "
             f"{ax['z']['max_abs_m']:.3f} | {_g(ctl['u1_thrust_n']['tv'])} | "
-            f"{_g(ctl['u2_roll_nm']['tv'])} | {ctl['u1_thrust_n']['hf_power_fraction']:.2e} | "
+            f"{_g(_roll_torque(ctl)['tv'])} | {ctl['u1_thrust_n']['hf_power_fraction']:.2e} | "
             f"{over_s} | {settle_s} |")
 
 

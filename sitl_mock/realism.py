@@ -277,9 +277,9 @@ class RealisticSim:
         self._kind = "own"
         self.inner.command_position(*args, **kwargs)
 
-    def command_torques(self, thrust_n: float, torque_nm) -> None:
+    def command_torques(self, thrust_n: float, torque_n_m) -> None:
         self._kind = "own"
-        self.inner.command_torques(thrust_n, torque_nm)
+        self.inner.command_torques(thrust_n, torque_n_m)
 
     def command_motors_off(self) -> None:
         self._kind = "off"

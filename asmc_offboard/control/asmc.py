@@ -55,7 +55,7 @@ class OuterCommand:
 class InnerCommand:
     """Output of one inner-loop update."""
 
-    torque_nm: np.ndarray            # (u2, u3, u4) roll, pitch, yaw torques [N m]
+    torque_n_m: np.ndarray            # (u2, u3, u4) roll, pitch, yaw torques [N m]
     att_ref_rad: np.ndarray          # filtered (φd, θd, ψd)
     att_rate_ref_rad_s: np.ndarray   # their first derivatives
     att_acc_ref_rad_s2: np.ndarray   # their second derivatives
@@ -171,7 +171,7 @@ class InnerAsmc(_PackedLoop):
                       self._att, self._w, self._u)
         ch = self._cs[L.CS_CH + 9:L.CS_CH + 18].reshape(3, 3)
         return InnerCommand(
-            torque_nm=self._u[1:4].copy(), att_ref_rad=self._att[0:3].copy(),
+            torque_n_m=self._u[1:4].copy(), att_ref_rad=self._att[0:3].copy(),
             att_rate_ref_rad_s=self._att[3:6].copy(), att_acc_ref_rad_s2=self._att[6:9].copy(),
             s=self._cs[L.CS_S + 3:L.CS_S + 6].copy(), gamma_hat=ch[:, 1].copy(),
             c_hat=ch[:, 2].copy())

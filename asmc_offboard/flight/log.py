@@ -126,7 +126,9 @@ def _flatten(record: Any) -> list[float]:
 COLUMNS: tuple[str, ...] = _columns(LogRow)
 COLUMN_INDEX = {name: i for i, name in enumerate(COLUMNS)}
 SEGMENT_KIND_CODES: dict[SegmentKind, int] = {k: i for i, k in enumerate(SegmentKind)}
-LEGACY_COLUMNS = {"phase": "segment_kind"}  # logs written before the rename read the same
+# logs written before a rename read the same: the old column name -> today's
+LEGACY_COLUMNS = {"phase": "segment_kind",
+                  **{f"torque_{a}_nm": f"torque_{a}_n_m" for a in _RPY}}
 
 
 @dataclass(frozen=True)

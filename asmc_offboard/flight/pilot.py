@@ -251,11 +251,11 @@ class AsmcPilot:
         eul_rates = euler_rates_from_body(tel.euler_rad, tel.body_rates_flu_rad_s)
         ic = self.inner.update(np.array(tel.euler_rad), eul_rates, cmd.roll_rad, cmd.pitch_rad,
                                cmd.yaw_rad, thrust.thrust_n, dt)
-        rates = torque_to_body_rates(self.rate_model, ic.torque_nm, tel.euler_rad, eul_rates)
+        rates = torque_to_body_rates(self.rate_model, ic.torque_n_m, tel.euler_rad, eul_rates)
         if np.any(np.abs(rates) >= np.asarray(self.rate_model.rate_max_rad_s) - 1e-9):
             self.inner.hold_integrators()  # anti-windup: the rate setpoint is clipped
         rates_sp = tuple(float(r) for r in rates)
-        logged = InnerLoopRecord(rate_cmd_rad_s=rates_sp, torque_n_m=tuple(ic.torque_nm),
+        logged = InnerLoopRecord(rate_cmd_rad_s=rates_sp, torque_n_m=tuple(ic.torque_n_m),
                                  s=tuple(ic.s), gamma_hat=tuple(ic.gamma_hat),
                                  c_hat=tuple(ic.c_hat))
         return AttitudeTarget(CommandLevel.RATES, thrust.thrust_norm, rates_flu_rad_s=rates_sp), logged

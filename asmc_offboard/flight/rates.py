@@ -70,21 +70,21 @@ def body_rates_from_euler(euler_rad, euler_rates_rad_s) -> np.ndarray:
     return np.array(euler_to_body_rates(eul, dphi, dtheta, dpsi))
 
 
-def euler_acceleration_from_torque(model: RateModel, torque_nm, euler_rates_rad_s) -> np.ndarray:
+def euler_acceleration_from_torque(model: RateModel, torque_n_m, euler_rates_rad_s) -> np.ndarray:
     """Step 1: η̈* from the inner loop's torques (u2, u3, u4) [N m] and the measured η̇."""
     ix, iy, iz = model.inertia_kg_m2
     dphi, dtheta, dpsi = (float(v) for v in euler_rates_rad_s)
     a1, a3, a5 = (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz
-    u2, u3, u4 = (float(v) for v in torque_nm)
+    u2, u3, u4 = (float(v) for v in torque_n_m)
     return np.array([a1 * dtheta * dpsi + u2 / ix, a3 * dphi * dpsi + u3 / iy,
                      a5 * dphi * dtheta + u4 / iz])
 
 
-def torque_to_body_rates(model: RateModel, torque_nm, euler_rad,
+def torque_to_body_rates(model: RateModel, torque_n_m, euler_rad,
                          euler_rates_rad_s) -> np.ndarray:
     """Body-rate setpoint (p, q, r) FLU [rad/s] that makes a first-order rate loop deliver the
     torque's Euler acceleration (module docstring, steps 1-2), clipped to rate_max_rad_s."""
-    acc = euler_acceleration_from_torque(model, torque_nm, euler_rates_rad_s)
+    acc = euler_acceleration_from_torque(model, torque_n_m, euler_rates_rad_s)
     tau = np.asarray(model.time_constant_s)
     rates_sp = body_rates_from_euler(euler_rad, np.asarray(euler_rates_rad_s) + tau * acc)
     lim = np.asarray(model.rate_max_rad_s)

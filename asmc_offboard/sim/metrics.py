@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 AXES = ("x", "y", "z")
-U_NAMES = ("u1_thrust_n", "u2_roll_nm", "u3_pitch_nm", "u4_yaw_nm")
+U_NAMES = ("u1_thrust_n", "u2_roll_n_m", "u3_pitch_n_m", "u4_yaw_n_m")
 CHATTER_CUTOFF_HZ = 5.0
 
 

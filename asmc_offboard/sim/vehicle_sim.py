@@ -118,9 +118,9 @@ class VehicleSim:
                          acc_enu_m_s2=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> None:
         self._set(K.CMD_POSITION, (*pos_enu_m, *vel_enu_m_s, *acc_enu_m_s2, yaw_rad))
 
-    def command_torques(self, thrust_n: float, torque_nm) -> None:
+    def command_torques(self, thrust_n: float, torque_n_m) -> None:
         """Apply u1 [N] and torques (u2, u3, u4) [N m] directly (an external attitude loop)."""
-        self._set(K.CMD_TORQUE, (max(0.0, thrust_n), *(float(v) for v in torque_nm)))
+        self._set(K.CMD_TORQUE, (max(0.0, thrust_n), *(float(v) for v in torque_n_m)))
 
     def command_motors_off(self) -> None:
         self._set(K.CMD_OFF, ())

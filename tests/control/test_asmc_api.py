@@ -54,7 +54,7 @@ def fly_circle(level: str, seconds: float = 20.0) -> float:
                 st = sim.state()
                 ic = inner.update(st.euler_rad, st.euler_rates_rad_s, cmd.roll_rad,
                                   cmd.pitch_rad, cmd.yaw_rad, cmd.thrust_n, 1e-3)
-                sim.command_torques(cmd.thrust_n, ic.torque_nm)
+                sim.command_torques(cmd.thrust_n, ic.torque_n_m)
                 sim.advance(1e-3)
         if t + 0.01 >= 10.0:
             sq.append(np.sum((sim.state().pos_enu_m - ref(t + 0.01).pos_enu_m) ** 2))
@@ -76,7 +76,7 @@ def test_that_inner_asmc_tracks_a_roll_step_through_its_filter():
     for _ in range(1000):
         st = sim.state()
         ic = inner.update(st.euler_rad, st.euler_rates_rad_s, 0.2, 0.0, 0.0, w, 1e-3)
-        sim.command_torques(w, ic.torque_nm)
+        sim.command_torques(w, ic.torque_n_m)
         sim.advance(1e-3)
     assert sim.state().euler_rad[0] == pytest.approx(0.2, abs=2e-3)
     assert ic.att_ref_rad[0] == pytest.approx(0.2, abs=1e-3)

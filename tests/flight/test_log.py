@@ -172,6 +172,23 @@ def test_that_a_log_written_before_the_segment_kind_rename_reads_the_same(tmp_pa
     assert position_rmse_m(data, steady_state_mask(data)) == pytest.approx(0.03)
 
 
+def test_that_a_log_with_torque_columns_spelled_nm_reads_as_n_m(tmp_path):
+    rows = synthetic_rows()
+    with FlightLog(tmp_path) as log:
+        for r in rows:
+            log.write_values(r)
+    csv = tmp_path / "flight.csv"
+    header, rest = csv.read_text().split("\n", 1)
+    assert "torque_roll_n_m" in header
+    csv.write_text(header.replace("_n_m", "_nm") + "\n" + rest)
+    old, _ = read_flight_log(tmp_path)
+    csv.write_text(header + "\n" + rest)
+    new, _ = read_flight_log(tmp_path)
+    for axis in ("roll", "pitch", "yaw"):
+        np.testing.assert_array_equal(old[f"torque_{axis}_n_m"], new[f"torque_{axis}_n_m"])
+        assert f"torque_{axis}_nm" not in old
+
+
 def test_that_meta_json_names_the_segment_kind_codes(tmp_path):
     import json
 
