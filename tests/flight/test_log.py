@@ -160,12 +160,16 @@ def test_that_a_named_row_fills_its_columns_by_name_and_checks_vector_lengths(tm
         LogRow(**{**row, "pos_enu_m": (1.0, 2.0)}).values()
 
 
-def test_that_a_log_written_before_the_segment_kind_rename_reads_the_same(tmp_path):
-    rows = synthetic_rows()
-    with FlightLog(tmp_path) as log:
-        for r in rows:
+def _written_csv(directory):
+    """flight.csv of a log of `synthetic_rows` written to ``directory``."""
+    with FlightLog(directory) as log:
+        for r in synthetic_rows():
             log.write_values(r)
-    csv = tmp_path / "flight.csv"
+    return directory / "flight.csv"
+
+
+def test_that_a_log_written_before_the_segment_kind_rename_reads_the_same(tmp_path):
+    csv = _written_csv(tmp_path)
     text = csv.read_text()
     csv.write_text(text.replace(",segment_kind,", ",phase,", 1))
     data, _ = read_flight_log(tmp_path)
@@ -173,11 +177,7 @@ def test_that_a_log_written_before_the_segment_kind_rename_reads_the_same(tmp_pa
 
 
 def test_that_a_log_with_torque_columns_spelled_nm_reads_as_n_m(tmp_path):
-    rows = synthetic_rows()
-    with FlightLog(tmp_path) as log:
-        for r in rows:
-            log.write_values(r)
-    csv = tmp_path / "flight.csv"
+    csv = _written_csv(tmp_path)
     header, rest = csv.read_text().split("\n", 1)
     assert "torque_roll_n_m" in header
     csv.write_text(header.replace("_n_m", "_nm") + "\n" + rest)
