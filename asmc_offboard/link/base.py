@@ -367,14 +367,6 @@ class Link(abc.ABC):
         in [0, 1]. ValueError for non-finite input or thrust outside [0, 1].
         """
 
-    async def send_attitude_target_euler(
-        self, euler_enu_rad: Sequence[float], thrust_norm: float
-    ) -> None:
-        """As `send_attitude_target`, from Z-Y-X (roll, pitch, yaw) of FLU in ENU, rad."""
-        from asmc_offboard.frames import euler_to_quat
-
-        await self.send_attitude_target(tuple(euler_to_quat(euler_enu_rad)), thrust_norm)
-
     @abc.abstractmethod
     async def send_rates_target(self, rates_flu_rad_s: Sequence[float], thrust_norm: float) -> None:
         """SET_ATTITUDE_TARGET, type_mask 128 (body rates + thrust, attitude ignored).
