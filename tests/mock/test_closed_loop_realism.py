@@ -32,7 +32,7 @@ import yaml
 from bundled_configs import bundled_offboard, bundled_vehicle
 from mock_simlink import MockSimLink
 
-import asmc_offboard.flight.pilot as pilot_mod
+import asmc_offboard.flight.mission_flight as mission_flight_mod
 from asmc_offboard.config import load_controller
 from asmc_offboard.config.bundled import DEFAULT_CONTROLLER, config_dir
 from asmc_offboard.flight.log import position_rmse_m, read_flight_log, steady_state_mask
@@ -129,7 +129,7 @@ async def test_that_the_old_rates_level_constants_diverge_on_the_realistic_px4_m
         tmp_path, monkeypatch):
     # today `fly` refuses those gains before arming (they need >= 102 Hz at 50 Hz telemetry);
     # flown anyway, as they were on real PX4 (diverged 0.84 s after the start)
-    monkeypatch.setattr(pilot_mod, "min_control_rate_hz",
+    monkeypatch.setattr(mission_flight_mod, "min_control_rate_hz",
                         lambda *a, **k: ControlRateNeed(1.0, "bypassed", 1.0))
     old = _old_rates_offboard(tmp_path)
     # measured 2026-12-15: tilt breach at t = 3.2 s
