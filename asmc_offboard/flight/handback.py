@@ -38,7 +38,7 @@ def exit_reason(exc_type: type[BaseException] | None) -> ExitReason:
         return ExitReason.INTERRUPTED
     if issubclass(exc_type, ImplausibleTelemetry):
         return ExitReason.SAFETY_BREACH  # as in flight: never fly on it
-    if issubclass(exc_type, LinkTimeout):
+    if issubclass(exc_type, LinkTimeout):  # a sibling of ImplausibleTelemetry (errors.py)
         return ExitReason.LINK_LOST
     return ExitReason.ERROR
 
@@ -81,10 +81,11 @@ class HandBack:
         if not lost:
             stream = SetpointStream(
                 link, lambda t: hover_setpoint(t, hover_thrust_norm, opt.idle_thrust_norm),
-                opt.stale_after_s, lambda: Phase.HANDING_BACK, last_sample=last_sample).start()
+                opt.stale_after_s, lambda: Phase.HANDING_BACK, last_sample=last_sample,
+                resend_period_s=opt.stale_resend_period_s).start()
+        timeout_s = opt.lost_link_mode_timeout_s if lost else opt.command_timeout_s
         try:
-            await link.set_mode(mode, timeout_s=0.5 if lost else opt.command_timeout_s,
-                                confirm=not lost)
+            await link.set_mode(mode, timeout_s=timeout_s, confirm=not lost)
             self.result.handback_ok = True
         except (AsmcError, ValueError, OSError) as exc:  # a dead socket must not mask the cause
             self.result.notes.append(f"hand-back to {mode.value} failed: {exc}")
@@ -100,7 +101,7 @@ class HandBack:
         while time.monotonic() < deadline and not self._abort_wait:
             try:
                 tel = await self.link.next_telemetry(timeout_s=min(1.0, timeout_s))
-            except LinkTimeout:
+            except (LinkTimeout, ImplausibleTelemetry):  # landing anyway: keep looking
                 tel = self.link.latest_telemetry()
             if tel is not None and not tel.armed:
                 return

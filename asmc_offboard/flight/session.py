@@ -43,6 +43,7 @@ from asmc_offboard.errors import (
     ConfigError,
     ImplausibleTelemetry,
     LinkTimeout,
+    SessionInterrupted,
     VehicleAlreadyArmed,
     VehicleTakenOver,
 )
@@ -63,7 +64,6 @@ from asmc_offboard.flight.types import (
     Phase,
     Pilot,
     PilotOutput,
-    SessionInterrupted,
     SessionOptions,
     SessionResult,
 )
@@ -94,6 +94,9 @@ class OffboardSession:
         self.phase = Phase.IDLE
         self.hover_thrust_norm = math.nan
         self.autopilot_params: dict[str, float] = {}
+        # distinct samples per second of vehicle time while streaming before arming (NaN until
+        # measured; the log's telemetry_measured_hz)
+        self.measured_telemetry_hz = math.nan
         self._stop_reason: ExitReason | None = None
         self._last_sample: Telemetry | None = None
         self._last_output: PilotOutput | None = None
@@ -296,6 +299,7 @@ class OffboardSession:
 
         stream = SetpointStream(link, idle, opt.stale_after_s, lambda: self.phase,
                                 last_sample=self._last_sample,
+                                resend_period_s=opt.stale_resend_period_s,
                                 duration_s=opt.stream_before_s).start()
         try:
             # ArduPilot sends no LOCAL_POSITION_NED until its EKF has a GPS origin (docs/mavlink.md)
@@ -353,7 +357,7 @@ class OffboardSession:
                 if time.monotonic() > deadline:
                     raise CommandRejected(f"arming refused until the {self.options.arm_timeout_s:g}"
                                           f" s timeout: {exc}") from exc
-                await asyncio.sleep(0.2)
+                await asyncio.sleep(self.options.arm_retry_period_s)
 
     # ------------------------------------------------------------------ flight
 
@@ -365,9 +369,7 @@ class OffboardSession:
         tel = self._last_sample or link.latest_telemetry()
         if tel is None:
             tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
-        configure = getattr(pilot, "configure", None)
-        if configure is not None:
-            configure(self.autopilot_params, link.autopilot)
+        pilot.configure(self.autopilot_params, link.autopilot)
         pilot.begin(tel, self.hover_thrust_norm)
         while self._stop_reason is None:
             try:

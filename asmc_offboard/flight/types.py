@@ -9,12 +9,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from asmc_offboard.errors import (
-    AsmcError,
-)
 from asmc_offboard.flight.ownership import Takeover
 from asmc_offboard.link.base import Telemetry
-from asmc_offboard.link.modes import FlightMode
+from asmc_offboard.link.modes import AutopilotKind, FlightMode
 
 
 class Phase(enum.Enum):
@@ -27,10 +24,6 @@ class Phase(enum.Enum):
     HANDING_BACK = "handing_back"
     DONE = "done"
 
-
-class SessionInterrupted(AsmcError):
-    """Ctrl-C / SIGTERM arrived before the flight began: nothing more is asked of the vehicle
-    (no mode change, no arming); the session hands back and closes its log."""
 
 
 class ExitReason(enum.Enum):
@@ -93,7 +86,14 @@ class PilotOutput:
 
 
 class Pilot(Protocol):
-    """The controller the session flies: one call per fresh telemetry sample."""
+    """The controller the session flies: one call per fresh telemetry sample. Everything the
+    session and `fly_mission` ask of a pilot is declared here (STYLE 16)."""
+
+    def wanted_params(self, autopilot: AutopilotKind) -> tuple[str, ...]:
+        """Autopilot parameters the pilot wants read in preflight (handed to `configure`)."""
+
+    def configure(self, params: dict[str, float], autopilot: AutopilotKind | None = None) -> None:
+        """Called once before `begin`, with the parameters of `wanted_params` that answered."""
 
     def begin(self, tel: Telemetry, hover_thrust_norm: float) -> None:
         """Called once when armed, with the sample that defines the mission origin."""
@@ -119,6 +119,9 @@ class SessionOptions:
     arm_timeout_s: float  # wall time to keep retrying a temporarily rejected arm
     land_timeout_s: float  # wall time to wait for disarm after handing back into LAND
     idle_thrust_norm: float
+    lost_link_mode_timeout_s: float  # wall time the hand-back's mode request waits after a loss
+    arm_retry_period_s: float  # wall time between arm requests while temporarily rejected
+    stale_resend_period_s: float  # wall time between re-sends of the last setpoint, no sample
     level: CommandLevel = CommandLevel.ATTITUDE
     set_guid_options: bool = False  # ArduPilot: allowed to set GUID_OPTIONS bit 3 ourselves
     # autopilot parameters the pilot models the autopilot's loops with (read in preflight,

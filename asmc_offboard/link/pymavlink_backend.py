@@ -70,7 +70,7 @@ from asmc_offboard.link.pymavlink_transport import (
     reset_tcpin,
 )
 from asmc_offboard.link.sequence import SequenceTracker
-from asmc_offboard.link.shared import BackendBase
+from asmc_offboard.link.shared import BackendBase, address_text
 from asmc_offboard.link.signing import (
     TIMESTAMP_SAVE_PERIOD_S,
     SignatureVerifier,
@@ -103,6 +103,9 @@ MAX_PARAM_NAMES = 4096  # parameter types remembered (a vehicle has ~1,000 param
 
 class PymavlinkLink(BackendBase):
     """`Link` over a pymavlink transport. Create with `open_link` / `Link.connect`."""
+
+    vehicle_signs = False  # `Link.vehicle_signs`; set on the instance by the receive path
+    supports_signing_setup = True  # `Link.supports_signing_setup`: send_setup_signing works
 
     def __init__(
         self,
@@ -576,6 +579,7 @@ class PymavlinkLink(BackendBase):
             "rx_overflow": self._rx_overflow,
             "io_errors": self._io_error_count + (self._tlog.errors if self._tlog else 0),
             "rx_interleaved": self._seq.interleaved,
+            "pinned_address": address_text(self._pinned),
         }
 
     # --- commands -----------------------------------------------------------------------------
