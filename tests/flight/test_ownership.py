@@ -175,7 +175,8 @@ async def test_that_a_mode_change_while_arming_ends_it_before_the_flight():
     assert s.result.takeover.phase == Phase.ARMING.value
     assert Phase.FLYING not in s.result.phases
     assert not link.armed and s.result.handback_mode is None
-    assert "set_mode" not in link.after_relinquish and "arm" not in link.names()[-1:]
+    # no mode request and no further arm attempt once the heartbeat showed the pilot's mode
+    assert "set_mode" not in link.after_relinquish and "arm" not in link.after_relinquish
 
 
 async def test_that_an_armed_vehicle_is_refused_without_the_flag():
