@@ -46,6 +46,13 @@ class WireRecorder(BackendBase):
     def set_healthy(self, healthy):
         pass
 
+    signing = None            # an unsigned link: what the Link interface declares
+    vehicle_signs = False
+    supports_signing_setup = False
+
+    def send_setup_signing(self, key, initial_timestamp):
+        raise NotImplementedError("the recorder cannot sign")
+
     async def close(self):
         pass
 
