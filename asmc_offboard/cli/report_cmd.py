@@ -76,7 +76,11 @@ class LoggedFlight:
 
 
 def _cols(data: dict[str, np.ndarray], names: list[str]) -> np.ndarray:
-    return np.stack([np.nan_to_num(data[n], nan=0.0) for n in names], axis=1)
+    """The named columns, 0 where a value is NaN or the column is not in the log (the inner
+    loop's at the attitude level: flight/log.py level_columns)."""
+    n = len(data["t_boot_s"])
+    return np.stack([np.nan_to_num(data[c], nan=0.0) if c in data else np.zeros(n)
+                     for c in names], axis=1)
 
 
 def logged_flight(data: dict[str, np.ndarray], c1: np.ndarray) -> LoggedFlight:

@@ -1,11 +1,14 @@
 """Per-control-cycle flight log: a CSV file with one header line, plus a JSON sidecar.
 
 A log directory holds
-  - ``flight.csv``: one row per control cycle, columns ``COLUMNS`` (SI units, ENU world / FLU body,
-    angles in rad). CSV with a header was chosen over ``.npz`` because rows reach the disk while
+  - ``flight.csv``: one row per control cycle (SI units, ENU world / FLU body, angles in rad), the
+    columns of ``COLUMNS`` that carry data at the flight's command level (``level_columns``: the
+    inner loop's at the rates level only, the roll/pitch sent at the attitude level only). CSV with a header was chosen over ``.npz`` because rows reach the disk while
     flying: a controller that is killed still leaves every row up to its last flush (<= 0.25 s).
   - ``meta.json``: mission, autopilot, command level, hover thrust, exit reason, row count, and
-    ``segment_kind_codes``, the names of flight.csv's ``segment_kind`` integers ({"0": "hold"...}).
+    ``segment_kind_codes``, the names of flight.csv's ``segment_kind`` integers ({"0": "hold"...}),
+    ``columns`` (flight.csv's header, in order) and ``columns_omitted`` (what was left out, why).
+    Logs written before the columns were chosen by level hold all of ``COLUMNS`` and read the same.
   - ``flight.tlog``: the raw MAVLink stream, written by the link layer (MAVExplorer / QGC open it).
 
 ``read_flight_log(dir)`` loads the CSV back into a dict of numpy arrays (for ``report``).
@@ -125,6 +128,23 @@ def _flatten(record: Any) -> list[float]:
 
 COLUMNS: tuple[str, ...] = _columns(LogRow)
 COLUMN_INDEX = {name: i for i, name in enumerate(COLUMNS)}
+INNER_COLUMNS: tuple[str, ...] = _columns(InnerLoopRecord)
+SENT_COLUMNS: tuple[str, ...] = ("roll_sp_rad", "pitch_sp_rad")
+# what each command level leaves out of flight.csv, and why (meta.json's columns_omitted)
+OMITTED_BY_LEVEL: dict[str, tuple[tuple[str, ...], str]] = {
+    "attitude": (INNER_COLUMNS, "attitude level: the autopilot runs the inner loop, not us"),
+    "rates": (SENT_COLUMNS, "rates level: no attitude setpoint is sent"),
+}
+
+
+def level_columns(level: str | None) -> tuple[str, ...]:
+    """The columns that carry data at this command level ("attitude", "rates"; None: all)."""
+    if level is None:
+        return COLUMNS
+    if level not in OMITTED_BY_LEVEL:
+        raise ValueError(f"level {level!r}: expected one of {sorted(OMITTED_BY_LEVEL)}")
+    dropped = set(OMITTED_BY_LEVEL[level][0])
+    return tuple(c for c in COLUMNS if c not in dropped)
 SEGMENT_KIND_CODES: dict[SegmentKind, int] = {k: i for i, k in enumerate(SegmentKind)}
 LEGACY_COLUMNS = {"phase": "segment_kind"}  # logs written before the rename read the same
 
@@ -150,7 +170,8 @@ class FlightLog:
     """Append-only writer of ``flight.csv``; use as a context manager so it always closes.
 
     ``write(row)`` takes a `LogRow`; ``write_values(values)`` one value per column of ``COLUMNS``
-    (NaN where not applicable), for tools that build rows themselves.
+    (NaN where not applicable), for tools that build rows themselves. Only the columns of
+    ``level_columns(meta["level"])`` reach the file (all of them when meta has no level).
     Rows are flushed to the OS at most every ``flush_every_s`` of wall time and on close.
     """
 
@@ -159,6 +180,11 @@ class FlightLog:
         self.paths = LogPaths(Path(directory))
         self.meta: dict[str, Any] = dict(meta or {})
         self.flush_every_s = flush_every_s
+        level = self.meta.get("level")
+        self.columns = level_columns(level)
+        self._keep = [COLUMN_INDEX[c] for c in self.columns]
+        self._omitted = ({"columns": list(OMITTED_BY_LEVEL[level][0]),
+                          "why": OMITTED_BY_LEVEL[level][1]} if level is not None else None)
         self.rows = 0
         self._fh: Any = None
         self._last_flush = 0.0
@@ -167,12 +193,14 @@ class FlightLog:
         self.paths.directory.mkdir(parents=True, exist_ok=True)
         # kept open while flying (rows stream to disk); closed in close() on every exit path
         self._fh = open(self.paths.csv, "w", encoding="ascii", buffering=1 << 16)  # noqa: SIM115
-        self._fh.write(",".join(COLUMNS) + "\n")
+        self._fh.write(",".join(self.columns) + "\n")
         self._last_flush = time.monotonic()
         self.meta.setdefault("started_unix_s", time.time())
         # the log reads without this package: what the integer codes of flight.csv mean
         self.meta.setdefault("segment_kind_codes",
                              {str(code): kind.value for kind, code in SEGMENT_KIND_CODES.items()})
+        self.meta["columns"] = list(self.columns)
+        self.meta["columns_omitted"] = self._omitted
         self._write_meta()
         return self
 
@@ -190,7 +218,7 @@ class FlightLog:
             raise AsmcError("FlightLog.write() before open()")
         if len(values) != len(COLUMNS):
             raise ValueError(f"flight log row has {len(values)} values, expected {len(COLUMNS)}")
-        self._fh.write(",".join(_fmt(v) for v in values) + "\n")
+        self._fh.write(",".join(_fmt(values[i]) for i in self._keep) + "\n")
         self.rows += 1
         now = time.monotonic()
         if now - self._last_flush >= self.flush_every_s:
@@ -210,7 +238,7 @@ class FlightLog:
             self._fh.close()
             self._fh = None
         self.meta["rows"] = self.rows
-        self.meta["columns"] = len(COLUMNS)
+        self.meta["columns"] = list(self.columns)
         self._write_meta()
 
     def _write_meta(self) -> None:

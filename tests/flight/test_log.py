@@ -179,3 +179,31 @@ def test_that_meta_json_names_the_segment_kind_codes(tmp_path):
     codes = json.loads((tmp_path / "l" / "meta.json").read_text())["segment_kind_codes"]
     assert codes == {str(c): k.value for k, c in SEGMENT_KIND_CODES.items()}
     assert codes[str(SEGMENT_KIND_CODES[SegmentKind.TRAJECTORY])] == "trajectory"
+
+
+@pytest.mark.parametrize(("level", "absent", "present"), [
+    ("attitude", ("torque_roll_n_m", "rate_cmd_yaw_rad_s", "c_hat_pitch"), ("roll_sp_rad",)),
+    ("rates", ("roll_sp_rad", "pitch_sp_rad"), ("torque_roll_n_m", "c_hat_yaw")),
+])
+def test_that_a_log_keeps_only_its_levels_columns_and_meta_lists_them(tmp_path, level, absent,
+                                                                      present):
+    rows = synthetic_rows(20)
+    write_log(tmp_path / "l", rows, level=level)
+    data, meta = read_flight_log(tmp_path / "l")
+    header = (tmp_path / "l" / "flight.csv").read_text().splitlines()[0].split(",")
+    assert meta["columns"] == header == list(data)
+    assert len(header) == len(COLUMNS) - len(meta["columns_omitted"]["columns"])
+    assert not set(absent) & set(header) and set(present) <= set(header)
+    assert set(absent) <= set(meta["columns_omitted"]["columns"])
+    assert data["t_boot_s"][10] == pytest.approx(100.2)   # values stay in their columns
+    assert data["thrust_n"][3] == pytest.approx(6.38)
+
+
+def test_that_report_reads_a_log_without_the_inner_loop_columns(tmp_path):
+    from asmc_offboard.cli.report_cmd import logged_flight
+
+    write_log(tmp_path / "l", synthetic_rows(50), level="attitude")
+    data, _ = read_flight_log(tmp_path / "l")
+    flight = logged_flight(data, np.ones(6))
+    assert flight.u.shape == (50, 4)
+    assert np.all(flight.u[:, 1:] == 0.0) and flight.u[0, 0] == pytest.approx(6.38)
