@@ -127,11 +127,12 @@ class MavsdkLink(BackendBase):
         healthy: bool,
         stall_timeout_s: float,
         plausibility: PlausibilityLimits | None = None,
+        component_id: int = 1,
     ) -> None:
         self.url = url
         self.autopilot = autopilot
         self.target_system = system_id
-        self.target_component = 1
+        self.target_component = component_id
         self._mavsdk = mavsdk
         self._system = system
         self._source_system = source_system
@@ -464,6 +465,8 @@ async def open_link(
     stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S,
     signing: object | None = None,
     plausibility: PlausibilityLimits | None = None,
+    target_system: int | None = None,
+    target_component: int | None = None,
 ) -> MavsdkLink:
     """Start MAVSDK's core, add the connection, wait for the first autopilot."""
     if signing is not None:
@@ -477,9 +480,13 @@ async def open_link(
     mavsdk = Mavsdk(Configuration.create_manual(int(source_system), COMPANION_COMPONENT_ID, True))
     try:
         await asyncio.wait_for(mavsdk.add_any_connection(mavsdk_url(url)), timeout_s)
-        system = await mavsdk.first_autopilot(timeout_s=timeout_s)
+        system = await _find_autopilot(mavsdk, timeout_s, target_system, target_component)
         if system is None:
-            raise LinkTimeout(f"no autopilot HEARTBEAT on {url} within {timeout_s:.1f} s (MAVSDK)")
+            wanted = ("" if target_system is None and target_component is None else
+                      f" from system {target_system if target_system is not None else 'any'} "
+                      f"component {target_component or 1}")
+            raise LinkTimeout(f"no autopilot HEARTBEAT{wanted} on {url} within {timeout_s:.1f} s "
+                              "(MAVSDK)")
         kind = {Autopilot.PX4: AutopilotKind.PX4, Autopilot.ARDUPILOT: AutopilotKind.ARDUPILOT}.get(
             await system.autopilot_type()
         )
@@ -507,6 +514,29 @@ async def open_link(
         healthy,
         stall_timeout_s,
         plausibility,
+        component_id=target_component or 1,
     )
     link.start()
     return link
+
+
+async def _find_autopilot(mavsdk: Any, timeout_s: float, target_system: int | None,
+                          target_component: int | None) -> Any:
+    """The first autopilot MAVSDK discovers, or, with a target system (and component), the one
+    with those ids: other vehicles on the same link are passed over. None after timeout_s."""
+    if target_system is None and target_component is None:
+        return await mavsdk.first_autopilot(timeout_s=timeout_s)
+    deadline = time.monotonic() + timeout_s
+    while True:
+        for system in await mavsdk.get_systems():
+            if not await system.has_autopilot():
+                continue
+            if target_system is not None and await system.get_system_id() != target_system:
+                continue
+            if target_component is not None and \
+                    target_component not in await system.component_ids():
+                continue
+            return system
+        if time.monotonic() >= deadline:
+            return None
+        await asyncio.sleep(0.1)

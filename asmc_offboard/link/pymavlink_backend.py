@@ -218,8 +218,14 @@ class PymavlinkLink(BackendBase):
             self._save_timestamp()
 
     # --- lifecycle ----------------------------------------------------------------------------
-    def start(self, expected: AutopilotKind | None) -> None:
+    def start(self, expected: AutopilotKind | None, target_system: int | None = None,
+              target_component: int | None = None) -> None:
+        """Start reading; the vehicle is the first autopilot HEARTBEAT from component 1 (or
+        ``target_component``) and, with ``target_system``, from that system only: other
+        vehicles on the same link are ignored (``--target-system``, as MAVProxy offers)."""
         self._expected = expected
+        self._want = (target_system, target_component)
+        self._others: set[tuple[int, int]] = set()  # autopilots passed over for _want
         self._thread = threading.Thread(
             target=self._reader, name=f"mavlink-rx {self.url}", daemon=True
         )
@@ -234,6 +240,12 @@ class PymavlinkLink(BackendBase):
             hint = (f"; {rejected} packets failed the signature check: is the key the one "
                     "installed on the autopilot (asmc-offboard signing setup)?"
                     if rejected else "")
+            system, component = self._want
+            if system is not None or component is not None:
+                seen = ", ".join(f"{s}/{c}" for s, c in sorted(self._others)) or "none"
+                hint += (f"; asked for system {system if system is not None else 'any'} "
+                         f"component {component or 1}, other autopilots seen (system/"
+                         f"component): {seen}")
             raise LinkTimeout(
                 f"no autopilot HEARTBEAT on {self.url} within {timeout_s:.1f} s "
                 f"({self._rx} messages, {self._rx_bad} bad packets received{hint})"
@@ -375,12 +387,16 @@ class PymavlinkLink(BackendBase):
     def _on_heartbeat(self, msg: Any, rx_s: float, addr: Any = None) -> None:
         if not self._detected.done():
             kind = AutopilotKind.from_heartbeat_autopilot(msg.autopilot)
+            want_system, want_component = self._want
             if (
                 kind is None
                 or msg.type in NOT_A_VEHICLE_TYPES
-                or msg.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1
+                or msg.get_srcComponent() != (want_component or mavlink2.MAV_COMP_ID_AUTOPILOT1)
             ):
                 return  # a GCS, another companion, or a camera/gimbal of the vehicle
+            if want_system is not None and msg.get_srcSystem() != want_system:
+                self._others.add((msg.get_srcSystem(), msg.get_srcComponent()))
+                return  # another vehicle on the same link
             mismatch = autopilot_mismatch(self._expected, kind, self.url)
             if mismatch is not None:
                 self._detected.set_exception(mismatch)
@@ -615,6 +631,8 @@ async def open_link(
     source_system: int | None = None,
     signing: SigningConfig | None = None,
     plausibility: PlausibilityLimits | None = None,
+    target_system: int | None = None,
+    target_component: int | None = None,
 ) -> PymavlinkLink:
     """Open the transport, start the reader and the companion heartbeat, detect the vehicle."""
     loop = asyncio.get_running_loop()
@@ -629,7 +647,7 @@ async def open_link(
         raise LinkTimeout(f"could not open {url}: {exc}") from exc
     tlog = TlogWriter(tlog_path).open() if tlog_path else None
     link = PymavlinkLink(url, conn, loop, tlog, healthy, source_system, signing, plausibility)
-    link.start(autopilot)
+    link.start(autopilot, target_system, target_component)
     try:
         await link.wait_detected(max(0.01, deadline - time.monotonic()))
     except BaseException:
