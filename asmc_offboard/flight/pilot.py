@@ -48,6 +48,7 @@ from asmc_offboard.flight.settings import (
     outer_controller,
     rates_level_controller,
 )
+from asmc_offboard.flight.status import Console
 from asmc_offboard.flight.thrust import Saturation, ThrustCommand, ThrustMap, map_thrust
 from asmc_offboard.flight.types import (
     AttitudeTarget,
@@ -210,7 +211,10 @@ class AsmcPilot:
         finished = t_m >= self.mission.duration_s or touchdown
         out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
                           pos_err_m=err_norm,
-                          land_handover=finished and self.mission.ends_with_land)
+                          land_handover=finished and self.mission.ends_with_land,
+                          mission_time_s=t_m, segment_index=ref.segment_index,
+                          segment_count=len(self.mission.segments), segment_kind=seg.kind.value,
+                          time_left_s=max(0.0, self.mission.duration_s - t_m))
         self._last = out
         if self.log is not None:
             self.log.write(LogRow(
@@ -252,6 +256,7 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                       controller: ControllerConfig, vehicle: VehicleParams,
                       handle_signals: bool = True,
                       kind: ControllerKind = ControllerKind.ASMC,
+                      console: Console | None = None,
                       ) -> tuple[SessionResult, AsmcPilot]:
     """Fly ``mission`` over an open ``link``; Ctrl-C / SIGTERM end it into LAND.
 
@@ -296,7 +301,8 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                                   pilot_params=pilot.wanted_params(link.autopilot),
                                   telemetry_rate_hz=telemetry_rate_hz,
                                   min_telemetry_rate_hz=need.min_rate_hz)
-    session = OffboardSession(link, options, log, status)
+    console = console if console is not None else Console()
+    session = OffboardSession(link, options, log, status, console)
     loop = asyncio.get_running_loop()
     installed: list[int] = []
     if handle_signals:
@@ -308,6 +314,8 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                 pass
     try:
         async with session:
+            console.say(f"armed: flying '{mission.name}' ({mission.duration_s:.1f} s, "
+                        f"{len(mission.segments)} segments)")
             if log is not None:
                 log.meta["telemetry_measured_hz"] = getattr(session, "measured_telemetry_hz", None)
             await session.fly(pilot)

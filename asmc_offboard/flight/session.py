@@ -50,7 +50,7 @@ from asmc_offboard.flight.handback import HandBack, exit_reason
 from asmc_offboard.flight.log import FlightLog
 from asmc_offboard.flight.ownership import OwnershipWatch, TakeoverKind
 from asmc_offboard.flight.rate_need import check_streamed_rate, streamed_rate_hz
-from asmc_offboard.flight.status import count_or_na, link_record, security_status, status_to_stderr
+from asmc_offboard.flight.status import Console, FlightStatus, format_status, link_record
 from asmc_offboard.flight.stream import (
     SetpointStream,
     hover_setpoint,
@@ -68,7 +68,7 @@ from asmc_offboard.flight.types import (
     SessionResult,
 )
 from asmc_offboard.link.base import Link, Telemetry, VehicleState
-from asmc_offboard.link.modes import AutopilotKind, mode_label, offboard_mode
+from asmc_offboard.link.modes import AutopilotKind, FlightMode, mode_label, offboard_mode
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
 # MAV_RESULT DENIED, UNSUPPORTED, FAILED for "stop this stream": the autopilot does not send it
@@ -85,15 +85,23 @@ class OffboardSession:
     """Arms, streams and hands back one vehicle over one ``Link``; see the module docstring."""
 
     def __init__(self, link: Link, options: SessionOptions, log: FlightLog | None = None,
-                 status: Callable[[str], None] | None = None) -> None:
+                 status: Callable[[str], None] | None = None,
+                 console: Console | None = None) -> None:
+        """``console`` shows the phase lines and the live status line (default: stderr);
+        ``status`` takes the lines that must never be dropped (a takeover; default: the
+        console's ``line``)."""
         self.link = link
         self.options = options
         self.log = log
-        self.status = status if status is not None else status_to_stderr
+        self.console = console if console is not None else Console()
+        self.status = status if status is not None else self.console.line
         self.result = SessionResult()
         self.phase = Phase.IDLE
         self.hover_thrust_norm = math.nan
-        self.autopilot_params: dict[str, float] = {}
+        self.autopilot_params: dict[str, float] = {}  # what the pilot reads (pilot_params)
+        # for meta.json: every parameter read (as found) and every one set (found -> set to)
+        self.params_read: dict[str, float] = {}
+        self.params_set: dict[str, dict[str, float]] = {}
         self._stop_reason: ExitReason | None = None
         self._last_sample: Telemetry | None = None
         self._last_output: PilotOutput | None = None
@@ -178,10 +186,12 @@ class OffboardSession:
                 self.result.detail = f"{type(exc).__name__}: {exc}"
         try:
             self._enter(Phase.HANDING_BACK)
+            self.console.end()
             await self._handback.run(self._last_sample, self._armed_by_us, self.hover_thrust_norm,
                                      arm_requested=self._arm_requested)
         finally:
             self._enter(Phase.DONE)
+            self._say_handed_back()
             self.link.on_vehicle_state(None)
             if self.log is not None:
                 self.log.close(exit_reason=self.result.reason.value, exit_detail=self.result.detail,
@@ -189,12 +199,30 @@ class OffboardSession:
                                               if self.result.handback_mode else None),
                                handback_ok=self.result.handback_ok, cycles=self.result.cycles,
                                hover_thrust_norm=self.hover_thrust_norm,
-                               autopilot_params=self.autopilot_params,
+                               autopilot_params=self.params_read,
+                               autopilot_params_set=self.params_set,
                                phases=[p.value for p in self.result.phases],
                                notes=self.result.notes, streams_kept=self.result.streams_kept,
                                link=link_record(self.link),
                                takeover=self._takeover_record())
         return False
+
+    def _say_handed_back(self) -> None:
+        """The hand-back's phase line, from what `HandBack` recorded."""
+        res = self.result
+        if res.takeover is not None:
+            self.console.say("handed back: nothing (taken over; no command sent after it)")
+        elif res.handback_mode is None:
+            self.console.say("nothing to hand back (never armed)")
+        elif not res.handback_ok:
+            self.console.say(f"handing back: {res.handback_mode.name} not confirmed")
+        elif res.handback_mode is FlightMode.LAND and not any(
+                n.startswith("still armed") for n in res.notes):
+            landed = res.reason in (ExitReason.FINISHED, ExitReason.INTERRUPTED)
+            self.console.say("handing back: LAND confirmed" + ("; landed, disarmed" if landed
+                                                              else ""))
+        else:
+            self.console.say(f"handing back: {res.handback_mode.name} confirmed")
 
     def _cause_texts(self, heartbeat_monotonic_s: float) -> tuple:
         """The autopilot's warnings (and worse) from TAKEOVER_TEXT_WINDOW_S before a takeover's
@@ -243,6 +271,9 @@ class OffboardSession:
                 self.result.notes.append(f"could not stop {name}: {exc}")
         self.hover_thrust_norm = float(await link.get_param(HOVER_PARAM[link.autopilot],
                                                             opt.command_timeout_s))
+        self.params_read[HOVER_PARAM[link.autopilot]] = self.hover_thrust_norm
+        self.console.say(f"preflight: hover thrust {self.hover_thrust_norm:.2f} "
+                         f"({HOVER_PARAM[link.autopilot]})")
         if not 0.0 < self.hover_thrust_norm < 1.0:
             raise ConfigError(link.url, HOVER_PARAM[link.autopilot],
                               f"= {self.hover_thrust_norm:g}; the hover thrust must be in (0, 1)")
@@ -252,13 +283,16 @@ class OffboardSession:
             try:
                 self.autopilot_params[name] = float(await link.get_param(name,
                                                                          opt.command_timeout_s))
+                self.params_read[name] = self.autopilot_params[name]
             except (CommandRejected, LinkTimeout, ValueError) as exc:
                 self.result.notes.append(f"could not read {name} ({exc}); using the default")
 
     async def _check_guid_options(self) -> None:
         opt = self.options
         value = int(await self.link.get_param("GUID_OPTIONS", opt.command_timeout_s))
+        self.params_read["GUID_OPTIONS"] = value
         if value & GUID_OPTIONS_THRUST_BIT:
+            self.console.say(f"preflight: GUID_OPTIONS {value} (bit 3 set: thrust is thrust)")
             return
         if not opt.set_guid_options:
             raise ConfigError(
@@ -269,10 +303,15 @@ class OffboardSession:
                 f"let asmc-offboard set it")
         await self.link.set_param("GUID_OPTIONS", value | GUID_OPTIONS_THRUST_BIT,
                                   opt.command_timeout_s)
+        self.params_set["GUID_OPTIONS"] = {"found": value,
+                                           "set_to": value | GUID_OPTIONS_THRUST_BIT}
+        self.console.say(f"preflight: GUID_OPTIONS {value} -> "
+                         f"{value | GUID_OPTIONS_THRUST_BIT} (set bit 3: thrust is thrust)")
 
     async def _engage(self) -> None:
         link, opt = self.link, self.options
         self._enter(Phase.STREAMING)
+        self.console.say("streaming setpoints")
         self.measured_telemetry_hz = math.nan
         # (vehicle time, arrival time) of the distinct samples streamed against
         samples: list[tuple[float, float]] = []
@@ -312,7 +351,10 @@ class OffboardSession:
             check_streamed_rate(seen, corrupted, link.url, opt)
             self._enter(Phase.ENGAGING)
             offboard = offboard_mode(link.autopilot)
+            name = offboard.name  # OFFBOARD (PX4) or GUIDED (ArduPilot)
+            self.console.say(f"{name} requested ({self.measured_telemetry_hz:.0f} Hz telemetry)")
             await link.set_mode(offboard, timeout_s=opt.command_timeout_s)
+            self.console.say(f"{name} confirmed")
             self._watch.expect(Phase.ENGAGING.value, offboard, self._found_armed)
             self._check_engage(stream)
             self._enter(Phase.ARMING)
@@ -321,6 +363,7 @@ class OffboardSession:
             if self._found_armed:
                 self._armed_by_us = True  # taken over armed (take_over_armed): ours from here
             else:
+                self.console.say("arming")
                 await self._arm_with_retry(stream)
                 self._watch.expect(Phase.ARMING.value, offboard, True)
             self._check_engage(stream)
@@ -407,9 +450,6 @@ class OffboardSession:
         if self.options.status_period_s <= 0 or now - self._last_status_s < self.options.status_period_s:
             return
         self._last_status_s = now
-        st = self.link.stats()
-        self.status(
-            f"t={tel.time_boot_s:7.2f}s mode={tel.mode.value:<9} armed={'yes' if tel.armed else 'no '}"
-            f" err={out.pos_err_m:6.3f}m thrust={out.setpoint.thrust_norm:5.3f}"
-            f" link: {st.rx_rate_hz:5.0f} msg/s age={st.telemetry_age_s * 1000:4.0f}ms"
-            f" lost={count_or_na(st.rx_lost)}" + security_status(st))
+        self.console.live(format_status(FlightStatus(
+            out.mission_time_s, out.segment_index, out.segment_count, out.segment_kind,
+            out.time_left_s, out.pos_err_m, out.setpoint.thrust_norm, self.link.stats())))

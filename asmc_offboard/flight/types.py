@@ -90,6 +90,13 @@ class PilotOutput:
     breach: str | None = None  # a safety-limit message: ends offboard into hold
     pos_err_m: float = math.nan  # for the status line
     land_handover: bool = False  # the land segment reached its handover altitude
+    # where the mission stands, for the status line: mission time from arming [s], the segment
+    # flown (index from 0, of segment_count, its kind's name) and the mission time left [s]
+    mission_time_s: float = math.nan
+    segment_index: int = -1
+    segment_count: int = 0
+    segment_kind: str = ""
+    time_left_s: float = math.nan
 
 
 class Pilot(Protocol):
