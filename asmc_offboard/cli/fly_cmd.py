@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
+import json
 import math
 import sys
 import time
@@ -22,6 +24,7 @@ from pathlib import Path
 
 from asmc_offboard.cli.embedded_mock import MockExited, MockProcess, check_mock_options, start_mock
 from asmc_offboard.cli.paths import UsageError, output_dir
+from asmc_offboard.cli.targets import add_target_args, check_target_args, target_options
 from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.config.bundled import (
     DEFAULT_CONTROLLER,
@@ -31,9 +34,16 @@ from asmc_offboard.config.bundled import (
 )
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout, SigningRequired
-from asmc_offboard.flight.log import TLOG_NAME, position_rmse_m, read_flight_log, steady_state_mask
+from asmc_offboard.flight.log import (
+    META_NAME,
+    TLOG_NAME,
+    position_rmse_m,
+    read_flight_log,
+    steady_state_mask,
+)
 from asmc_offboard.flight.pilot import fly_mission
 from asmc_offboard.flight.settings import load_offboard
+from asmc_offboard.flight.status import Console
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Link
 from asmc_offboard.link.modes import AutopilotKind
@@ -70,6 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="embedded mock only: payload/disturbance profile (e.g. C)")
     p.add_argument("--mock-arg", action="append", default=[], metavar="ARG",
                    help="embedded mock only: extra sitl-mock argument (repeatable)")
+    add_target_args(p)
     p.add_argument("--take-over-armed", action="store_true",
                    help="fly a vehicle that is already armed (someone flies it): take it over "
                         "where it is, the mission starting from its position (default: refuse)")
@@ -93,6 +104,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+HEARTBEAT_NOTICE_PERIOD_S = 5.0  # "waiting for heartbeat" at once, then this often
+
+
+async def _say_waiting(console: Console, url: str, options: dict[str, object]) -> None:
+    """'waiting for heartbeat from URL ...' at once, then every HEARTBEAT_NOTICE_PERIOD_S, as
+    MAVProxy does (the first run of the mock may take ~1 min to compile its kernels)."""
+    who = ""
+    if "target_system" in options or "target_component" in options:
+        who = (f" (system {options.get('target_system', 'any')}, "
+               f"component {options.get('target_component', 1)})")
+    t0 = time.monotonic()
+    console.line(f"waiting for heartbeat from {url}{who} ...")
+    while True:
+        await asyncio.sleep(HEARTBEAT_NOTICE_PERIOD_S)
+        console.line(f"waiting for heartbeat from {url}{who} ... {time.monotonic() - t0:.0f} s")
+
+
 # with the embedded mock, one connect attempt lasts at most this long, so that a TCP connect
 # retrying in its thread never outlives a mock that died by more than this
 MOCK_ATTEMPT_S = 2.0
@@ -100,13 +128,31 @@ MOCK_ATTEMPT_S = 2.0
 
 async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKind | None,
                              tlog_path: str | None, signing: SigningConfig | None = None,
-                             mock: MockProcess | None = None) -> Link:
+                             mock: MockProcess | None = None, console: Console | None = None,
+                             **targets: int) -> Link:
     """Link.connect, retried while a TCP server is not listening yet, within timeout_s.
 
     With `mock` (the embedded mock), every attempt is raced against the mock's process: if it
-    exits, MockExited (with its log's last lines) is raised at once."""
+    exits, MockExited (with its log's last lines) is raised at once. With `console`, says that
+    it is waiting, at once and every few seconds. `targets`: target_system / target_component."""
+    options: dict[str, object] = {**targets}
+    if signing is not None:
+        options["signing"] = signing
+    notice = (asyncio.ensure_future(_say_waiting(console, url, options))
+              if console is not None else None)
+    try:
+        return await _connect_loop(url, timeout_s, autopilot, tlog_path, mock, options)
+    finally:
+        if notice is not None:
+            notice.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await notice
+
+
+async def _connect_loop(url: str, timeout_s: float, autopilot: AutopilotKind | None,
+                        tlog_path: str | None, mock: MockProcess | None,
+                        options: dict[str, object]) -> Link:
     deadline = time.monotonic() + timeout_s
-    options = {"signing": signing} if signing is not None else {}
     while True:
         left = deadline - time.monotonic()
         attempt_s = max(left, 0.5) if mock is None else min(max(left, 0.5), MOCK_ATTEMPT_S)
@@ -161,12 +207,15 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
     signing = load_signing(args.signing_key)
     # only now, with the mission and every config valid, is there a flight to log
     log_dir.mkdir(parents=True, exist_ok=True)
+    console = Console()
     mock = None
     url = args.connect
     if url is None:
         mock_args = list(args.mock_arg)
         if args.signing_key is not None:  # the bundled mock gets the same key
             mock_args += ["--signing-key", str(args.signing_key)]
+        if args.target_system is not None:  # the bundled mock is the vehicle asked for
+            mock_args += ["--sysid", str(args.target_system)]
         mock = start_mock(expected or AutopilotKind.PX4, args.speedup, args.scenario,
                           mock_args, log_dir)
         url = mock.url
@@ -175,23 +224,28 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
     mock_died = False
     try:
         timeout = args.connect_timeout or (90.0 if mock is not None else 15.0)
-        link = await connect_with_retry(url, timeout, expected,
-                                        str(log_dir / TLOG_NAME), signing, mock=mock)
+        link = await connect_with_retry(url, timeout, expected, str(log_dir / TLOG_NAME),
+                                        signing, mock=mock, console=console,
+                                        **target_options(args))
         try:
             check_signing(link, signing)
-            print(f"connected: {link.autopilot.value} at {url}; flying '{mission.name}' "
-                  f"({mission.duration_s:.1f} s) at the {level.value} level with the {args.controller} "
-                  "controller", file=sys.stderr)
+            console.say(f"connected: {link.autopilot.value}, system {link.target_system} "
+                        f"component {link.target_component}, at {url}")
+            console.say(f"mission '{mission.name}' ({mission.duration_s:.1f} s) at the "
+                        f"{level.value} level with the {args.controller} controller")
             result, _ = await fly_mission(link, mission, level, offboard, log_dir,
                                           controller=controller, vehicle=vehicle,
-                                          kind=ControllerKind(args.controller))
+                                          kind=ControllerKind(args.controller), console=console)
         finally:
             await link.close()
     except AsmcError as exc:
         # an error that reaches here came before arming (after it, the session lands and
         # returns a result): if the mock died, that is the cause worth reporting
         if mock is not None and mock.exited() and not isinstance(exc, MockExited):
-            raise MockExited(mock.exit_message(f"fly was getting ready to fly ({exc})")) from exc
+            exc = MockExited(mock.exit_message(f"fly was getting ready to fly ({exc})"))
+            record_refusal(log_dir, url, exc)
+            raise exc from None
+        record_refusal(log_dir, url, exc)
         raise
     finally:
         if mock is not None:
@@ -202,6 +256,26 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
         print(f"asmc-offboard: error: {mock.exit_message('fly was flying it')}", file=sys.stderr)
         return EXIT_CODES[result.reason] or EXIT_CODES[ExitReason.ERROR]
     return EXIT_CODES[result.reason]
+
+
+# meta.json's exit_reason for a flight that never began, by the error that stopped it
+REFUSALS: tuple[tuple[type[BaseException], str], ...] = (
+    (MockExited, "mock_exited"), (LinkTimeout, "no_heartbeat"), (SigningRequired, "signing"),
+    (ConfigError, "refused"), (AsmcError, "refused"))
+
+
+def record_refusal(log_dir: Path, url: str, exc: BaseException) -> None:
+    """A flight that stopped before its log opened (no heartbeat, a dead mock, a bad URL):
+    meta.json says why, beside what the folder holds (the tlog, the mock's log). A folder that
+    would otherwise be empty gets nothing (and is removed: `_drop_if_empty`)."""
+    if (log_dir / META_NAME).exists() or not log_dir.is_dir() or not any(log_dir.iterdir()):
+        return
+    reason = next(name for kind, name in REFUSALS if isinstance(exc, kind))
+    meta = {"exit_reason": reason, "exit_detail": str(exc), "url": url,
+            "error": type(exc).__name__, "rows": 0, "started_unix_s": time.time(),
+            "files": sorted(p.name for p in log_dir.iterdir())}
+    with contextlib.suppress(OSError):
+        (log_dir / META_NAME).write_text(json.dumps(meta, indent=2) + "\n")
 
 
 def _summary(result, log_dir: Path) -> None:
@@ -215,7 +289,9 @@ def _summary(result, log_dir: Path) -> None:
     else:
         print(f"handed back in: {result.handback_mode.value if result.handback_mode else '-'} "
               f"({'confirmed' if result.handback_ok else 'not confirmed'})")
-    print(f"control cycles: {result.cycles}; trajectory steady-state position RMSE: {rmse:.4f} m")
+    print(f"control cycles: {result.cycles}; trajectory steady-state position RMSE: "
+          + (f"{rmse:.4f} m" if math.isfinite(rmse) else
+             "none (no trajectory segment flown; asmc-offboard report shows each segment's)"))
     for note in result.notes:
         print(f"note: {note}")
     print(f"log: {log_dir} (flight.csv, flight.tlog, meta.json)")
@@ -223,6 +299,7 @@ def _summary(result, log_dir: Path) -> None:
 
 def validate_args(args: argparse.Namespace) -> None:
     """Flags that argparse cannot check alone; UsageError naming the flag and what is allowed."""
+    check_target_args(args)
     timeout = args.connect_timeout
     if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
         raise UsageError(f"--connect-timeout {timeout:g}: must be a positive number of seconds "

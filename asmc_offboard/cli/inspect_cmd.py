@@ -22,6 +22,7 @@ from dataclasses import asdict
 from enum import Enum
 from pathlib import Path
 
+from asmc_offboard.cli.targets import add_target_args, check_target_args, target_options
 from asmc_offboard.config.bundled import DEFAULT_OFFBOARD
 from asmc_offboard.flight.inspect import Inspection, observe, read_tlog, summarise
 from asmc_offboard.flight.types import CommandLevel
@@ -40,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="autopilot connection URL; omitted: start the bundled mock vehicle")
     p.add_argument("--autopilot", choices=[k.value for k in AutopilotKind], default=None,
                    help="expected autopilot; the mock's personality when no --connect (px4)")
+    add_target_args(p)
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.add_argument("--passive", action="store_true",
                    help="do not ask for a telemetry rate: measure only what arrives unasked")
@@ -56,8 +58,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 async def _inspect(args: argparse.Namespace, tlog: Path) -> Inspection:
     # fly's helpers: the same mock, the same connect, the same signing checks
-    from asmc_offboard.cli.fly_cmd import connect_with_retry, load_signing, start_mock
+    from asmc_offboard.cli.fly_cmd import (
+        connect_with_retry,
+        load_signing,
+        start_mock,
+    )
     from asmc_offboard.flight.settings import load_offboard
+    from asmc_offboard.flight.status import Console
 
     rate_hz = load_offboard(DEFAULT_OFFBOARD).telemetry_rate_hz(CommandLevel(args.level))
     expected = AutopilotKind.parse(args.autopilot) if args.autopilot else None
@@ -65,16 +72,19 @@ async def _inspect(args: argparse.Namespace, tlog: Path) -> Inspection:
     mock, url = None, args.connect
     if url is None:
         extra = ["--signing-key", str(args.signing_key)] if args.signing_key else []
+        if args.target_system is not None:  # the bundled mock is the vehicle asked for
+            extra += ["--sysid", str(args.target_system)]
         mock = start_mock(expected or AutopilotKind.PX4, 1.0, None, extra)
         url = mock.url
         print(f"started the bundled mock vehicle (pid {mock.proc.pid}) at {url}", file=sys.stderr)
     try:
-        print(f"waiting for a HEARTBEAT on {url} ...", file=sys.stderr)
         timeout = args.connect_timeout or (90.0 if mock is not None else 15.0)
-        link = await connect_with_retry(url, timeout, expected, str(tlog), signing)
+        console = Console()
+        link = await connect_with_retry(url, timeout, expected, str(tlog), signing,
+                                        console=console, **target_options(args))
         try:
-            print(f"connected: {link.autopilot.value}, system {link.target_system}; "
-                  "reading (a few seconds) ...", file=sys.stderr)
+            console.say(f"connected: {link.autopilot.value}, system {link.target_system} "
+                        f"component {link.target_component}; reading (a few seconds) ...")
             obs = await observe(link, rate_hz, args.passive)
         finally:
             await link.close()
@@ -125,6 +135,7 @@ def _plain(obj: object) -> object:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_target_args(args)
     with tempfile.TemporaryDirectory(prefix="asmc-inspect-") as tmp:
         tlog = args.tlog or Path(tmp) / "inspect.tlog"
         ins = asyncio.run(_inspect(args, tlog))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections.abc import Callable
 
 from asmc_offboard.errors import AsmcError, ImplausibleTelemetry, LinkTimeout
 from asmc_offboard.flight.stream import SetpointStream, hover_setpoint
@@ -47,10 +48,13 @@ class HandBack:
     """Hands one vehicle back over ``link``, recording the mode, its confirmation and any
     problem in ``result`` (see the module docstring)."""
 
-    def __init__(self, link: Link, options: SessionOptions, result: SessionResult) -> None:
+    def __init__(self, link: Link, options: SessionOptions, result: SessionResult,
+                 say: Callable[[str], None] | None = None) -> None:
+        """``say`` gets the phase line naming the mode, before it is asked for."""
         self.link = link
         self.options = options
         self.result = result
+        self._say = say if say is not None else (lambda text: None)
         self._abort_wait = False
 
     def abort_wait(self) -> None:
@@ -75,6 +79,7 @@ class HandBack:
         mode = HANDBACK[reason]
         self.result.handback_mode = mode
         lost = reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY)
+        self._say(f"handing back: {mode.name}" + (" (sent once, best-effort)" if lost else ""))
         if lost:
             link.set_healthy(False)  # stop the companion heartbeat: the controller is not healthy
         stream = None

@@ -111,7 +111,7 @@ class OffboardSession:
         self._arm_requested = False
         self._t0_monotonic_s = time.monotonic()
         self._watch = OwnershipWatch(link.autopilot)
-        self._handback = HandBack(link, options, self.result)
+        self._handback = HandBack(link, options, self.result, say=self.console.say)
 
     # ------------------------------------------------------------------ state
 
@@ -208,21 +208,22 @@ class OffboardSession:
         return False
 
     def _say_handed_back(self) -> None:
-        """The hand-back's phase line, from what `HandBack` recorded."""
+        """The hand-back's outcome as a phase line, from what `HandBack` recorded."""
         res = self.result
         if res.takeover is not None:
-            self.console.say("handed back: nothing (taken over; no command sent after it)")
+            self.console.say("nothing handed back: taken over (no command sent after it)")
         elif res.handback_mode is None:
             self.console.say("nothing to hand back (never armed)")
+        elif res.reason in (ExitReason.LINK_LOST, ExitReason.STALE_TELEMETRY):
+            return  # sent once, unconfirmed: said when it was sent
         elif not res.handback_ok:
-            self.console.say(f"handing back: {res.handback_mode.name} not confirmed")
-        elif res.handback_mode is FlightMode.LAND and not any(
-                n.startswith("still armed") for n in res.notes):
-            landed = res.reason in (ExitReason.FINISHED, ExitReason.INTERRUPTED)
-            self.console.say("handing back: LAND confirmed" + ("; landed, disarmed" if landed
-                                                              else ""))
+            self.console.say(f"{res.handback_mode.name} not confirmed (see the notes)")
+        elif (res.handback_mode is FlightMode.LAND
+              and res.reason in (ExitReason.FINISHED, ExitReason.INTERRUPTED)
+              and not any(n.startswith("still armed") for n in res.notes)):
+            self.console.say("landed: LAND confirmed, disarmed")
         else:
-            self.console.say(f"handing back: {res.handback_mode.name} confirmed")
+            self.console.say(f"{res.handback_mode.name} confirmed")
 
     def _cause_texts(self, heartbeat_monotonic_s: float) -> tuple:
         """The autopilot's warnings (and worse) from TAKEOVER_TEXT_WINDOW_S before a takeover's

@@ -71,7 +71,8 @@ def test_that_fly_ends_with_an_error_naming_the_mock_when_it_dies_in_flight(tmp_
     try:
         started = proc.stderr.readline()
         pid = int(re.search(r"\(pid (\d+)\)", started).group(1))
-        assert proc.stderr.readline().startswith("connected:")
+        assert proc.stderr.readline().startswith("waiting for heartbeat from udpin:")
+        assert proc.stderr.readline().startswith("-- connected: px4, system 1")
         time.sleep(4.0)  # engaged and flying (PX4 mock: ready 2 s after boot)
         # Test
         os.kill(pid, signal.SIGKILL)
