@@ -19,6 +19,7 @@ from asmc_offboard.flight.pilot import AsmcPilot
 from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
 from asmc_offboard.flight.session import OffboardSession
 from asmc_offboard.flight.settings import OffboardConfig
+from asmc_offboard.flight.status import Console
 from asmc_offboard.flight.types import CommandLevel, Phase, SessionResult
 from asmc_offboard.link.base import Link
 from asmc_offboard.mission import Mission
@@ -30,6 +31,7 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                       controller: ControllerConfig, vehicle: VehicleParams,
                       handle_signals: bool = True,
                       kind: ControllerKind = ControllerKind.ASMC,
+                      console: Console | None = None,
                       ) -> tuple[SessionResult, AsmcPilot]:
     """Fly ``mission`` over an open ``link``; Ctrl-C / SIGTERM end it into LAND.
 
@@ -74,7 +76,8 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                                   pilot_params=pilot.wanted_params(link.autopilot),
                                   telemetry_rate_hz=telemetry_rate_hz,
                                   min_telemetry_rate_hz=need.min_rate_hz)
-    session = OffboardSession(link, options, log, status)
+    console = console if console is not None else Console()
+    session = OffboardSession(link, options, log, status, console)
     loop = asyncio.get_running_loop()
     installed: list[int] = []
     if handle_signals:
@@ -86,6 +89,8 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                 pass
     try:
         async with session:
+            console.say(f"armed: flying '{mission.name}' ({mission.duration_s:.1f} s, "
+                        f"{len(mission.segments)} segments)")
             if log is not None:
                 log.meta["telemetry_measured_hz"] = session.measured_telemetry_hz
             await session.fly(pilot)

@@ -150,7 +150,10 @@ class AsmcPilot:
         finished = t_m >= self.mission.duration_s or self._touched_down(tel, seg.kind, err, vel)
         out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
                           pos_err_m=err_norm,
-                          land_handover=finished and self.mission.ends_with_land)
+                          land_handover=finished and self.mission.ends_with_land,
+                          mission_time_s=t_m, segment_index=ref.segment_index,
+                          segment_count=len(self.mission.segments), segment_kind=seg.kind.value,
+                          time_left_s=max(0.0, self.mission.duration_s - t_m))
         self._last = out
         if self.log is not None:
             self.log.write(LogRow(
