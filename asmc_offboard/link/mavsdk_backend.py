@@ -496,6 +496,9 @@ async def open_link(
         if mismatch is not None:
             raise mismatch
         sysid = await system.get_system_id()
+    except LinkTimeout:  # a TimeoutError too: its own message, not "could not open"
+        mavsdk.destroy()
+        raise
     except TimeoutError:
         mavsdk.destroy()
         raise LinkTimeout(f"could not open {url} within {timeout_s:.1f} s (MAVSDK)") from None

@@ -40,7 +40,7 @@ def test_that_inspect_on_the_px4_mock_reports_ready_in_80_columns():
     assert _line(out, "COM_OF_LOSS_T").split()[1:3] == ["1", "ok"]
     assert _line(out, "COM_OBL_RC_ACT").split()[1:3] == ["0", "ok"]
     assert _line(out, "result").startswith("result       ready for fly")
-    assert "waiting for a HEARTBEAT" in proc.stderr
+    assert "waiting for heartbeat from udpin:127.0.0.1:" in proc.stderr
 
 
 def test_that_inspect_on_the_ardupilot_mock_asks_for_guid_options_bit_3_and_exits_3():
