@@ -290,8 +290,7 @@ def _summary(result, log_dir: Path) -> None:
         print(f"handed back in: {result.handback_mode.value if result.handback_mode else '-'} "
               f"({'confirmed' if result.handback_ok else 'not confirmed'})")
     print(f"control cycles: {result.cycles}; trajectory steady-state position RMSE: "
-          + (f"{rmse:.4f} m" if math.isfinite(rmse) else
-             "none (no trajectory segment flown; asmc-offboard report shows each segment's)"))
+          + (f"{rmse:.4f} m" if math.isfinite(rmse) else "none"))  # none: no trajectory
     for note in result.notes:
         print(f"note: {note}")
     print(f"log: {log_dir} (flight.csv, flight.tlog, meta.json)")

@@ -65,9 +65,10 @@ def test_that_fly_says_each_phase_and_writes_plain_status_lines_to_a_file(tmp_pa
         assert len(line) <= STATUS_WIDTH
     assert status[0].startswith("T+  0.0s takeoff    1/3 left 17.5s")
     # a mission with no trajectory: no "RMSE: nan"
-    assert ("trajectory steady-state position RMSE: none (no trajectory segment flown"
-            in proc.stdout)
+    assert re.search(r"^control cycles: \d+; trajectory steady-state position RMSE: none$",
+                     proc.stdout, re.M)
     assert "nan" not in proc.stdout
+    assert all(len(line) <= 80 for line in proc.stdout.splitlines())
 
 
 def test_that_the_status_line_rewrites_itself_on_a_terminal(tmp_path):
