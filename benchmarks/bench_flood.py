@@ -36,7 +36,7 @@ from asmc_offboard.config.bundled import (
     mission_path,
 )
 from asmc_offboard.flight.log import TLOG_NAME
-from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.mission_flight import fly_mission
 from asmc_offboard.flight.settings import load_offboard
 from asmc_offboard.flight.types import CommandLevel
 from asmc_offboard.link import Link

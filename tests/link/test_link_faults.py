@@ -23,7 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as ml
 
 from asmc_offboard.cli.fly_cmd import connect_with_retry
 from asmc_offboard.config.bundled import mission_path
-from asmc_offboard.flight.pilot import fly_mission
+from asmc_offboard.flight.mission_flight import fly_mission
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link import pymavlink_backend
 from asmc_offboard.link.pymavlink_backend import PymavlinkLink
