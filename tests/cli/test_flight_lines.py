@@ -213,5 +213,7 @@ def test_that_fly_with_a_target_system_commands_only_that_vehicle(tmp_path):
                 heard.add(msg.get_srcSystem())
             continue
         targets[msg.get_type()].add(msg.target_system)
-    assert heard == {1, 2}  # both vehicles were on the link
+    # only system 2's traffic reached the tlog: once the link pinned system 2's address, the
+    # other vehicle's datagrams were dropped unparsed (the bounded receive path, docs/security.md)
+    assert heard == {2}
     assert targets == {"COMMAND_LONG": {2}, "SET_ATTITUDE_TARGET": {2}}

@@ -32,6 +32,7 @@ def test_that_the_mavsdk_backend_says_it_cannot_sign():
 
     link = MavsdkLink.__new__(MavsdkLink)  # the declared values need no connection
     link.url = "udpin://0.0.0.0:14540"
+    link._tlog = None
     assert link.signing is None and link.vehicle_signs is False
     assert link.supports_signing_setup is False
     with pytest.raises(SigningRequired, match="MAVSDK backend cannot sign"):
