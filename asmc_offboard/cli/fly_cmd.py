@@ -47,6 +47,7 @@ from asmc_offboard.flight.status import Console
 from asmc_offboard.flight.types import CommandLevel, ExitReason
 from asmc_offboard.link.base import Link
 from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.link.plausibility import PlausibilityLimits
 from asmc_offboard.link.signing import SigningConfig
 from asmc_offboard.link.urls import parse_url
 from asmc_offboard.mission import load_mission
@@ -132,6 +133,7 @@ async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKin
                              tlog_path: str | None, signing: SigningConfig | None = None,
                              mock: MockProcess | None = None, console: Console | None = None,
                              mavsdk_stall_timeout_s: float | None = None,
+                             vehicle_clock_rate: float | None = None,
                              **targets: int) -> Link:
     """Link.connect, retried while a TCP server is not listening yet, within timeout_s.
 
@@ -139,8 +141,11 @@ async def connect_with_retry(url: str, timeout_s: float, autopilot: AutopilotKin
     exits, MockExited (with its log's last lines) is raised at once. With `console`, says that
     it is waiting, at once and every few seconds. `targets`: target_system / target_component.
     A MAVSDK link gets ``mavsdk_stall_timeout_s`` (offboard.yaml; None: a link that will not
-    fly offboard)."""
+    fly offboard). ``vehicle_clock_rate``: the vehicle's seconds per ours when known (the
+    embedded mock's --speedup), for the plausibility gate's clock check; None: measured."""
     options: dict[str, object] = {**targets}
+    if vehicle_clock_rate is not None:
+        options["plausibility"] = PlausibilityLimits(clock_rate=vehicle_clock_rate)
     if signing is not None:
         options["signing"] = signing
     if mavsdk_stall_timeout_s is not None and _is_mavsdk(url):
@@ -242,6 +247,7 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
         link = await connect_with_retry(url, timeout, expected, str(log_dir / TLOG_NAME),
                                         signing, mock=mock, console=console,
                                         mavsdk_stall_timeout_s=offboard.mavsdk_stall_timeout_s,
+                                        vehicle_clock_rate=None if mock is None else args.speedup,
                                         **target_options(args))
         try:
             check_signing(link, signing)

@@ -50,12 +50,17 @@ class PlausibilityLimits:
     # The time over which the allowances grow is capped, so that a persistent offset never
     # becomes "plausible" merely because enough time has passed since the last good sample.
     max_gap_s: float = 0.25
-    clock_back_s: float = 0.05  # a vehicle clock going back more than this is implausible
+    # a vehicle clock going back more than this (our seconds: x the rate in vehicle seconds)
+    # is implausible
+    clock_back_s: float = 0.05
     # claimed time vs arrival (link/vehicle_clock.py): how far ahead of the genuine stream's
     # least-delayed sample a claim may be (local s), and how fast that may drift armed (s/s)
     clock_lead_s: float = 0.03
     clock_drift: float = 0.005
     hold_after_s: float = 0.2  # wall time with nothing plausible before the flight holds
+    # vehicle seconds per local second when known (the bundled mock's --speedup; a simulator
+    # that may fall behind it but never runs ahead); None: measured on the ground
+    clock_rate: float | None = None
     resync_after_s: float = 0.5  # on the ground: how long a jump must persist to be a reset
 
     def __post_init__(self) -> None:
@@ -66,6 +71,10 @@ class PlausibilityLimits:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"plausibility {name} = {v!r}; allowed: a finite number > 0")
+        if self.clock_rate is not None and not (math.isfinite(self.clock_rate)
+                                                and self.clock_rate > 0):
+            raise ValueError(f"plausibility clock_rate = {self.clock_rate!r}; allowed: None "
+                             "(measured) or a finite number > 0")
         if self.clock_back_s < self.clock_lead_s:
             raise ValueError(f"plausibility clock_back_s = {self.clock_back_s!r} must be >= "
                              f"clock_lead_s = {self.clock_lead_s!r}: a sample accepted while "
@@ -119,7 +128,8 @@ class PlausibilityGate:
 
     def __init__(self, limits: PlausibilityLimits | None = None) -> None:
         self.limits = limits or PlausibilityLimits()
-        self.clock = VehicleClock(self.limits.clock_lead_s, self.limits.clock_drift)
+        self.clock = VehicleClock(self.limits.clock_lead_s, self.limits.clock_drift,
+                                  self.limits.clock_rate)
         self._active = False
         self.resets = 0  # references replaced on the ground after a persistent jump
         self.dated_ahead = 0  # samples rejected for claiming a time their arrival disallows
@@ -145,9 +155,9 @@ class PlausibilityGate:
         since the reference was sent allows: a sample dated far ahead buys no allowance."""
         t_ref, rx_ref = ref[0], ref[-1]
         dt = t_s - t_ref
-        if dt < -self.limits.clock_back_s:
-            return 0.0, 0.0, f"vehicle clock went back {-dt:.3f} s"
         clock = self.clock
+        if dt < -self.limits.clock_back_s * max(1.0, clock.rate or 1.0):
+            return 0.0, 0.0, f"vehicle clock went back {-dt:.3f} s"
         if rx_s is not None and rx_ref is not None and clock.ready:
             rate = clock.rate or 1.0
             local = rx_s - clock.send_time(t_ref, rx_ref)

@@ -8,16 +8,25 @@ never above ``C - min latency``. A sample whose ``o`` lies above the best ``o`` 
 stream claims a time its arrival does not allow: it was dated into the future (a forger trying
 to buy a large allowance, or a clock gone wrong) and is rejected.
 
-How the two clocks are related is measured, not assumed:
-- ``rate`` is the median, over the last few windows of `WINDOW_S`, of the slope between the
-  least-delayed samples of consecutive windows. A machine too busy to keep a mock on schedule
-  makes single windows late; the median ignores them. It is re-measured only while disarmed:
-  armed, a forger inside the tolerance could otherwise bend it.
-- ``o_ref``, the least-delayed offset, is re-measured every window. On the ground it follows the
-  vehicle freely (a reboot, a new stream). Armed it may rise by at most `drift` seconds per
-  second (clock drift and the rate's measuring error; what a forger inside the tolerance can
-  gain) and fall by at most `FALL_S_PER_S` (a vehicle clock running slow; slowly, so that a
-  mock catching up after a lag never looks dated ahead).
+How the two clocks are related is known or measured, never guessed:
+- ``rate`` is known when the caller knows it (``nominal_rate``: the bundled mock's
+  ``--speedup``, whose clock never runs ahead of its schedule, only behind it when the machine
+  is too busy). Otherwise it is the median, over the last few windows of `WINDOW_S`, of the
+  slope between the least-delayed samples of consecutive windows. A machine too busy to keep a
+  mock on schedule makes single windows late; the median ignores them. It is re-measured only
+  while disarmed: armed, a forger inside the tolerance could otherwise bend it.
+- A measured rate is only as good as the clock is even. The slopes' spread above their median
+  (the fastest the vehicle's clock was seen to run, relative to the median) is added to the
+  armed drift allowance: on a real vehicle's quartz clock it is the measuring noise, ~1e-3; on
+  a simulator that cannot keep its speed-up (it runs unevenly, 5.5x to 9x for a 10x mock on a
+  busy 2-core machine) it is large, and the check is as weak as that clock is uneven.
+- ``o_ref``, the least-delayed offset, is re-measured every window. On the ground it is the
+  highest of the last `HIGH_WATER_WINDOWS` windows' best (it follows a reboot or a new stream
+  within a second, and one late window, a mock lagging then catching up, does not lower it).
+  Armed it may rise by at most the drift allowance in seconds per second (clock drift and the
+  rate's measuring error; what a forger inside the tolerance can gain) and fall by at most
+  `FALL_S_PER_S` (a vehicle clock running slow; slowly, so that a mock catching up after a lag
+  never looks dated ahead).
 
 Pure bookkeeping on numbers it is given; no clock of its own.
 """
@@ -32,22 +41,34 @@ WINDOW_S = 0.25  # local seconds per measuring window
 SLOPES_FOR_RATE = 2  # windows' slopes before the rate is trusted (~0.75 s of telemetry)
 SLOPES_KEPT = 7
 FALL_S_PER_S = 0.01  # armed: how fast o_ref may follow a vehicle clock that runs slow
+HIGH_WATER_WINDOWS = 4  # on the ground, o_ref is the best of this many windows (~1 s)
+MAX_UNEVENNESS = 1.0  # the measured unevenness added to the drift allowance is capped here
 
 
 class VehicleClock:
     """Relates claimed vehicle time (s) to local arrival time (s); see the module docstring."""
 
-    def __init__(self, lead_s: float, drift: float) -> None:
+    def __init__(self, lead_s: float, drift: float, nominal_rate: float | None = None) -> None:
         self.lead_s = float(lead_s)  # a sample may lead the genuine stream's best by this much
-        self.drift = float(drift)  # armed: o_ref's largest rise, s per s
+        self._drift = float(drift)  # armed: o_ref's largest rise, s per s (before unevenness)
         self.frozen = False  # armed: the rate is kept, o_ref moves within bounds only
-        self.rate: float | None = None  # vehicle s per local s, once measured
+        self.nominal = None if nominal_rate is None else float(nominal_rate)
+        # vehicle s per local s: known (nominal) or, once measured, the median slope
+        self.rate: float | None = self.nominal
+        self.unevenness = 0.0  # measured: (fastest slope - median) / median, on the ground
         self.o_ref: float | None = None
+        # on the ground: the last windows' least-delayed samples (rx, t)
+        self._bests: deque[tuple[float, float]] = deque(maxlen=HIGH_WATER_WINDOWS)
         self._o_ref_rx = 0.0  # local time o_ref was last set
         self._slopes: deque[float] = deque(maxlen=SLOPES_KEPT)
         self._win_start: float | None = None
         self._win_best: tuple[float, float] | None = None  # (rx, t), the least delayed
         self._prev_best: tuple[float, float] | None = None
+
+    @property
+    def drift(self) -> float:
+        """Armed: how fast (s per s) o_ref may rise: clock drift plus the clock's unevenness."""
+        return self._drift + self.unevenness
 
     @property
     def ready(self) -> bool:
@@ -89,17 +110,21 @@ class VehicleClock:
         if best is None:
             return
         learning = not self.frozen or self.rate is None
-        if prev is not None and learning and best[0] - prev[0] >= 0.5 * WINDOW_S:
+        if self.nominal is None and prev is not None and learning and \
+                best[0] - prev[0] >= 0.5 * WINDOW_S:
             slope = (best[1] - prev[1]) / (best[0] - prev[0])
             if math.isfinite(slope) and slope > 0:
                 self._slopes.append(slope)
             if len(self._slopes) >= SLOPES_FOR_RATE:
                 self.rate = statistics.median(self._slopes)
+                self.unevenness = min(MAX_UNEVENNESS,
+                                      max(0.0, max(self._slopes) / self.rate - 1.0))
         if self.rate is None:
             return
         o_best = best[1] / self.rate - best[0]
         if self.o_ref is None or learning:
-            self.o_ref = o_best
+            self._bests.append(best)
+            self.o_ref = max(t / self.rate - rx for rx, t in self._bests)
         else:
             dt = max(0.0, now_s - self._o_ref_rx)
             self.o_ref = min(max(o_best, self.o_ref - FALL_S_PER_S * dt),

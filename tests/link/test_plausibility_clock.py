@@ -222,3 +222,59 @@ def test_that_a_roll_of_52_deg_in_120_ms_across_lost_samples_passes():
         if why is not None:
             rejected.append(why)
     assert rejected == []
+
+
+class UnevenClock(Stream):
+    """A 10x simulator on a busy machine: its clock runs at 5.5x to 10x of ours, changing
+    every 0.3-0.8 s (as measured on a 10x mock here: 8.9, 11.3 (catching up), 5.5-9.0), never
+    ahead of its 10x schedule. Samples every 20 ms of its time, arriving 2-7 ms later."""
+
+    def __init__(self, gate: PlausibilityGate, seed: int = 11) -> None:
+        super().__init__(gate, rate=10.0, seed=seed)
+        self.local = 5000.0
+        self.speed = 10.0
+        self.next_change = self.local
+
+    def step(self, dt: float = 0.02) -> float:
+        if self.local >= self.next_change:
+            self.speed = self.rng.uniform(5.5, 10.0)
+            self.next_change = self.local + self.rng.uniform(0.3, 0.8)
+        self.local += dt / self.speed
+        self.offset = self.local - (self.t + dt) / self.rate  # so rx() follows the local clock
+        return super().step(dt)
+
+
+def test_that_an_uneven_10x_simulator_clock_passes_when_its_speedup_is_known():
+    """The flake this fixes: fly's embedded 10x mock on a busy machine, its rate measured on the
+    ground as 9.46, then armed it ran faster than that and 257 of 293 samples were rejected."""
+    s = UnevenClock(PlausibilityGate(PlausibilityLimits(clock_rate=10.0)))
+    s.fly(3.0 * 10)
+    s.gate.active = True
+    s.fly(20.0 * 10)
+    assert s.rejected == []
+    assert s.gate.clock.rate == 10.0  # known, never measured
+
+
+def test_that_a_known_rate_still_rejects_a_sample_dated_ahead():
+    """A clock that falls behind its schedule is never held against it (late is allowed), so
+    armed the check is as loose as the clock fell behind (here ~1 s of ours over 30 s of its
+    own): issue 23's sample dated 20 s ahead (2 s of ours at 10x) is still rejected."""
+    s = UnevenClock(PlausibilityGate(PlausibilityLimits(clock_rate=10.0)))
+    s.fly(30.0)
+    s.gate.active = True
+    s.fly(30.0)
+    rx = s.step()
+    pos, vel = s.pos(s.t + 20.0)
+    why = s.gate.check_position(s.t + 20.0, pos, vel, rx + 0.001)
+    assert why is not None and "ahead of what its arrival allows" in why
+    s.fly(5.0)
+    assert s.rejected == []  # and no lockout of the genuine stream after it
+
+
+def test_that_a_measured_rate_widens_the_drift_allowance_by_the_clocks_unevenness():
+    even = _armed()
+    assert even.gate.clock.unevenness < 0.01  # a steady clock: the measuring noise only
+    uneven = UnevenClock(PlausibilityGate())
+    uneven.fly(30.0)
+    assert uneven.gate.clock.unevenness > 0.1
+    assert uneven.gate.clock.drift == uneven.gate.limits.clock_drift + uneven.gate.clock.unevenness
