@@ -34,14 +34,16 @@ def write_ulog(path: Path, topics: dict[str, dict[str, np.ndarray]],
         codes = "<" + "".join("Q" if f == "timestamp" else ULOG_TYPES[types.get(f, "float")]
                               for f in fields)
         for row in zip(*fields.values()):
-            values = [int(v) if c == "Q" else float(v) for v, c in zip(row, codes[1:])]
+            values = [int(v) if c in "QBi" else float(v) for v, c in zip(row, codes[1:])]
             out += _ulog_msg(b"D", struct.pack("<H", msg_id) + struct.pack(codes, *values))
     path.write_bytes(bytes(out))
     return path
 
 
 DF_HEAD = b"\xa3\x95"
-DF_CODES = {"Q": "Q", "B": "B", "f": "f", "d": "d", "n": "4s", "N": "16s", "Z": "64s"}
+# "L" (1e-7 deg) and "e" (1e-2) are int32 on the wire: rows carry the raw integers.
+DF_CODES = {"Q": "Q", "B": "B", "f": "f", "d": "d", "n": "4s", "N": "16s", "Z": "64s",
+            "L": "i", "e": "i"}
 
 
 def _df_fmt(type_id: int, name: str, fmt: str, columns: str) -> bytes:
