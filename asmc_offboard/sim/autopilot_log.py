@@ -21,7 +21,8 @@ The truth is put in the estimator's frame, the mission's (flight.csv is the esti
 its origin is moved onto the estimator's origin in effect at each truth sample, by the geodetic
 difference of the two logged origins (`geodetic_to_ned_m`, `truth_in_estimate_frame`). Only when
 a log holds no origins does `tracking_rmse` fall back to removing the median (estimate - truth)
-over the first second of the log, which also removes the estimator's error of that second.
+over the second before flight.csv's first row, which also removes the estimator's error of that
+second (`origin_offset_m`).
 """
 
 from __future__ import annotations
@@ -269,15 +270,22 @@ def _rmse(ref: np.ndarray, pos: np.ndarray) -> tuple[float, int]:
     return float(np.sqrt(np.mean(np.sum((pos[ok] - ref[ok]) ** 2, axis=1)))), int(ok.sum())
 
 
-def origin_offset_m(estimate: PositionTrack, truth: PositionTrack) -> np.ndarray:
-    """Median (estimate - truth) over the first ORIGIN_WINDOW_S of the truth: the constant between
-    the two origins, measured while the vehicle stands still."""
-    t0 = truth.t_boot_s[0]
-    rows = truth.t_boot_s <= t0 + ORIGIN_WINDOW_S
-    est = estimate.at(truth.t_boot_s[rows])
-    diff = est - truth.pos_enu_m[rows]
-    diff = diff[np.isfinite(diff).all(axis=1)]
-    return np.median(diff, axis=0) if len(diff) else np.zeros(3)
+def origin_offset_m(estimate: PositionTrack, truth: PositionTrack,
+                    before_s: float | None = None) -> np.ndarray:
+    """Median (estimate - truth) over the ORIGIN_WINDOW_S before boot time before_s (flight.csv's
+    first row: the vehicle on the ground, the estimator settled), or, when that holds no rows of
+    both, over the first ORIGIN_WINDOW_S where both have rows: the constant between two origins
+    a log does not hold, plus the estimator's error of that second."""
+    t0 = max(estimate.t_boot_s[0], truth.t_boot_s[0])
+    windows = ([(before_s - ORIGIN_WINDOW_S, before_s)] if before_s is not None else []) \
+        + [(t0, t0 + ORIGIN_WINDOW_S)]
+    for lo, hi in windows:
+        rows = (truth.t_boot_s >= lo) & (truth.t_boot_s <= hi)
+        diff = estimate.at(truth.t_boot_s[rows]) - truth.pos_enu_m[rows]
+        diff = diff[np.isfinite(diff).all(axis=1)]
+        if len(diff):
+            return np.median(diff, axis=0)
+    return np.zeros(3)
 
 
 def tracking_rmse(data: dict[str, np.ndarray], mask: np.ndarray, log: AutopilotLog) -> dict:
@@ -298,7 +306,7 @@ def tracking_rmse(data: dict[str, np.ndarray], mask: np.ndarray, log: AutopilotL
             out["truth_origin_from"] = log.truth_origin_from
             out["truth_origin_offset_m"] = log.truth_origin_shift_m
         else:
-            offset = origin_offset_m(log.estimate, log.truth)
+            offset = origin_offset_m(log.estimate, log.truth, float(np.nanmin(data["t_boot_s"])))
             truth = PositionTrack(truth.source, truth.t_boot_s, truth.pos_enu_m + offset)
             out["truth_m"], out["truth_rows"] = _rmse(ref, truth.at(t))
             out["truth_origin_from"] = None

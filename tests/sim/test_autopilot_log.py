@@ -194,6 +194,25 @@ def test_that_the_truth_is_moved_onto_the_estimators_logged_origin(flight_dir, t
     assert r["truth_origin_offset_m"] == pytest.approx(np.linalg.norm(shift), abs=5e-4)
 
 
+def test_that_without_origins_the_offset_is_taken_before_the_flight(flight_dir, tmp_path):
+    # a ULog without ref fields whose estimate runs away for its first 1.5 s (EKF2 initialising,
+    # not flagged here): the second before flight.csv's first row (99-100 s) is where the origins
+    # are compared, not the log's first second
+    t = np.arange(95.0, 111.0, 0.01)
+    est, truth = _series(t)
+    est[t < 96.5, 2] = 1.4 * (t[t < 96.5] - 95.0)
+    write_ulog(tmp_path / "f.ulg", {
+        "vehicle_local_position": dict(timestamp=t * 1e6, **dict(zip("xyz", _ned(est)))),
+        "vehicle_local_position_groundtruth": dict(timestamp=t * 1e6,
+                                                   **dict(zip("xyz", _ned(truth))))})
+    ap = read_autopilot_log(tmp_path / "f.ulg")
+    data, _ = read_flight_log(flight_dir)
+    r = tracking_rmse(data, steady_state_mask(data), ap)
+    assert r["truth_origin_from"] is None
+    assert r["truth_origin_offset_m"] == pytest.approx(0.2, abs=1e-4)
+    assert r["truth_m"] == pytest.approx(0.10, abs=2e-4)
+
+
 def test_that_ulog_rows_pyulog_reads_carry_the_estimators_validity(tmp_path):
     ap = read_autopilot_log(_sih_ulog(tmp_path / "f.ulg"))
     assert ap.estimate.t_boot_s[0] >= 96.5  # EKF2's not-valid rows are not the estimate
