@@ -131,17 +131,20 @@ def segment_table(data: dict[str, np.ndarray]) -> list[dict]:
 def autopilot_lines(ap: dict) -> list[str]:
     """Tracking RMSE against our telemetry, the autopilot's estimate and the truth, in 80 columns."""
     def row(label: str, value: float, source: str | None, rows: int) -> str:
+        # 80 columns with PX4's longest source: vehicle_local_position_groundtruth, 1200 rows
         if source is None:
-            return f"  {label:<22} {'-':>9}    (not in this log)"
-        return f"  {label:<22} {value:9.4f} m  {source} ({rows} rows)"
+            return f"  {label:<21} {'-':>7}    (not in this log)"
+        return f"  {label:<21} {value:7.4f} m  {source}, {rows} rows"
     out = [f"tracking RMSE, trajectory steady state, {ap['rows']} rows of flight.csv:",
-           f"  {'against':<22} {'RMSE':>9}    source",
-           f"  {'our telemetry':<22} {ap['telemetry_m']:9.4f} m  flight.csv",
+           f"  {'against':<21} {'RMSE':>7}    source",
+           f"  {'our telemetry':<21} {ap['telemetry_m']:7.4f} m  flight.csv",
            row("the estimator", ap["estimate_m"], ap["estimate_source"], ap["estimate_rows"]),
            row("the simulator's truth", ap["truth_m"], ap["truth_source"], ap["truth_rows"])]
     if "truth_origin_offset_m" in ap:
         out.append(f"  (truth origin moved {ap['truth_origin_offset_m']:.3f} m onto the "
                    f"estimator's; estimate vs truth {ap['estimate_vs_truth_m']:.4f} m)")
+        out.append(f"  (origins from {ap['truth_origin_from']})" if ap.get("truth_origin_from")
+                   else "  (origins not in the log: the median offset before the flight)")
     return out
 
 

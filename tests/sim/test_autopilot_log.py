@@ -259,11 +259,26 @@ def test_that_report_prints_the_rmse_side_by_side(flight_dir, tmp_path):
     (truth,) = [ln for ln in lines if ln.startswith("  the simulator's truth")]
     assert est.split()[2:4] == ["0.0500", "m"] and "XKF1" in est
     assert truth.split()[3:5] == ["0.1000", "m"] and "SIM2" in truth
-    block = lines[lines.index(est) - 3: lines.index(truth) + 2]
-    assert block[0].startswith("tracking RMSE") and block[-1].startswith("  (truth origin moved")
+    block = lines[lines.index(est) - 3: lines.index(truth) + 3]
+    assert block[0].startswith("tracking RMSE") and block[-2].startswith("  (truth origin moved")
+    assert block[-1] == "  (origins not in the log: the median offset before the flight)"
     assert all(len(ln) <= 80 for ln in block)
     doc = json.loads((flight_dir / "report" / "metrics.json").read_text())
     assert doc["autopilot_log"]["kind"] == "dataflash"
+
+
+def test_that_report_names_the_logged_origins_it_moved_the_truth_by(flight_dir, tmp_path):
+    _sih_ulog(flight_dir / "f.ulg")
+    proc = subprocess.run([sys.executable, "-m", "asmc_offboard", "report", str(flight_dir),
+                           "--no-plots"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    (truth,) = [ln for ln in lines if ln.startswith("  the simulator's truth")]
+    assert truth.split()[3:5] == ["0.1000", "m"]
+    i = lines.index(truth)
+    assert lines[i + 1].startswith("  (truth origin moved 0.456 m onto the estimator's")
+    assert lines[i + 2] == "  (origins from ref_lat/ref_lon/ref_alt of both topics)"
+    assert all(len(ln) <= 80 for ln in lines[i - 4: i + 3])
 
 
 def test_that_a_foreign_autopilot_log_is_one_line(flight_dir, tmp_path):
