@@ -131,6 +131,22 @@ def _wait_flying(log_dir: Path, proc: subprocess.Popen, t_mission_s: float,
     raise AssertionError(f"the controller did not reach mission time {t_mission_s} s")
 
 
+def _wait_mock_time(mock, t_s: float, timeout_s: float) -> None:  # noqa: ANN001
+    """Until the mock's trajectory log (written in chunks) reaches vehicle time t_s; a deadline
+    only bounds a mock that stopped."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        times = []
+        for row in mock.rows():
+            try:
+                times.append(float(row["t_s"]))
+            except (TypeError, ValueError):
+                pass  # the line being written
+        if times and max(times) >= t_s:
+            return
+        time.sleep(0.2)
+
+
 @pytest.mark.parametrize("autopilot", AUTOPILOTS, ids=lambda a: a.value)
 def test_that_a_killed_controller_leaves_the_vehicle_to_its_own_failsafe(mock_factory, tmp_path,
                                                                          autopilot):
@@ -141,16 +157,17 @@ def test_that_a_killed_controller_leaves_the_vehicle_to_its_own_failsafe(mock_fa
         _wait_flying(log_dir, proc, 5.0)
         proc.kill()  # SIGKILL: no hand-back, no cleanup
         proc.wait(timeout=5)
-        time.sleep(5.0 / SPEEDUP)  # 5 s of vehicle time
+        data, _ = read_flight_log(log_dir)  # the killed controller's log is readable up to its end
+        assert len(data["t_boot_s"]) > 100
+        t_kill = float(data["t_boot_s"][-1])
+        # 5 s of vehicle time after the kill, however slowly a busy machine runs the mock
+        _wait_mock_time(mock, t_kill + 5.0, timeout_s=60.0)
     finally:
         if proc.poll() is None:
             proc.kill()
     mock.stop()
     rows = mock.rows()
     events = "\n".join(mock.events())
-    data, _ = read_flight_log(log_dir)  # the killed controller's log is readable up to its end
-    assert len(data["t_boot_s"]) > 100
-    t_kill = float(data["t_boot_s"][-1])
     late = [r for r in rows if float(r["t_s"]) > t_kill + 4.0]
     assert late, "the mock's log must cover 4 s after the kill"
     last = late[-1]

@@ -145,6 +145,9 @@ async def test_that_the_flight_is_the_same_at_speedup_1_and_3(tmp_path):
                for a in "xyz")
     print(f"\nmax position difference speedup 1 vs 3: {diff * 1000:.2f} mm; cycles "
           f"{len(slow['t_boot_s'])} vs {len(fast['t_boot_s'])}")
-    assert diff < 0.005
+    # The mock's physics runs on its own clock, but a setpoint lands speed-up x latency later in
+    # vehicle time: 2-4 mm apart on an idle machine, 7.6 mm with a C++ build on both cores.
+    # What wall-clock pacing would break is the controller's dt: exact below.
+    assert diff < 0.015
     assert np.median(slow["dt_s"]) == pytest.approx(0.02) == np.median(fast["dt_s"])
     assert abs(len(slow["t_boot_s"]) - len(fast["t_boot_s"])) <= 0.05 * len(slow["t_boot_s"])

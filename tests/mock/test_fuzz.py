@@ -209,6 +209,13 @@ def _extreme_messages(rng: random.Random, names: tuple[str, ...], n: int) -> lis
     return out
 
 
+def _wait_received(v, n: int, timeout_s: float = 10.0) -> None:  # noqa: ANN001
+    """Until the mock has received n datagrams in all (bounded wait)."""
+    deadline = time.monotonic() + timeout_s
+    while v.counters()["datagrams_received"] < n and time.monotonic() < deadline:
+        time.sleep(0.005)
+
+
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_that_well_formed_messages_with_extreme_values_never_break_the_vehicle(autopilot):
     from sitl_mock import MockVehicle
@@ -221,10 +228,11 @@ def test_that_well_formed_messages_with_extreme_values_never_break_the_vehicle(a
         c = Client(f"udpout:127.0.0.1:{port}")
         try:
             c.hello()
-            for msg in _extreme_messages(rng, v.ap.params.names(), 3000):
+            base = v.counters()["datagrams_received"]
+            for i, msg in enumerate(_extreme_messages(rng, v.ap.params.names(), 3000)):
                 c.mav.send(msg)
-                if rng.random() < 0.05:
-                    time.sleep(0.002)
+                if i % 100 == 99:  # batches of 100 (< the 200-per-tick flood cap), each taken in
+                    _wait_received(v, base + i + 1)  # before the next, on any machine
             c.drain(0.5)
             assert v._thread is not None and v._thread.is_alive()
             _assert_still_answers(c)
@@ -237,4 +245,4 @@ def test_that_well_formed_messages_with_extreme_values_never_break_the_vehicle(a
     # every datagram accounted for: acted on, or dropped as a flood when a tick had > 200
     assert counters["messages_accepted"] + counters["flood_dropped"] == counters[
         "datagrams_received"]
-    assert counters["messages_accepted"] > 1500
+    assert counters["messages_accepted"] > 2900  # all of them, but what UDP may lose
