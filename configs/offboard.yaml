@@ -15,7 +15,8 @@ offboard:
   mock_connect_timeout_s: 90.0    # the same for the bundled mock vehicle fly starts itself (it boots first)
   mavsdk_stall_timeout_s: 0.3     # MAVSDK backend: no setpoint from the control loop this long and the link stops MAVSDK's own 20 Hz re-sending (Offboard.stop: Hold)
   idle_thrust_norm: 0.0           # thrust streamed before arming
-  streams_off: [ATTITUDE, ODOMETRY, ATTITUDE_TARGET, GLOBAL_POSITION_INT]  # not needed on this link: stopped to save CPU
+  streams_off: [ATTITUDE, ATTITUDE_TARGET, GLOBAL_POSITION_INT]  # not needed on this link: stopped to save CPU
+  estimator_reset_rate_hz: 10.0   # ODOMETRY asked for at this rate for its reset_counter (PX4 EKF2: yaw alignment after take-off, GPS position resets), so the plausibility gate takes a reported reset as a new reference instead of holding the flight (real PX4 SIH reset its yaw by 7.7 deg 13 s into a flight); ~2.4 kB/s; 0: not asked for. ArduPilot sends no ODOMETRY (refused: harmless)
   max_dt_s: 0.1                   # controller dt is clipped to this after a telemetry gap
   thrust:
     min_norm: 0.05                # PROPOSED saturation of the normalised thrust on the wire

@@ -85,7 +85,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--position-jump", type=_position_jump, default=None, metavar="T:DX",
                    help="fault injection: from sim time T s on, report the position DX m "
                         "further north (an estimator reset or a spoofer at our address)")
+    p.add_argument("--position-reset", type=_position_jump, default=None, metavar="T:DX",
+                   help="--position-jump as an estimator reset: counted in "
+                        "ODOMETRY.reset_counter (as PX4's EKF2 counts a GPS position reset)")
+    p.add_argument("--yaw-reset", type=_yaw_reset, default=None, metavar="T:DEG",
+                   help="an estimator reset: until sim time T s the reported yaw is DEG off, "
+                        "then corrected and counted in ODOMETRY.reset_counter (as PX4's EKF2)")
     return p
+
+
+def _yaw_reset(text: str) -> tuple[float, float]:
+    try:
+        at, deg = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--yaw-reset {text!r}: expected T:DEG, e.g. "
+                                         "12:8") from None
+    return at, deg
 
 
 def _position_jump(text: str) -> tuple[float, float]:
@@ -117,7 +132,9 @@ def options_from_args(a: argparse.Namespace) -> MockOptions:
         home=Home.parse(a.home) if a.home else None, ready_after_s=a.ready_after,
         tick_s=a.tick_ms / 1000.0, wait_for_client=wait, log_path=a.log,
         log_every_s=a.log_every, system_id=a.sysid, max_sim_s=a.duration,
-        position_jump=a.position_jump, realism=not a.ideal)
+        position_jump=a.position_reset or a.position_jump,
+        position_jump_counted=a.position_reset is not None, yaw_reset=a.yaw_reset,
+        realism=not a.ideal)
 
 
 def main(argv: list[str] | None = None) -> int:

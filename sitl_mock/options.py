@@ -56,6 +56,13 @@ class MockOptions:
     # fault injection: from sim time T on, LOCAL_POSITION_NED reports north + DX metres (an
     # estimator reset, or a spoofer sending from the autopilot's own address)
     position_jump: tuple[float, float] | None = None
+    # an estimator reset as PX4's EKF2 makes them: until sim time T the reported yaw is DEG off
+    # the truth; at T it is corrected (a jump of DEG) and ODOMETRY.reset_counter counts it (real
+    # PX4 SIH: 7.7 deg at its in-flight yaw alignment, 13 s after arming)
+    yaw_reset: tuple[float, float] | None = None
+    # position_jump as an estimator reset (a GPS position reset): ODOMETRY.reset_counter counts
+    # it; False: a jump nothing explains (a spoofer at the autopilot's address)
+    position_jump_counted: bool = False
     # the realism model (sitl_mock/realism.py, configs/realism.yaml): on by default; False is the
     # ideal vehicle (no drag, lag, estimate error or telemetry grid) of `sitl-mock --ideal`
     realism: bool = True
@@ -102,6 +109,11 @@ class MockOptions:
             if not (math.isfinite(at) and at >= 0.0 and math.isfinite(dx)):
                 raise ValueError(f"position_jump = {self.position_jump!r}; allowed (T >= 0 s, "
                                  "finite DX m)")
+        if self.yaw_reset is not None:
+            at, deg = self.yaw_reset
+            if not (math.isfinite(at) and at >= 0.0 and math.isfinite(deg) and abs(deg) <= 180):
+                raise ValueError(f"yaw_reset = {self.yaw_reset!r}; allowed (T >= 0 s, "
+                                 "|DEG| <= 180)")
         if self.log_every_s <= 0.0:
             raise ValueError(f"log_every_s = {self.log_every_s}; must be > 0")
 

@@ -78,6 +78,8 @@ class TelemetryBuilder:
         self.ap = ap
         self.home = home
         self.position_jump: tuple[float, float] | None = None  # (from sim time s, north m)
+        self.yaw_reset: tuple[float, float] | None = None  # (at sim time s, yaw error deg before)
+        self.position_jump_counted = False  # the jump is an estimator reset (counted)
         self._ned_cache: tuple[object, tuple] | None = None
 
     # --- conversions -----------------------------------------------------------------------------
@@ -94,8 +96,21 @@ class TelemetryBuilder:
         if self._ned_cache is not None and self._ned_cache[0] is st:
             return self._ned_cache[1]
         out = self._ned_of(st)
+        if self.yaw_reset is not None and self.ap.t_s < self.yaw_reset[0]:
+            pos, vel, euler, rates, q = out
+            euler = euler.copy()  # NED yaw is clockwise: the estimate's heading error
+            euler[2] = (euler[2] + math.radians(self.yaw_reset[1]) + math.pi) % (2 * math.pi) \
+                - math.pi
+            out = (pos, vel, euler, rates, frames.euler_to_quat(euler))
         self._ned_cache = (st, out)
         return out
+
+    def _reset_counter(self) -> int:
+        """ODOMETRY.reset_counter: the estimator resets made so far."""
+        t = self.ap.t_s
+        return int(self.yaw_reset is not None and t >= self.yaw_reset[0]) + int(
+            self.position_jump_counted and self.position_jump is not None
+            and t >= self.position_jump[0])
 
     @staticmethod
     def _ned_of(st) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -189,7 +204,7 @@ class TelemetryBuilder:
         nan21 = [float("nan")] * 21
         return ml.MAVLink_odometry_message(
             self._time_usec(), ml.MAV_FRAME_LOCAL_NED, ml.MAV_FRAME_BODY_FRD, *pos, q, *vel_frd,
-            *rates, nan21, nan21, 0, ml.MAV_ESTIMATOR_TYPE_GPS, 100)
+            *rates, nan21, nan21, self._reset_counter(), ml.MAV_ESTIMATOR_TYPE_GPS, 100)
 
     def highres_imu(self) -> object:
         st = self.ap.st

@@ -97,6 +97,8 @@ class MockVehicle:
                         for _ in self.links]
         self.telemetry = TelemetryBuilder(self.ap, options.resolved_home)
         self.telemetry.position_jump = options.position_jump
+        self.telemetry.yaw_reset = options.yaw_reset
+        self.telemetry.position_jump_counted = options.position_jump_counted
         self.handlers = MessageHandlers(self)
         self.overruns = 0
         self.ticks = 0

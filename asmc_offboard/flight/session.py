@@ -282,6 +282,15 @@ class OffboardSession:
                     self.result.notes.append(f"could not stop {name}: {exc}")
             except (LinkTimeout, ValueError) as exc:
                 self.result.notes.append(f"could not stop {name}: {exc}")
+        # PX4's ODOMETRY carries EKF2's reset counter; ArduPilot sends no ODOMETRY (its resets
+        # stay unseen: docs/security.md)
+        if opt.estimator_reset_rate_hz > 0 and link.autopilot is AutopilotKind.PX4:
+            try:
+                await link.request_message_interval("ODOMETRY", opt.estimator_reset_rate_hz,
+                                                    timeout_s=opt.command_timeout_s)
+            except (CommandRejected, LinkTimeout, ValueError) as exc:
+                self.result.notes.append(f"could not ask for ODOMETRY (estimator resets will "
+                                         f"not be seen; a reset's jump holds the flight): {exc}")
         self.hover_thrust_norm = float(await link.get_param(HOVER_PARAM[link.autopilot],
                                                             opt.command_timeout_s))
         self.params_read[HOVER_PARAM[link.autopilot]] = self.hover_thrust_norm

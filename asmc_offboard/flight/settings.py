@@ -61,7 +61,7 @@ def load_offboard(path: str | Path, **session_overrides: object) -> OffboardConf
                         "idle_thrust_norm", "max_dt_s", "thrust", "rates", "streams_off",
                         "attitude_lead", "lost_link_mode_timeout_s", "arm_retry_period_s",
                         "stale_resend_period_s", "connect_timeout_s", "mock_connect_timeout_s",
-                        "mavsdk_stall_timeout_s"})
+                        "mavsdk_stall_timeout_s", "estimator_reset_rate_hz"})
     thr = sec.section("thrust")
     thr.reject_unknown({"min_norm", "max_norm", "tilt_compensation", "tilt_comp_max_rad"})
     rat = sec.section("rates")
@@ -83,6 +83,7 @@ def load_offboard(path: str | Path, **session_overrides: object) -> OffboardConf
         arm_retry_period_s=sec.number("arm_retry_period_s", 0.01, 5.0),
         stale_resend_period_s=sec.number("stale_resend_period_s", 0.005, 0.2),
         streams_off=_names(sec, "streams_off"),
+        estimator_reset_rate_hz=sec.number("estimator_reset_rate_hz", 0.0, 50.0),
     )
     if session_overrides:
         session = dataclasses.replace(session, **session_overrides)

@@ -119,6 +119,9 @@ class SessionOptions:
     # streams this link does not need, turned off to save the companion's CPU (the autopilot's
     # other links, e.g. a GCS's, keep their own rates); best-effort
     streams_off: tuple[str, ...]
+    # ODOMETRY is asked for at this rate for its reset_counter (PX4: EKF2's resets), so that the
+    # plausibility gate takes a reported reset as one; 0: not asked for
+    estimator_reset_rate_hz: float
     stream_before_s: float  # vehicle time of idle setpoints before asking for the mode
     ready_timeout_s: float  # wall time to wait for the first position + attitude sample
     stale_after_s: float  # wall time without a fresh sample that ends the flight

@@ -168,6 +168,7 @@ class LinkStats:
     rx_overflow: int = 0  # parsed messages dropped because the event loop fell behind
     io_errors: int = 0  # file errors (tlog, signing timestamp) reported, never raised
     rx_interleaved: int = 0  # packets numbered apart from their sender's sequence (a forger)
+    estimator_resets: int = 0  # resets the autopilot reported (PX4 ODOMETRY.reset_counter)
     # the one address the autopilot is believed from ("host:port" on UDP, the host on tcpin);
     # None: not pinned (yet), or a backend that does not pin (MAVSDK)
     pinned_address: str | None = None

@@ -238,6 +238,12 @@ class MavsdkLink(BackendBase):
                                rx_s: float) -> None:
         self._tel.on_landed_state(fields["landed_state"])
 
+    def _on_odometry(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
+        # the autopilot's own estimate only (a visual-odometry companion sends ODOMETRY too)
+        if component == self.target_component:
+            self._tel.on_estimator_reset_counter(fields.get("reset_counter"),
+                                                 fields["time_usec"] / 1e6)
+
     def _on_statustext(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
         text = fields.get("text", "")
         self._tel.on_statustext(int(fields.get("severity", 6)),
@@ -257,6 +263,7 @@ class MavsdkLink(BackendBase):
         "ATTITUDE_QUATERNION": _on_attitude_quaternion,
         "ATTITUDE": _on_attitude,
         "EXTENDED_SYS_STATE": _on_extended_sys_state,
+        "ODOMETRY": _on_odometry,
         "PARAM_VALUE": _on_param_value,
         "STATUSTEXT": _on_statustext,
     }

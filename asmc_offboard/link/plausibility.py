@@ -58,6 +58,9 @@ class PlausibilityLimits:
     clock_lead_s: float = 0.03
     clock_drift: float = 0.005
     hold_after_s: float = 0.2  # wall time with nothing plausible before the flight holds
+    # after the autopilot reports an estimator reset (PX4's ODOMETRY.reset_counter), one jumped
+    # sample of each kind within this much vehicle time becomes the new reference
+    reset_window_s: float = 0.5
     # vehicle seconds per local second when known (the bundled mock's --speedup; a simulator
     # that may fall behind it but never runs ahead); None: measured on the ground
     clock_rate: float | None = None
@@ -67,7 +70,7 @@ class PlausibilityLimits:
         for name in ("max_accel_m_s2", "pos_margin_m", "vel_margin_m_s", "att_margin_rad",
                      "max_ang_accel_rad_s2", "rate_margin_rad_s", "max_rate_rad_s",
                      "max_gap_s", "clock_back_s", "clock_lead_s", "clock_drift",
-                     "hold_after_s", "resync_after_s"):
+                     "hold_after_s", "resync_after_s", "reset_window_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"plausibility {name} = {v!r}; allowed: a finite number > 0")
@@ -133,6 +136,8 @@ class PlausibilityGate:
         self._active = False
         self.resets = 0  # references replaced on the ground after a persistent jump
         self.dated_ahead = 0  # samples rejected for claiming a time their arrival disallows
+        self.reset_jumps = 0  # jumps accepted because the autopilot reported an estimator reset
+        self._reset_until: dict[str, float] = {}  # kind -> vehicle time a reported reset covers
         self.conflict: str | None = None  # set (for good) when two streams were seen at once
         # kind -> (t, value..., rx) of the last accepted sample
         self._ref: dict[str, tuple] = {}
@@ -232,6 +237,13 @@ class PlausibilityGate:
                 f"its arrival allows (allowed {self.limits.clock_lead_s:.3f} s; vehicle clock "
                 f"rate {self.clock.rate:.3f} of ours)")
 
+    def note_estimator_reset(self, t_s: float) -> None:
+        """The autopilot says its estimate was reset at vehicle time ``t_s`` (a yaw alignment
+        in flight, a GPS position reset): the next jumped sample of each kind within
+        ``reset_window_s`` becomes the new reference instead of being rejected."""
+        for kind in _KIND_NAMES:
+            self._reset_until[kind] = float(t_s) + self.limits.reset_window_s
+
     def _judge(self, kind: str, sample: tuple, why_of) -> str | None:  # noqa: ANN001
         why = self._clock_why(sample[0], sample[-1])
         if why is not None:
@@ -239,6 +251,11 @@ class PlausibilityGate:
         ref = self._ref.get(kind)
         why = None if ref is None else why_of(ref, *sample)
         cand = self._candidate.get(kind)
+        if why is not None and sample[0] <= self._reset_until.get(kind, -math.inf) and \
+                not why.startswith("vehicle clock went back"):
+            self._reset_until.pop(kind)  # one jump per reported reset
+            self.reset_jumps += 1
+            why = None
         if why is None:
             self._ref[kind] = sample
             if sample[-1] is not None:

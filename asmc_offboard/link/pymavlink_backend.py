@@ -528,6 +528,15 @@ class PymavlinkLink(BackendBase):
     def _on_extended_sys_state(self, msg: Any, rx_s: float) -> None:
         self._tel.on_landed_state(msg.landed_state)
 
+    def _on_odometry(self, msg: Any, rx_s: float) -> None:
+        # the autopilot's own estimate only: a visual-odometry companion sends ODOMETRY with
+        # the vehicle's system id from its own component, and its counter is not the EKF's
+        if msg.get_srcComponent() != self.target_component:
+            return
+        # reset_counter is a MAVLink 2 extension: absent (None) from a MAVLink 1 sender
+        self._tel.on_estimator_reset_counter(getattr(msg, "reset_counter", None),
+                                             msg.time_usec / 1e6)
+
     def _on_command_ack(self, msg: Any, rx_s: float) -> None:
         if getattr(msg, "target_system", 0) not in (0, self._conn.mav.srcSystem):
             return
@@ -552,6 +561,7 @@ class PymavlinkLink(BackendBase):
         "ATTITUDE_QUATERNION": _on_attitude_quaternion,
         "ATTITUDE": _on_attitude,
         "EXTENDED_SYS_STATE": _on_extended_sys_state,
+        "ODOMETRY": _on_odometry,
         "COMMAND_ACK": _on_command_ack,
         "PARAM_VALUE": _on_param_value,
         "STATUSTEXT": _on_statustext,

@@ -44,6 +44,8 @@ class TelemetryAssembler:
         self.autopilot: AutopilotKind | None = None
         self.gate = PlausibilityGate(plausibility)
         self.implausible = 0  # samples dropped by the gate
+        self.estimator_resets = 0  # changes of the autopilot's reported reset counter
+        self._reset_counter: int | None = None
         self.last_implausible = ""
         self._implausible_since: float | None = None  # wall time of the first of a run
         self._last_implausible_rx = -math.inf
@@ -91,6 +93,17 @@ class TelemetryAssembler:
 
     def statustexts(self, since_monotonic_s: float = -math.inf) -> list[StatusText]:
         return [t for t in self.texts if t.received_monotonic_s >= since_monotonic_s]
+
+    def on_estimator_reset_counter(self, counter: int | None, t_s: float) -> None:
+        """ODOMETRY.reset_counter (PX4: EKF2's quaternion, velocity and position resets
+        summed): a change means the estimate jumped on purpose at vehicle time ``t_s``."""
+        if counter is None:
+            return
+        counter = int(counter)
+        if self._reset_counter is not None and counter != self._reset_counter:
+            self.estimator_resets += 1
+            self.gate.note_estimator_reset(t_s)
+        self._reset_counter = counter
 
     def on_landed_state(self, landed_state: int) -> None:
         self.landed_state = LandedState.from_wire(landed_state)

@@ -278,3 +278,51 @@ def test_that_a_measured_rate_widens_the_drift_allowance_by_the_clocks_unevennes
     uneven.fly(30.0)
     assert uneven.gate.clock.unevenness > 0.1
     assert uneven.gate.clock.drift == uneven.gate.limits.clock_drift + uneven.gate.clock.unevenness
+
+
+def _yaw(rad: float) -> tuple[float, float, float, float]:
+    return (math.cos(rad / 2), 0.0, 0.0, math.sin(rad / 2))
+
+
+def _fly_jumped(s: Stream, seconds: float, yaw: float = 0.0, north: float = 0.0) -> list[str]:
+    """Genuine samples, the estimate reporting yaw (rad) and an offset `north` (m); the
+    gate's rejections."""
+    rejected = []
+    for _ in range(round(seconds / 0.02)):
+        s.t += 0.02
+        rx = s.rx(s.t)
+        pos, vel = s.pos(s.t)
+        for why in (s.gate.check_position(s.t, (pos[0], pos[1] + north, pos[2]), vel, rx),
+                    s.gate.check_attitude(s.t, _yaw(yaw), (0.0, 0.0, 0.0), rx)):
+            if why is not None:
+                rejected.append(why)
+    return rejected
+
+
+def test_that_a_reported_estimator_reset_lets_its_one_jump_through():
+    """Real PX4 SIH reset its yaw by 7.7° 13 s after arming (EKF2's in-flight alignment; its
+    ODOMETRY.reset_counter counts it); a GPS reset moves the position. A 1 m jump is never
+    plausible (0.26 m at most after the 0.25 s cap) and would hold the flight."""
+    s = _armed()
+    s.gate.note_estimator_reset(s.t + 0.01)  # the counter changed with the sample stamped then
+    assert _fly_jumped(s, 1.0, yaw=0.3, north=1.0) == []
+    assert s.gate.reset_jumps == 2  # one position, one attitude
+    # one jump per reported reset: the next one is rejected again
+    assert len([w for w in _fly_jumped(s, 0.5, yaw=0.3, north=2.0) if "position" in w]) == 25
+
+
+def test_that_without_a_reported_reset_the_same_jumps_are_rejected():
+    s = _armed()
+    rejected = _fly_jumped(s, 0.5, yaw=0.3, north=1.0)
+    assert len([w for w in rejected if "position" in w]) == 25  # for good: the flight holds
+    # the attitude allowance grows while nothing is accepted (α dt²/8): 0.3 rad passes 60 ms on
+    assert len([w for w in rejected if "attitude" in w]) == 2
+    assert s.gate.reset_jumps == 0
+
+
+def test_that_a_reported_reset_covers_only_its_window():
+    s = _armed()
+    s.gate.note_estimator_reset(s.t)
+    assert _fly_jumped(s, 1.0) == []  # no jump came with it
+    assert len([w for w in _fly_jumped(s, 0.2, north=1.0) if "position" in w]) == 10
+    assert s.gate.reset_jumps == 0
