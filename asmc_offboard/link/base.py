@@ -172,6 +172,11 @@ class LinkStats:
     # the one address the autopilot is believed from ("host:port" on UDP, the host on tcpin);
     # None: not pinned (yet), or a backend that does not pin (MAVSDK)
     pinned_address: str | None = None
+    # UDP re-pinning (link/repin.py, docs/security.md); -1: a backend that does not pin (MAVSDK)
+    repins: int = 0  # times the pinned address was re-learned (the autopilot moved)
+    repin_conflicts: int = 0  # re-pins refused: two addresses claimed the autopilot
+    repin_parsed: int = 0  # datagrams from other addresses parsed as evidence (pinned silent)
+    repin_history: tuple[str, ...] = ()  # the last few re-pins, "OLD -> NEW", oldest first
 
 
 @dataclass(frozen=True)
@@ -316,6 +321,15 @@ class Link(abc.ABC):
     @abc.abstractmethod
     def relinquished(self) -> str | None:
         """Why the link yielded the vehicle (`relinquish`), or None while it commands it."""
+
+    async def wait_repinned(self, timeout_s: float,
+                            since_monotonic_s: float = -math.inf) -> bool:
+        """True once the link has re-learned the autopilot's address (it moved: link/repin.py)
+        at or after ``since_monotonic_s``, waiting at most ``timeout_s`` while that can still
+        happen. This default is for a backend that pins no address (MAVSDK, whose
+        mavsdk_server keeps its own remotes, docs/security.md) and for links that cannot move:
+        False at once."""
+        return False
 
     # --- companion health ---------------------------------------------------------------------
     @abc.abstractmethod

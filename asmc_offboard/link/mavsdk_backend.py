@@ -347,11 +347,14 @@ class MavsdkLink(BackendBase):
     def _backend_counters(self) -> dict[str, Any]:
         # MAVSDK exposes no parse errors, sequence gaps or signing (LinkStats: -1 = not seen)
         # nor what mavsdk_server drops before it: its receive path is its own (docs/security.md);
-        # and it pins no address
+        # and it pins no address, so there is nothing to re-pin (link/repin.py): mavsdk_server
+        # sends to every address that has sent it MAVLink and takes messages from all of them,
+        # so it follows a moved autopilot by itself, and a spoofer alike (docs/security.md)
         return {"rx_bad": -1, "rx_lost": -1, "rx_rejected": -1, "rx_spoofed": -1,
                 "signed": False, "rx_overflow": -1,
                 "io_errors": self._tlog.errors if self._tlog is not None else 0,
-                "rx_interleaved": -1, "pinned_address": None}
+                "rx_interleaved": -1, "pinned_address": None,
+                "repins": -1, "repin_conflicts": -1, "repin_parsed": -1, "repin_history": ()}
 
     # --- signing: MAVSDK-Python cannot sign (connect refuses a signing key) ---------------------
     @property

@@ -13,15 +13,20 @@ Wire protocol, as this driver speaks it:
 * Receive path bounded against floods: once the autopilot's UDP address is pinned, datagrams
   from any other address are dropped before parsing (``rx_spoofed``), so they are never parsed,
   logged or handled; datagrams over ``MAX_DATAGRAM_BYTES`` are dropped unparsed (``rx_bad``);
-  parser tables and the parameter-name table are bounded.
+  parser tables and the parameter-name table are bounded. The one exception is re-pinning
+  (link/repin.py): while the pinned address is silent, datagrams from others that carry the
+  autopilot's HEARTBEAT are parsed, within a budget, as evidence that it moved.
 * Garbage (bytes that are not a valid MAVLink packet, CRC failures) arrives from the parser
   as ``BAD_DATA``: counted in ``LinkStats.rx_bad`` and dropped.
 * UDP is read datagram by datagram with one parser per source address, so every message is
   known to come from one address and a sender's broken bytes never mix with another's. The
   autopilot's address is pinned at its first HEARTBEAT: afterwards datagrams from any other
   address are dropped unparsed (``rx_spoofed``), and setpoints go to that address only
-  (pymavlink's udpin would otherwise send to everyone who ever wrote to the port). On tcpin the
-  client's host is pinned the same way; tcp and serial have one peer, the connection itself.
+  (pymavlink's udpin would otherwise send to everyone who ever wrote to the port). An autopilot
+  that comes back from another address is re-pinned to when the evidence says it moved: the
+  pinned address silent, its heartbeats (signed, on a signed link) from one new address only
+  (link/repin.py, ``repins``, ``repin_conflicts``). On tcpin the client's host is pinned the
+  same way (never re-pinned); tcp and serial have one peer, the connection itself.
 * With a `SigningConfig` every outgoing packet is signed and every incoming one is checked by
   `link.signing.SignatureVerifier` before anything else looks at it; unsigned, wrongly signed
   and replayed packets are dropped (``rx_rejected``). Without one, a signed HEARTBEAT from the
@@ -41,6 +46,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -68,6 +74,13 @@ from asmc_offboard.link.pymavlink_transport import (
     open_transport,
     param_value_bytes,
     reset_tcpin,
+)
+from asmc_offboard.link.repin import (
+    REPIN_LISTEN_AFTER_S,
+    REPIN_SILENCE_S,
+    ParseBudget,
+    RepinTracker,
+    carries_heartbeat,
 )
 from asmc_offboard.link.sequence import SequenceTracker
 from asmc_offboard.link.shared import BackendBase, address_text
@@ -139,11 +152,19 @@ class PymavlinkLink(BackendBase):
         self._rx_overflow = 0  # parsed messages dropped because the loop fell behind
         self.io_errors: deque[str] = deque(maxlen=20)  # tlog, timestamp file, close: newest
         self._io_error_count = 0
-        self._rxq: deque[tuple[Any, float, Any]] = deque()
+        self._rxq: deque[tuple[Any, float, Any, bool]] = deque()
         self._rxq_lock = threading.Lock()
         self._wake_pending = False
         self.vehicle_signs = False  # a signed HEARTBEAT came from the vehicle
         self._pinned: Any = None  # the autopilot's UDP address, from its first HEARTBEAT
+        # re-pinning (link/repin.py): the pinned address's last datagram (reader thread), the
+        # last datagram from another address while it was silent (reader), the evidence (loop)
+        self._pinned_rx_s = -math.inf
+        self._other_heard_s = -math.inf
+        self._repin = RepinTracker()
+        self._repin_budget = ParseBudget()
+        self._repin_parsed = 0  # datagrams from other addresses parsed as re-pin evidence
+        self._last_repin_s = -math.inf
         self._is_udp = isinstance(conn, mavutil.mavudp)
         self._is_tcpin = isinstance(conn, mavutil.mavtcpin)
         self._rx_parsers: dict[Any, Any] = {}  # source address (None off UDP) -> parser
@@ -339,14 +360,20 @@ class PymavlinkLink(BackendBase):
                 except (BlockingIOError, InterruptedError, ConnectionRefusedError):
                     break  # nothing more, or an ICMP reply to an earlier send
                 nbytes += len(data)
+                now = time.monotonic()
                 pinned = self._pinned
                 if pinned is not None and addr != pinned:
-                    self._rx_spoofed += 1  # not the autopilot: never parsed, never logged
+                    self._rx_spoofed += 1  # not the autopilot: never parsed, never logged ...
+                    if self._repin_evidence(addr, data, now):  # ... unless it may have moved
+                        self._repin_parsed += 1
+                        self._enqueue(self._parse(addr, data), now, addr, candidate=True)
                     continue
+                if pinned is not None:
+                    self._pinned_rx_s = now
                 if len(data) > MAX_DATAGRAM_BYTES:
                     self._rx_bad += 1
                     continue
-                self._enqueue(self._parse(addr, data), time.monotonic(), addr)
+                self._enqueue(self._parse(addr, data), now, addr)
             return nbytes
         for _ in range(64):
             data = conn.recv(4096)  # tcp, tcpin and serial: one peer, non-blocking
@@ -359,8 +386,20 @@ class PymavlinkLink(BackendBase):
             self._enqueue(self._parse(peer, data), time.monotonic(), peer)
         return nbytes
 
-    def _enqueue(self, msgs: list[Any], rx_s: float, addr: Any) -> None:
-        """Reader thread: queue the messages (bounded) and wake the loop if it is not woken."""
+    def _repin_evidence(self, addr: Any, data: bytes, now: float) -> bool:
+        """Reader thread: parse this datagram from an address that is not pinned, as evidence
+        that the autopilot moved there (link/repin.py)? Only while the pinned address is silent,
+        only if it carries the autopilot's HEARTBEAT, only within the parse budget."""
+        if now - self._pinned_rx_s < REPIN_LISTEN_AFTER_S:
+            return False  # the pinned autopilot is alive: this is someone else
+        self._other_heard_s = now
+        return (len(data) <= MAX_DATAGRAM_BYTES
+                and carries_heartbeat(data, self.target_system, self.target_component)
+                and self._repin_budget.admit(addr, now))
+
+    def _enqueue(self, msgs: list[Any], rx_s: float, addr: Any, candidate: bool = False) -> None:
+        """Reader thread: queue the messages (bounded) and wake the loop if it is not woken.
+        ``candidate``: from an address that is not pinned, parsed as re-pin evidence."""
         if not msgs:
             return
         with self._rxq_lock:
@@ -368,7 +407,7 @@ class PymavlinkLink(BackendBase):
             if room < len(msgs):
                 self._rx_overflow += len(msgs) - max(room, 0)
                 msgs = msgs[:max(room, 0)]
-            self._rxq.extend((m, rx_s, addr) for m in msgs)
+            self._rxq.extend((m, rx_s, addr, candidate) for m in msgs)
             wake = not self._wake_pending
             self._wake_pending = True
         if wake:
@@ -420,9 +459,14 @@ class PymavlinkLink(BackendBase):
                 self.reader_errors += 1
                 time.sleep(0.05)
 
-    def _dispatch(self, batch: list[tuple[Any, float, Any]]) -> None:
-        for msg, rx_s, addr in batch:
+    def _dispatch(self, batch: list[tuple[Any, float, Any, bool]]) -> None:
+        for msg, rx_s, addr, candidate in batch:
             mtype = msg.get_type()
+            if candidate and addr != self._pinned:
+                if not self._on_candidate(msg, mtype, rx_s, addr):
+                    continue  # evidence only: not the autopilot's (yet)
+                self._deliver(msg, mtype, rx_s, addr)  # re-pinned: its first message
+                continue
             if mtype == "BAD_DATA":
                 self._rx_bad += 1
                 continue
@@ -439,22 +483,26 @@ class PymavlinkLink(BackendBase):
             if self._pinned is not None and addr != self._pinned and src == self.target_system:
                 self._rx_spoofed += 1  # the autopilot's ids from somewhere else
                 continue
-            self._count_rx(rx_s)
-            self._seq.observe(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
-            if self._tlog is not None:
-                self._tlog.write(msg.get_msgbuf())
-            if mtype == "HEARTBEAT":
-                self._on_heartbeat(msg, rx_s, addr)
-                continue
-            if not self._detected.done() or msg.get_srcSystem() != self.target_system:
-                continue
-            handler = self._HANDLERS.get(mtype)
-            if handler is not None:
-                try:
-                    handler(self, msg, rx_s)
-                except (ValueError, TypeError, OverflowError):
-                    # well-framed but meaningless (NaN pose, zero quaternion): drop and count
-                    self._rx_bad += 1
+            self._deliver(msg, mtype, rx_s, addr)
+
+    def _deliver(self, msg: Any, mtype: str, rx_s: float, addr: Any) -> None:
+        """A message that passed the checks: count, log and handle it."""
+        self._count_rx(rx_s)
+        self._seq.observe(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
+        if self._tlog is not None:
+            self._tlog.write(msg.get_msgbuf())
+        if mtype == "HEARTBEAT":
+            self._on_heartbeat(msg, rx_s, addr)
+            return
+        if not self._detected.done() or msg.get_srcSystem() != self.target_system:
+            return
+        handler = self._HANDLERS.get(mtype)
+        if handler is not None:
+            try:
+                handler(self, msg, rx_s)
+            except (ValueError, TypeError, OverflowError):
+                # well-framed but meaningless (NaN pose, zero quaternion): drop and count
+                self._rx_bad += 1
 
     def _on_heartbeat(self, msg: Any, rx_s: float, addr: Any = None) -> None:
         if not self._detected.done():
@@ -494,15 +542,88 @@ class PymavlinkLink(BackendBase):
 
     def _pin(self, addr: Any) -> None:
         """Talk to, and believe, only this address from now on (UDP)."""
+        # first: the reader must never see the new address pinned and already "silent"
+        self._pinned_rx_s = max(self._pinned_rx_s, time.monotonic())
         self._pinned = addr
         conn = self._conn
         if conn.udp_server:
             conn.clients = {addr}
             conn.clients_last_alive = {addr: time.time()}
 
+    def _on_candidate(self, msg: Any, mtype: str, rx_s: float, addr: Any) -> bool:
+        """A message parsed from a datagram of an address that is not pinned (its pinned peer
+        silent, see `_repin_evidence`): evidence for or against re-pinning (link/repin.py).
+        True: ``addr`` is pinned from now on, and this message is its first."""
+        silent_since = self._pinned_rx_s
+        if mtype == "BAD_DATA":
+            self._repin.broken(addr, silent_since)  # not a run of well-formed frames
+            return False
+        if msg.get_srcSystem() != self.target_system:
+            return False  # another system in the same datagram (a router forwards a GCS too)
+        if self._verifier is not None:
+            # a signed link never re-pins to unsigned traffic: what does not verify is no
+            # evidence (counted by the verifier in rx_rejected)
+            if self._verifier.verify(msg.get_msgbuf(), msg.get_srcSystem(),
+                                     msg.get_srcComponent()) is not Verdict.OK:
+                return False
+            signing = self._conn.mav.signing  # never sign below what the vehicle uses
+            signing.timestamp = max(signing.timestamp, self._verifier.newest_timestamp + 1)
+        heartbeat = mtype == "HEARTBEAT" and self._is_the_autopilot(msg)
+        if self._repin.claim(addr, rx_s, silent_since, heartbeat):
+            self._repin_to(addr, rx_s)
+            return True
+        rivals = self._repin.rivals(addr, rx_s) if heartbeat else []
+        if rivals and not self._repin.conflict_reported:
+            self._repin.conflict_reported = True
+            _log.warning(
+                "%s: the pinned autopilot address %s is silent and %d addresses claim to be it "
+                "(%s): not re-pinning to any of them",
+                self.url, address_text(self._pinned), len(rivals) + 1,
+                ", ".join(str(address_text(a)) for a in [addr, *rivals]))
+        return False
+
+    def _is_the_autopilot(self, msg: Any) -> bool:
+        """A HEARTBEAT with the detected autopilot's ids, kind and a vehicle type."""
+        return ((msg.get_srcSystem(), msg.get_srcComponent())
+                == (self.target_system, self.target_component)
+                and AutopilotKind.from_heartbeat_autopilot(msg.autopilot) is self.autopilot
+                and msg.type not in NOT_A_VEHICLE_TYPES)
+
+    def _repin_to(self, addr: Any, rx_s: float) -> None:
+        old = self._pinned
+        silent_s = rx_s - self._pinned_rx_s
+        self._repin.repinned(address_text(old), address_text(addr))
+        self._last_repin_s = rx_s
+        self._pin(addr)
+        _log.warning(
+            "%s: the autopilot now sends from %s (its pinned address %s silent for %.1f s, "
+            "no other claimant): re-pinned, setpoints and commands go there",
+            self.url, address_text(addr), address_text(old), silent_s)
+
     @property
     def pinned_address(self) -> Any:
         return self._pinned
+
+    async def wait_repinned(self, timeout_s: float,
+                            since_monotonic_s: float = -math.inf) -> bool:
+        """True once the pinned UDP address has been re-learned at or after
+        ``since_monotonic_s`` (link/repin.py); waits up to ``timeout_s`` while that can still
+        happen: the pinned address is silent and either it has not been silent for
+        ``REPIN_SILENCE_S`` yet or another address has sent something during the silence.
+        False at once when the pinned address is alive, or on a link that pins nothing."""
+        deadline = time.monotonic() + float(timeout_s)
+        while True:
+            if self._repin.repins and self._last_repin_s >= since_monotonic_s:
+                return True
+            now = time.monotonic()
+            silence = now - self._pinned_rx_s
+            if not self._is_udp or self._pinned is None or silence < REPIN_LISTEN_AFTER_S:
+                return False
+            if silence >= REPIN_SILENCE_S and self._other_heard_s <= self._pinned_rx_s:
+                return False  # nobody else speaks: a dead link, not a moved autopilot
+            if now >= deadline:
+                return False
+            await asyncio.sleep(0.05)
 
     def _on_local_position(self, msg: Any, rx_s: float) -> None:
         self._tel.on_local_position_ned(
@@ -606,6 +727,10 @@ class PymavlinkLink(BackendBase):
             "io_errors": self._io_error_count + (self._tlog.errors if self._tlog else 0),
             "rx_interleaved": self._seq.interleaved,
             "pinned_address": address_text(self._pinned),
+            "repins": self._repin.repins,
+            "repin_conflicts": self._repin.conflicts,
+            "repin_parsed": self._repin_parsed,
+            "repin_history": tuple(self._repin.history),
         }
 
     # --- commands -----------------------------------------------------------------------------
