@@ -8,6 +8,13 @@ sent once, best-effort (the autopilot's own failsafe is the backstop). After LAN
 mission or on Ctrl-C it waits, bounded by ``land_timeout_s``, for the vehicle to disarm; a second
 Ctrl-C (`abort_wait`) stops that wait. After a takeover (flight/ownership.py) nothing is handed
 back: the operator, the pilot or the autopilot's failsafe already flies the vehicle.
+
+A lost link whose request found no ack may be an autopilot that moved (a MAVLink router that
+restarted and now sends from another port). If the link re-learns its address within
+`REPIN_WAIT_S` (link/repin.py: the old address silent, the autopilot's heartbeats from one new
+address only) and the autopilot there is still armed in the offboard mode, the mode is asked for
+again there and confirmed. Found disarmed (it rebooted: a new boot is disarmed) or in another mode
+(its own failsafe or an operator has it), nothing more is sent: that is a takeover.
 """
 
 from __future__ import annotations
@@ -27,7 +34,14 @@ from asmc_offboard.flight.types import (
     SessionResult,
 )
 from asmc_offboard.link.base import Link, Telemetry
-from asmc_offboard.link.modes import FlightMode
+from asmc_offboard.link.modes import FlightMode, mode_label, offboard_mode
+
+# after a lost link: how long the hand-back waits for the link to re-learn a moved autopilot's
+# address (link/repin.py: 1.5 s of silence, then two of its heartbeats 0.8 s apart; a 1 Hz
+# autopilot back 0.3 s after going silent was re-pinned 2.3 s after it, one back within 1 s is
+# by ~3 s). The link stops the wait once the silence reaches 1.5 s with nobody else sending: a
+# dead link ends at most 0.5 s later than it did without re-pinning.
+REPIN_WAIT_S = 5.0
 
 
 def exit_reason(exc_type: type[BaseException] | None) -> ExitReason:
@@ -89,6 +103,7 @@ class HandBack:
                 opt.stale_after_s, lambda: Phase.HANDING_BACK, last_sample=last_sample,
                 resend_period_s=opt.stale_resend_period_s).start()
         timeout_s = opt.lost_link_mode_timeout_s if lost else opt.command_timeout_s
+        started_s = time.monotonic()
         try:
             await link.set_mode(mode, timeout_s=timeout_s, confirm=not lost)
             self.result.handback_ok = True
@@ -97,9 +112,44 @@ class HandBack:
         finally:
             if stream is not None:
                 await stream.stop()
+        if lost and not self.result.handback_ok:
+            await self._after_repin(mode, started_s)
         if (self.result.handback_ok and mode is FlightMode.LAND
                 and reason in (ExitReason.FINISHED, ExitReason.INTERRUPTED)):
             await self._wait_disarmed(opt.land_timeout_s)
+
+    async def _after_repin(self, mode: FlightMode, since_s: float) -> None:
+        """The lost link's request was not acknowledged: if the autopilot turns up at another
+        address (the link re-pins, link/repin.py), ask for ``mode`` there, unless it has another
+        owner by now (see the module docstring)."""
+        link = self.link
+        if not await link.wait_repinned(REPIN_WAIT_S, since_s):
+            return
+        where = link.stats().pinned_address
+        if not link.is_armed():
+            self._note(f"the autopilot came back at {where} disarmed (it rebooted?): "
+                       "nothing more handed back")
+            return
+        current = link.current_mode()
+        if current is not offboard_mode(link.autopilot):
+            self._note(f"the autopilot came back at {where} in "
+                       f"{mode_label(link.autopilot, link.current_custom_mode())}: its failsafe "
+                       "or an operator has it, nothing more handed back")
+            return
+        self._say(f"the autopilot came back at {where} (link re-pinned): handing back "
+                  f"{mode.name} there")
+        try:
+            await link.set_mode(mode, timeout_s=self.options.command_timeout_s)
+        except (AsmcError, ValueError, OSError) as exc:
+            self._note(f"hand-back to {mode.value} at {where} failed: {exc}")
+            return
+        self.result.handback_ok = True
+        self._note(f"the autopilot came back at {where} (link re-pinned): {mode.value} "
+                   "confirmed there")
+
+    def _note(self, text: str) -> None:
+        self.result.notes.append(text)
+        self._say(text)
 
     async def _wait_disarmed(self, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s

@@ -67,7 +67,7 @@ from asmc_offboard.flight.types import (
     SessionOptions,
     SessionResult,
 )
-from asmc_offboard.link.base import Link, Telemetry, VehicleState
+from asmc_offboard.link.base import Link, LinkStats, Telemetry, VehicleState
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, mode_label, offboard_mode
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
@@ -109,6 +109,8 @@ class OffboardSession:
         self._last_sample: Telemetry | None = None
         self._last_output: PilotOutput | None = None
         self._last_status_s = 0.0
+        self._repins_said = 0  # re-pins of the link already said (link/repin.py)
+        self._repins_engaging: int | None = None  # the link's re-pins when streaming began
         self._armed_by_us = False
         self._found_armed = False
         self._arm_requested = False
@@ -165,6 +167,14 @@ class OffboardSession:
             raise SessionInterrupted(self.result.detail)
         if stream is not None:
             stream.check()   # re-raises the stream's failure (e.g. stale telemetry)
+        if self._repins_engaging is not None:
+            stats = self.link.stats()
+            if stats.repins != self._repins_engaging:
+                # the autopilot's address was re-learned (link/repin.py): whatever the samples
+                # streamed against and the origin would be, they are not from one sender
+                moved = stats.repin_history[-1] if stats.repin_history else "?"
+                raise LinkTimeout(f"the link lost the autopilot and re-learned its address "
+                                  f"({moved}) during {self.phase.value}: not engaging on it")
 
     # ------------------------------------------------------------------ context manager
 
@@ -197,6 +207,7 @@ class OffboardSession:
         finally:
             self._enter(Phase.DONE)
             self._say_handed_back()
+            self._say_repins(final=True)
             self.link.on_vehicle_state(None)
             if self.log is not None:
                 self.log.close(exit_reason=self.result.reason.value, exit_detail=self.result.detail,
@@ -333,6 +344,7 @@ class OffboardSession:
     async def _engage(self) -> None:
         link, opt = self.link, self.options
         self._enter(Phase.STREAMING)
+        self._repins_engaging = link.stats().repins
         self.console.say("streaming setpoints")
         self.measured_telemetry_hz = math.nan
         # (vehicle time, arrival time) of the distinct samples streamed against
@@ -471,6 +483,21 @@ class OffboardSession:
         if self.options.status_period_s <= 0 or now - self._last_status_s < self.options.status_period_s:
             return
         self._last_status_s = now
+        stats = self.link.stats()
+        self._say_repins(stats)
         self.console.live(format_status(FlightStatus(
             out.mission_time_s, out.segment_index, out.segment_count, out.segment_kind,
-            out.time_left_s, out.pos_err_m, out.setpoint.thrust_norm, self.link.stats())))
+            out.time_left_s, out.pos_err_m, out.setpoint.thrust_norm, stats)))
+
+    def _say_repins(self, stats: LinkStats | None = None, final: bool = False) -> None:
+        """A line for each time the link re-learned the autopilot's address (it moved, e.g. a
+        restarted MAVLink router: link/repin.py), said once; at the end also a note, so that
+        meta.json's notes name it beside link.repins and link.repin_history."""
+        stats = stats if stats is not None else self.link.stats()
+        if stats.repins > self._repins_said:
+            for move in stats.repin_history[-(stats.repins - self._repins_said):]:
+                self.status(f"LINK: the autopilot moved, re-pinned {move}")
+            self._repins_said = stats.repins
+        if final and stats.repins > 0:
+            self.result.notes.append(f"link re-pinned {stats.repins}x: "
+                                     + ", ".join(stats.repin_history))

@@ -13,6 +13,10 @@ from asmc_offboard.errors import ConfigError
 from asmc_offboard.flight.types import CommandLevel, SessionOptions
 from asmc_offboard.link.modes import AutopilotKind
 
+# the longest stale_after_s accepted: a flight that loses its autopilot ends within it, before the
+# link may re-learn the autopilot's address (link/repin.py REPIN_SILENCE_S is longer)
+STALE_AFTER_MAX_S = 1.0
+
 
 @dataclass(frozen=True)
 class OffboardConfig:
@@ -73,7 +77,7 @@ def load_offboard(path: str | Path, **session_overrides: object) -> OffboardConf
     session = SessionOptions(
         telemetry_rate_hz=sec.number("telemetry_rate_hz", 5.0, 1000.0),
         stream_before_s=sec.number("stream_before_s", 1.0, 10.0),
-        stale_after_s=sec.number("stale_after_s", 0.05, 1.0),
+        stale_after_s=sec.number("stale_after_s", 0.05, STALE_AFTER_MAX_S),
         command_timeout_s=sec.number("command_timeout_s", 0.1, 30.0),
         arm_timeout_s=sec.number("arm_timeout_s", 0.1, 120.0),
         ready_timeout_s=sec.number("ready_timeout_s", 0.1, 600.0),

@@ -64,8 +64,11 @@ async def test_that_a_link_cut_is_detected_within_a_second_and_the_controller_st
           f"last sample; session over {ended - stopped['t']:.3f} s after SIGSTOP")
     assert result.reason is ExitReason.LINK_LOST
     assert result.detect_latency_s <= 1.0      # stale_after_s = 0.5 (measured 0.50 s)
-    # detection (0.5 s) + the best-effort hand-back request (0.5 s) + closing: measured 1.0 s
-    # idle; the two timeouts plus a loaded machine's scheduling stay under 3 s
+    # detection (0.5 s) + the best-effort hand-back request (0.5 s) + the wait for a moved
+    # autopilot to show up, which ends once the silence reaches REPIN_SILENCE_S (1.5 s) with
+    # nobody else sending (flight/handback.py; UDP only) + closing: measured 1.0 s idle before
+    # that wait, now 1.57 s on PX4 (UDP) and 1.05 s on ArduPilot (TCP: nothing to re-pin); the
+    # timeouts plus a loaded machine's scheduling stay under 3 s
     assert ended - stopped["t"] <= 3.0
     data, meta = read_flight_log(tmp_path / "log")
     assert meta["exit_reason"] == "link_lost" and meta["rows"] == len(data["t_boot_s"]) > 50

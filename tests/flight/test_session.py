@@ -366,3 +366,45 @@ async def test_that_requested_pilot_parameters_are_read_and_handed_to_the_pilot(
     s = await fly(link, pilot, opts)
     assert got == {"params": {"MC_ROLL_P": 6.5}, "ap": AutopilotKind.PX4}
     assert any("MC_PITCH_P" in n for n in s.result.notes)      # absent: a note, not a failure
+
+
+class RepinningLink(FakeLink):
+    """A FakeLink whose counters say it re-learned the autopilot's address from sample
+    ``at_sample`` on (the pymavlink backend's re-pin, link/repin.py, over real sockets:
+    tests/link/test_repin.py)."""
+
+    def __init__(self, *args, at_sample: int, **kw) -> None:
+        super().__init__(*args, **kw)
+        self.at_sample = at_sample
+
+    def stats(self):
+        st = super().stats()
+        if self.samples < self.at_sample:
+            return st
+        return dataclasses.replace(st, repins=1, pinned_address="127.0.0.1:40002",
+                                   repin_history=("127.0.0.1:40001 -> 127.0.0.1:40002",))
+
+
+async def test_that_a_repin_of_the_link_is_said_once_and_kept_in_the_notes():
+    link = RepinningLink(AutopilotKind.PX4, at_sample=200)  # streaming: ~100 samples
+    lines: list[str] = []
+    opts = dataclasses.replace(OPTS, status_period_s=0.01)
+    s = OffboardSession(link, opts, status=lines.append)
+    async with s:
+        await s.fly(ScriptedPilot(steps=200))
+    assert s.result.reason is ExitReason.FINISHED
+    said = [line for line in lines if line.startswith("LINK:")]
+    assert said == ["LINK: the autopilot moved, re-pinned 127.0.0.1:40001 -> 127.0.0.1:40002"]
+    assert "link re-pinned 1x: 127.0.0.1:40001 -> 127.0.0.1:40002" in s.result.notes
+
+
+async def test_that_a_repin_while_streaming_before_arming_stops_the_engage():
+    # a re-pin can come before the engage stream's own stale check when stale_after_s is over
+    # ~0.7 s: the samples streamed against are then not all from one sender, so never arm
+    link = RepinningLink(AutopilotKind.PX4, at_sample=30)
+    s = OffboardSession(link, OPTS, status=lambda line: None)
+    with pytest.raises(LinkTimeout, match="re-learned its address .*40001 -> .*40002.* not engag"):
+        async with s:
+            await s.fly(ScriptedPilot())
+    assert "arm" not in link.names() and not link.armed
+    assert s.result.reason is ExitReason.LINK_LOST

@@ -7,8 +7,9 @@ What is checked: an autopilot that moved port is re-pinned within the bound and 
 and commands there, none going to the old port any more; a spoofer beside the live autopilot never
 takes the pin (and is never even parsed); two claimants after the autopilot died are a conflict;
 a signed link never re-pins to unsigned or wrongly signed heartbeats; a flood during the silence
-is parsed within the budget and does not stop a genuine re-pin; MAVSDK, which pins nothing,
-follows every sender.
+is parsed within the budget and does not stop a genuine re-pin; and the hand-back after a lost
+link reaches an autopilot that only moved, leaves one that came back rebooted (disarmed) or in its
+failsafe's mode alone, and ends as quickly as before on a dead link.
 """
 
 from __future__ import annotations
@@ -21,9 +22,13 @@ import time
 from collections import Counter
 
 import pytest
+from bundled_configs import bundled_offboard
 from pymavlink.dialects.v10 import ardupilotmega as ml1
 from pymavlink.dialects.v20 import ardupilotmega as ml
 
+from asmc_offboard.flight.handback import HandBack
+from asmc_offboard.flight.settings import STALE_AFTER_MAX_S
+from asmc_offboard.flight.types import ExitReason, SessionResult
 from asmc_offboard.link import FlightMode, Link
 from asmc_offboard.link.loopback import free_port
 from asmc_offboard.link.modes import (
@@ -258,6 +263,13 @@ def test_that_evidence_from_before_the_pinned_address_spoke_again_is_thrown_away
     assert tr.repins == 0  # counted by the backend once it has re-pinned (`repinned`)
 
 
+def test_that_no_repin_can_happen_while_a_flight_still_flies():
+    # a flight that stops hearing its autopilot ends (stale telemetry, link lost) within
+    # stale_after_s; only after that may another address take the pin (link/repin.py)
+    assert REPIN_SILENCE_S > STALE_AFTER_MAX_S
+    assert REPIN_LISTEN_AFTER_S <= bundled_offboard().session.stale_after_s
+
+
 # --- over real sockets ------------------------------------------------------------------------
 
 @pytest.mark.e2e
@@ -420,6 +432,78 @@ async def test_that_a_flood_during_the_silence_is_parsed_within_the_budget(autop
         assert stats.rx_spoofed >= 0.3 * sent  # the rest the kernel dropped: a full buffer
     finally:
         flood.close()
+        await link.close()
+
+
+async def _hand_back_after_a_loss(link: Link, armed_by_us: bool = True) -> tuple[
+        SessionResult, list[str], float]:
+    opts = bundled_offboard(status_period_s=0.0).session
+    result = SessionResult(reason=ExitReason.LINK_LOST)
+    said: list[str] = []
+    t0 = time.monotonic()
+    await HandBack(link, opts, result, say=said.append).run(None, armed_by_us, 0.5)
+    return result, said, time.monotonic() - t0
+
+
+@pytest.mark.e2e
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize(("back_as", "lands"), [
+    ("moved", True),        # a router restart: still armed in OFFBOARD at a new port
+    ("rebooted", False),    # a new boot: disarmed, its clock from 0
+    ("failsafe", False),    # its offboard-loss failsafe already has it (AUTO.LOITER)
+])
+async def test_that_the_lost_link_hand_back_reaches_an_autopilot_that_only_moved(
+        autopilot, back_as, lands):
+    port = free_port()
+    old = autopilot(port, armed=True, custom_mode=OFFBOARD)
+    link = await _connect(port)
+    try:
+        await _wait_for(link.is_armed, 1.0)
+        old.silence()
+        await asyncio.sleep(0.3)
+        state = {"moved": dict(armed=True, custom_mode=OFFBOARD, boot0=old.boot0),
+                 "rebooted": dict(armed=False, custom_mode=HOLD, boot_s=0.5),
+                 "failsafe": dict(armed=True, custom_mode=HOLD)}[back_as]
+        new = autopilot(port, **state)
+        await asyncio.sleep(0.2)  # the session detects the loss 0.5 s after the last sample
+        result, said, took = await _hand_back_after_a_loss(link)
+        assert link.stats().repins == 1 and link.stats().pinned_address == text(new.address)
+        # the first LAND went once to the old address, unanswered
+        assert [(c[1], c[2]) for c in old.commands] == [(ml.MAV_CMD_DO_SET_MODE, 0)]
+        assert result.notes[0].startswith("hand-back to land failed")
+        lands_at_new = [c for c in new.commands if c[1] == ml.MAV_CMD_DO_SET_MODE]
+        if lands:
+            assert result.handback_ok and new.custom_mode == LAND
+            assert [(c[3], c[4]) for c in lands_at_new] == [(PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND)]
+            assert "confirmed there" in result.notes[-1]
+            assert any("handing back LAND there" in s for s in said)
+        else:
+            assert not result.handback_ok and not new.commands
+            assert ("disarmed" if back_as == "rebooted" else "AUTO.LOITER") in result.notes[-1]
+            assert new.custom_mode == HOLD
+        assert took < 0.5 + REPIN_BOUND_S + 2.0
+        assert not old.setpoint_times and not new.setpoint_times  # lost: nothing streamed
+    finally:
+        await link.close()
+
+
+@pytest.mark.e2e
+@pytest.mark.timeout(60)
+async def test_that_a_dead_link_hand_back_ends_without_waiting_for_a_repin(autopilot):
+    port = free_port()
+    old = autopilot(port, armed=True, custom_mode=OFFBOARD)
+    link = await _connect(port)
+    try:
+        await _wait_for(link.is_armed, 1.0)
+        silent_at = old.silence()
+        await asyncio.sleep(0.5)
+        result, _, took = await _hand_back_after_a_loss(link)
+        ended = time.monotonic() - silent_at
+        assert not result.handback_ok and link.stats().repins == 0
+        # the unanswered request (0.5 s), then only until the silence could have re-pinned
+        assert took < 0.5 + REPIN_SILENCE_S and ended < REPIN_SILENCE_S + 0.4
+        assert not await link.wait_repinned(1.0)  # nobody else speaks: at once
+    finally:
         await link.close()
 
 
