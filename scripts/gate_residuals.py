@@ -20,9 +20,7 @@ from collections import defaultdict
 
 from pymavlink import mavutil
 
-from asmc_offboard.link.plausibility import (PlausibilityLimits, quat_angle_rad,
-                                             rotate_by_body_rates)
-
+from asmc_offboard.link.plausibility import PlausibilityLimits, quat_angle_rad, rotate_by_body_rates
 
 
 def _norm(a, b):  # noqa: ANN001, ANN202
