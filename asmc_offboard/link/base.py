@@ -163,6 +163,7 @@ class LinkStats:
     rx_spoofed: int = 0  # UDP: datagrams from another address than the pinned one (unparsed);
     # tcpin: the autopilot's ids from another host
     rx_implausible: int = 0  # position/attitude samples the plausibility gate dropped
+    rx_implausible_armed: int = 0  # of them while armed (ground ones may be estimator resets)
     signed: bool = False  # this link signs what it sends and checks what it receives
     setpoints_withheld: int = 0  # setpoints dropped because the link relinquished the vehicle
     rx_overflow: int = 0  # parsed messages dropped because the event loop fell behind

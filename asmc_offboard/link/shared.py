@@ -140,6 +140,7 @@ class BackendBase(Link):
             telemetry_age_s=self._tel.age_s(),
             telemetry_samples=self._tel.samples,
             rx_implausible=self._tel.implausible,
+            rx_implausible_armed=self._tel.implausible_armed,
             estimator_resets=self._tel.estimator_resets,
             setpoints_withheld=self._setpoints_withheld,
             **self._backend_counters(),

@@ -44,6 +44,7 @@ class TelemetryAssembler:
         self.autopilot: AutopilotKind | None = None
         self.gate = PlausibilityGate(plausibility)
         self.implausible = 0  # samples dropped by the gate
+        self.implausible_armed = 0  # of them while armed (on the ground a jump may be a reset)
         self.estimator_resets = 0  # changes of the autopilot's reported reset counter
         self._reset_counter: int | None = None
         self.last_implausible = ""
@@ -181,6 +182,7 @@ class TelemetryAssembler:
         self.implausible += 1
         self.last_implausible = reason
         if self.gate.active:  # only a flight holds
+            self.implausible_armed += 1
             if self._implausible_since is None or \
                     rx_monotonic_s - self._last_implausible_rx > PERSIST_GAP_S:
                 self._implausible_since = rx_monotonic_s  # a new run of rejections

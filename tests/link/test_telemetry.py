@@ -88,3 +88,17 @@ async def test_that_next_returns_at_once_when_a_newer_sample_exists_and_then_wai
 async def test_that_next_without_any_telemetry_says_what_to_request():
     with pytest.raises(LinkTimeout, match="request_telemetry"):
         await assembler().next(timeout_s=0.01)
+
+
+def test_that_rejections_are_counted_apart_while_armed():
+    """On the ground a jump may be an estimator reset (real ArduPilot SITL: 6 attitude samples
+    20° away while its EKF aligned its yaw, seconds after boot); armed it is what holds."""
+    tel = assembler()
+    t = 1000
+    for k in range(5):
+        tel.on_local_position_ned(t + 20 * k, *POS, rx_monotonic_s=10.0 + 0.02 * k)
+    tel.on_local_position_ned(t + 100, (5.0, 2.0, -3.0), POS[1], rx_monotonic_s=10.1)  # 4 m away
+    assert (tel.implausible, tel.implausible_armed) == (1, 0)
+    tel.on_heartbeat(128 | 1, px4_custom_mode(6), rx_monotonic_s=10.11)  # armed, OFFBOARD
+    tel.on_local_position_ned(t + 120, (5.0, 2.0, -3.0), POS[1], rx_monotonic_s=10.12)
+    assert (tel.implausible, tel.implausible_armed) == (2, 1)

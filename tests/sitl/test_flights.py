@@ -137,3 +137,25 @@ def test_that_a_five_minute_hover_on_px4_keeps_the_switching_gain_low(tmp_path):
     # the target; measured 0.234 / 0.246 / 0.248 m (RMS 0.083-0.085 m) on 2026-12-15
     # (benchmarks/missions/hover_300s.yaml, scripts/hover_report.py); 0.41 m with the proposed gains
     assert err[hold].max() <= 0.3
+
+
+@pytest.mark.parametrize("ap_cls", [pytest.param(Px4Sitl, id="px4"),
+                                    pytest.param(ArduPilotSitl, id="ardupilot")])
+def test_that_the_gate_rejects_no_genuine_sample_in_brisk_manoeuvres(tmp_path, ap_cls):
+    """Issue 23: real PX4 rolled 52° in 120 ms and the gate rejected 12 genuine samples. On
+    2026-12-20 the brisk mission (27.6° peak tilt, 2.5 m/s legs) flew with 0 rejected on both
+    autopilots but the samples before a reported estimator reset arrived (PX4's in-flight yaw
+    alignment: 1 sample, the reset counted from ODOMETRY)."""
+    _need(ap_cls)
+    log_dir = tmp_path / "log"
+    argv = fly_argv(ap_cls, ROOT / "benchmarks" / "missions" / "brisk.yaml", log_dir)
+    with ap_cls(log_path=tmp_path / f"{ap_cls.name}.log"):
+        proc = subprocess.run(argv, check=False, cwd=ROOT, capture_output=True, text=True,
+                              timeout=600, stdin=subprocess.DEVNULL)
+    meta = json.loads((log_dir / "meta.json").read_text())
+    link = meta["link"]
+    print(f"\n{ap_cls.name} brisk: exit {proc.returncode}, rejected armed "
+          f"{link['rx_implausible_armed']}, resets {link['estimator_resets']}")
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    # each reported reset may cost the samples that arrived before its 10 Hz report
+    assert link["rx_implausible_armed"] <= 5 * link["estimator_resets"]

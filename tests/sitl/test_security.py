@@ -99,7 +99,7 @@ def test_that_ardupilot_flies_signed_with_the_unsigned_rmse_and_refuses_unsigned
     assert meta["exit_reason"] == "finished" and meta["handback_ok"]
     assert abs(rmse_signed - rmse_unsigned) <= 0.10 * rmse_unsigned
     assert meta["link"]["signed"] and meta["link"]["rx_rejected"] >= 0.9 * spoofer.sent > 1000
-    assert meta["link"]["rx_implausible"] == 0
+    assert meta["link"]["rx_implausible_armed"] == 0  # on the ground a yaw alignment may jump
 
 
 def _wait_mission_time(log_dir: Path, proc: subprocess.Popen, t_mission_s: float,
