@@ -111,6 +111,7 @@ class OffboardSession:
         self._last_status_s = 0.0
         self._repins_said = 0  # re-pins of the link already said (link/repin.py)
         self._repins_engaging: int | None = None  # the link's re-pins when streaming began
+        self._reboots_preflight: int | None = None  # the vehicle's reboots when preflight began
         self._armed_by_us = False
         self._found_armed = False
         self._arm_requested = False
@@ -167,6 +168,14 @@ class OffboardSession:
             raise SessionInterrupted(self.result.detail)
         if stream is not None:
             stream.check()   # re-raises the stream's failure (e.g. stale telemetry)
+        if self._reboots_preflight is not None:
+            stats = self.link.stats()
+            if stats.vehicle_reboots != self._reboots_preflight:
+                # what preflight asked of it (streams, parameters, GUID_OPTIONS) went to the
+                # vehicle before its reboot; nothing was armed
+                raise LinkTimeout(f"the autopilot rebooted during {self.phase.value} "
+                                  f"({stats.last_reboot}): not engaging; what was set before "
+                                  "the reboot is gone, fly again once it is up")
         if self._repins_engaging is not None:
             stats = self.link.stats()
             if stats.repins != self._repins_engaging:
@@ -272,6 +281,7 @@ class OffboardSession:
     async def _preflight(self) -> None:
         self._enter(Phase.PREFLIGHT)
         link, opt = self.link, self.options
+        self._reboots_preflight = link.stats().vehicle_reboots
         self._found_armed = link.is_armed()
         if self._found_armed and not opt.take_over_armed:
             raise VehicleAlreadyArmed(

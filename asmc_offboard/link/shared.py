@@ -142,6 +142,8 @@ class BackendBase(Link):
             rx_implausible=self._tel.implausible,
             rx_implausible_armed=self._tel.implausible_armed,
             estimator_resets=self._tel.estimator_resets,
+            vehicle_reboots=self._tel.reboots,
+            last_reboot=self._tel.last_reboot,
             setpoints_withheld=self._setpoints_withheld,
             **self._backend_counters(),
         )

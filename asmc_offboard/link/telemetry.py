@@ -32,6 +32,8 @@ STATUSTEXT_KEEP = 32  # the autopilot's newest STATUSTEXTs kept for a takeover's
 
 # rejected samples closer together than this make one run; a run of hold_after_s holds the flight
 PERSIST_GAP_S = 0.1
+# the vehicle clock going back more than this is a reboot (time_boot_ms restarts at 0)
+REBOOT_CLOCK_BACK_S = 0.5
 
 
 class TelemetryAssembler:
@@ -46,6 +48,9 @@ class TelemetryAssembler:
         self.implausible = 0  # samples dropped by the gate
         self.implausible_armed = 0  # of them while armed (on the ground a jump may be a reset)
         self.estimator_resets = 0  # changes of the autopilot's reported reset counter
+        self.reboots = 0  # the vehicle's clock started again (time_boot_ms went back > 0.5 s)
+        self.last_reboot = ""  # "from X s to Y s" of the last one
+        self._newest_t: float | None = None
         self._reset_counter: int | None = None
         self.last_implausible = ""
         self._implausible_since: float | None = None  # wall time of the first of a run
@@ -121,6 +126,7 @@ class TelemetryAssembler:
         n, e, d = pos_ned_m
         vn, ve, vd = vel_ned_m_s
         t_s = time_boot_ms / 1000.0
+        self._note_clock(t_s)
         pos = (float(e), float(n), -float(d))
         vel = (float(ve), float(vn), -float(vd))
         if self._implausible(self.gate.check_position(t_s, pos, vel, rx_monotonic_s),
@@ -165,6 +171,7 @@ class TelemetryAssembler:
         rates_frd: tuple[float, float, float],
         rx_monotonic_s: float,
     ) -> None:
+        self._note_clock(time_boot_ms / 1000.0)
         q_t = tuple(float(v) for v in q)
         rates_flu = tuple(float(v) for v in frames.rates_frd_to_flu_rad_s(rates_frd))
         if self._implausible(self.gate.check_attitude(time_boot_ms / 1000.0, q_t, rates_flu,
@@ -174,6 +181,17 @@ class TelemetryAssembler:
         self._att_rx_s = rx_monotonic_s
         self._att_new = True
         self._maybe_publish()
+
+    def _note_clock(self, t_s: float) -> None:
+        """A reboot shows as the vehicle's clock starting again (a reordered datagram is a few
+        ms back at most)."""
+        newest = self._newest_t
+        if newest is not None and t_s < newest - REBOOT_CLOCK_BACK_S:
+            self.reboots += 1
+            self.last_reboot = f"its clock went back from {newest:.1f} s to {t_s:.1f} s"
+            self._newest_t = t_s
+        elif newest is None or t_s > newest:
+            self._newest_t = t_s
 
     def _implausible(self, reason: str | None, rx_monotonic_s: float) -> bool:
         """Count a rejected sample and start (or continue) a streak; True if rejected."""
