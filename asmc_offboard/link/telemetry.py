@@ -34,6 +34,7 @@ STATUSTEXT_KEEP = 32  # the autopilot's newest STATUSTEXTs kept for a takeover's
 PERSIST_GAP_S = 0.1
 # the vehicle clock going back more than this is a reboot (time_boot_ms restarts at 0)
 REBOOT_CLOCK_BACK_S = 0.5
+REBOOT_CONFIRM_S = 0.3  # of the new clock, with no sample of the old one in between
 
 
 class TelemetryAssembler:
@@ -51,6 +52,7 @@ class TelemetryAssembler:
         self.reboots = 0  # the vehicle's clock started again (time_boot_ms went back > 0.5 s)
         self.last_reboot = ""  # "from X s to Y s" of the last one
         self._newest_t: float | None = None
+        self._reboot_since: tuple[float, float] | None = None  # (first, newest) of a new clock
         self._reset_counter: int | None = None
         self.last_implausible = ""
         self._implausible_since: float | None = None  # wall time of the first of a run
@@ -183,15 +185,27 @@ class TelemetryAssembler:
         self._maybe_publish()
 
     def _note_clock(self, t_s: float) -> None:
-        """A reboot shows as the vehicle's clock starting again (a reordered datagram is a few
-        ms back at most)."""
+        """A reboot shows as the vehicle's clock starting again and staying there: samples
+        dated more than REBOOT_CLOCK_BACK_S before the newest, for REBOOT_CONFIRM_S of their own
+        clock, with none from the old clock in between (then it is two streams, one forged,
+        and the gate's conflict check speaks)."""
         newest = self._newest_t
-        if newest is not None and t_s < newest - REBOOT_CLOCK_BACK_S:
+        if newest is None:
+            self._newest_t = t_s
+            return
+        if t_s >= newest - REBOOT_CLOCK_BACK_S:  # the old clock (or a reordered datagram)
+            self._newest_t = max(newest, t_s)
+            self._reboot_since = None
+            return
+        since = self._reboot_since
+        if since is None or t_s < since[0] - REBOOT_CLOCK_BACK_S:
+            self._reboot_since = (t_s, t_s)
+        elif t_s - since[0] >= REBOOT_CONFIRM_S:
             self.reboots += 1
-            self.last_reboot = f"its clock went back from {newest:.1f} s to {t_s:.1f} s"
-            self._newest_t = t_s
-        elif newest is None or t_s > newest:
-            self._newest_t = t_s
+            self.last_reboot = f"its clock went back from {newest:.1f} s to {since[0]:.1f} s"
+            self._newest_t, self._reboot_since = t_s, None
+        else:
+            self._reboot_since = (since[0], max(since[1], t_s))
 
     def _implausible(self, reason: str | None, rx_monotonic_s: float) -> bool:
         """Count a rejected sample and start (or continue) a streak; True if rejected."""

@@ -102,3 +102,19 @@ def test_that_rejections_are_counted_apart_while_armed():
     tel.on_heartbeat(128 | 1, px4_custom_mode(6), rx_monotonic_s=10.11)  # armed, OFFBOARD
     tel.on_local_position_ned(t + 120, (5.0, 2.0, -3.0), POS[1], rx_monotonic_s=10.12)
     assert (tel.implausible, tel.implausible_armed) == (2, 1)
+
+
+def test_that_a_reboot_is_a_clock_that_starts_again_and_stays_there():
+    tel = assembler()
+    for k in range(50):  # 1 s of the old clock, from 10 s
+        tel.on_attitude_quaternion(10000 + 20 * k, Q_IDENTITY_NED, RATES, rx_monotonic_s=k * 0.02)
+    # a forger's samples from an older clock, interleaved with the old one: not a reboot
+    for k in range(30):
+        tel.on_attitude_quaternion(2000 + 20 * k, Q_IDENTITY_NED, RATES, rx_monotonic_s=1 + k / 50)
+        tel.on_attitude_quaternion(11000 + 20 * k, Q_IDENTITY_NED, RATES,
+                                   rx_monotonic_s=1.01 + k / 50)
+    assert tel.reboots == 0
+    # the old clock gone, a new one from 0.1 s for 0.3 s: a reboot, counted once
+    for k in range(40):
+        tel.on_attitude_quaternion(100 + 20 * k, Q_IDENTITY_NED, RATES, rx_monotonic_s=3 + k / 50)
+    assert tel.reboots == 1 and tel.last_reboot == "its clock went back from 11.6 s to 0.1 s"
