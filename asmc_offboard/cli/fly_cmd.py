@@ -330,7 +330,8 @@ def validate_args(args: argparse.Namespace) -> None:
                                          ("--scenario", args.scenario is not None),
                                          ("--mock-arg", bool(args.mock_arg))) if used]
         if given:
-            raise UsageError(f"{' and '.join(given)} apply to the embedded mock only; with "
+            verb = "applies" if len(given) == 1 else "apply"
+            raise UsageError(f"{' and '.join(given)} {verb} to the embedded mock only; with "
                              "--connect the vehicle at the URL flies as it is: drop "
                              f"{' and '.join(given)}, or drop --connect")
         return

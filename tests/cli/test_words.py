@@ -65,9 +65,9 @@ def test_that_report_on_a_mission_without_trajectory_says_so_instead_of_nan(tmp_
 @pytest.mark.parametrize("flags, expected", [
     (["--connect-timeout", "-1"], "--connect-timeout -1: must be a positive number of seconds"),
     (["--connect", "udpin:127.0.0.1:9", "--speedup", "3"],
-     "--speedup apply to the embedded mock only"),
+     "--speedup applies to the embedded mock only"),
     (["--connect", "udpin:127.0.0.1:9", "--scenario", "C"],
-     "--scenario apply to the embedded mock only"),
+     "--scenario applies to the embedded mock only"),
     (["--speedup", "0"], "--speedup: key 'speedup': = 0 is out of range; allowed 0.01 .. 1000"),
     (["--scenario", "D"], "--scenario: key 'scenario': = 'D' is not a scenario of the bundled"),
 ])
