@@ -303,7 +303,7 @@ def _check_inside(ctx: _Ctx, mission: Mission) -> None:
                 raise ctx.fail(f"segment {seg.index} ({seg.kind.value})", "geofence_enu_m",
                                f"the reference leaves the geofence on {axis} at t = {t:.2f} s "
                                f"(position {np.round(ref.pos_enu_m, 3).tolist()} m, fence "
-                               f"{axis}: {list(fence['xyz'.index(axis)])})")
+                               f"{axis}: {fence['xyz'.index(axis)].tolist()})")
             speed = float(np.linalg.norm(ref.vel_enu_m_s))
             if speed > lim.max_speed_m_s + 1e-9:
                 raise ctx.fail(f"segment {seg.index} ({seg.kind.value})", "max_speed_m_s",

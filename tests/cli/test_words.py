@@ -33,6 +33,19 @@ def test_that_check_prints_the_fence_as_plain_numbers():
     assert "np." not in proc.stdout
 
 
+def test_that_a_mission_leaving_the_fence_names_it_in_plain_numbers(tmp_path):
+    mission = tmp_path / "fence.yaml"
+    mission.write_text("name: x\nsafety: {geofence_enu_m: {x: [-2, 2], y: [-2, 2], z: [-0.5, 3]}}\n"
+                       "segments:\n  - {kind: takeoff, altitude_m: 1.0}\n"
+                       "  - {kind: goto, position_enu_m: [5, 0, 1], speed_m_s: 1}\n"
+                       "  - {kind: land}\n")
+    proc = run_cli("check", str(mission), "--no-plot")
+    assert proc.returncode == 2
+    line = _error(proc)
+    assert "the reference leaves the geofence on x" in line and "fence x: [-2.0, 2.0])" in line
+    assert "np." not in proc.stderr
+
+
 def test_that_a_missing_config_file_is_a_sentence_naming_it(tmp_path):
     missing = tmp_path / "nope.yaml"
     line = _error(run_cli("simulate", "--scenario", "A", "--config", str(missing),
