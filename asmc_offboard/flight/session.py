@@ -67,7 +67,7 @@ from asmc_offboard.flight.types import (
     SessionOptions,
     SessionResult,
 )
-from asmc_offboard.link.base import Link, LinkStats, Telemetry, VehicleState
+from asmc_offboard.link.base import Link, LinkStats, Telemetry, VehicleState, gate_note
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, mode_label, offboard_mode
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
@@ -383,7 +383,8 @@ class OffboardSession:
                     if time.monotonic() > give_up:
                         raise LinkTimeout(f"no telemetry to stream setpoints against within "
                                           f"{wall:.1f} s (is the vehicle sending "
-                                          "LOCAL_POSITION_NED and attitude?)")
+                                          "LOCAL_POSITION_NED and attitude?)"
+                                          f"{gate_note(link.stats())}")
                     await asyncio.wait({waiter}, timeout=0.1)
             finally:
                 waiter.cancel()

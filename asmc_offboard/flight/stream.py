@@ -17,7 +17,7 @@ from typing import Self
 from asmc_offboard.errors import ImplausibleTelemetry, LinkTimeout
 from asmc_offboard.flight.types import AttitudeTarget, CommandLevel, Phase
 from asmc_offboard.frames import euler_to_quat
-from asmc_offboard.link.base import Link, Telemetry
+from asmc_offboard.link.base import Link, Telemetry, gate_note
 
 # the phases in which the stream is what arming waits on: telemetry that stays stale then ends it
 ENGAGING_PHASES = (Phase.STREAMING, Phase.ENGAGING, Phase.ARMING)
@@ -112,7 +112,8 @@ class SetpointStream:
         if stale_check and tel is not None and \
                 self.link.telemetry_age_s() > 2.0 * self.stale_after_s:
             raise LinkTimeout(f"telemetry went stale ({self.link.telemetry_age_s():.2f} s)"
-                              f" during {self.phase().value}: not engaging")
+                              f" during {self.phase().value}: not engaging"
+                              f"{gate_note(self.link.stats())}")
         await asyncio.sleep(self.resend_period_s)
         return tel
 

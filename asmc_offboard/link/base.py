@@ -164,6 +164,7 @@ class LinkStats:
     # tcpin: the autopilot's ids from another host
     rx_implausible: int = 0  # position/attitude samples the plausibility gate dropped
     rx_implausible_armed: int = 0  # of them while armed (ground ones may be estimator resets)
+    last_implausible: str = ""  # why the gate dropped the last one
     signed: bool = False  # this link signs what it sends and checks what it receives
     setpoints_withheld: int = 0  # setpoints dropped because the link relinquished the vehicle
     rx_overflow: int = 0  # parsed messages dropped because the event loop fell behind
@@ -180,6 +181,15 @@ class LinkStats:
     repin_conflicts: int = 0  # re-pins refused: two addresses claimed the autopilot
     repin_parsed: int = 0  # datagrams from other addresses parsed as evidence (pinned silent)
     repin_history: tuple[str, ...] = ()  # the last few re-pins, "OLD -> NEW", oldest first
+
+
+def gate_note(stats: LinkStats) -> str:
+    """'' or ' (the plausibility gate dropped N samples; the last: why)', for an error that a
+    telemetry gap ends: the gap may be the gate's."""
+    if stats.rx_implausible <= 0:
+        return ""
+    return (f" (the plausibility gate dropped {stats.rx_implausible} samples; the last: "
+            f"{stats.last_implausible})")
 
 
 @dataclass(frozen=True)

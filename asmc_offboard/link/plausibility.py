@@ -247,6 +247,12 @@ class PlausibilityGate:
     def _judge(self, kind: str, sample: tuple, why_of) -> str | None:  # noqa: ANN001
         why = self._clock_why(sample[0], sample[-1])
         if why is not None:
+            if not self._active and sample[-1] is not None:
+                # on the ground the clocks follow the vehicle whatever it claims: a mock that
+                # started slowly (compiling its kernels) and then ran at its speed-up otherwise
+                # had every later sample "dated ahead" and never re-measured (CI: no telemetry
+                # accepted for 60 s)
+                self.clock.accepted(sample[0], sample[-1])
             return why  # never a reference, nor a candidate reset
         ref = self._ref.get(kind)
         why = None if ref is None else why_of(ref, *sample)

@@ -141,6 +141,7 @@ class BackendBase(Link):
             telemetry_samples=self._tel.samples,
             rx_implausible=self._tel.implausible,
             rx_implausible_armed=self._tel.implausible_armed,
+            last_implausible=self._tel.last_implausible,
             estimator_resets=self._tel.estimator_resets,
             vehicle_reboots=self._tel.reboots,
             last_reboot=self._tel.last_reboot,

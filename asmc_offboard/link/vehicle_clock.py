@@ -91,7 +91,7 @@ class VehicleClock:
         return min(rx_s, t_s / self.rate - self.o_ref)
 
     def accepted(self, t_s: float, rx_s: float) -> None:
-        """A sample the gate accepted: measure the clocks with it."""
+        """A sample to measure the clocks with: one the gate accepted, or on the ground any."""
         if self._win_start is None:
             self._win_start = rx_s
         if rx_s - self._win_start >= WINDOW_S:

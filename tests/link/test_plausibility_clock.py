@@ -326,3 +326,22 @@ def test_that_a_reported_reset_covers_only_its_window():
     assert _fly_jumped(s, 1.0) == []  # no jump came with it
     assert len([w for w in _fly_jumped(s, 0.2, north=1.0) if "position" in w]) == 10
     assert s.gate.reset_jumps == 0
+
+
+def test_that_on_the_ground_a_clock_that_speeds_up_is_followed_not_locked_out():
+    """A mock compiling its kernels in a fresh cache runs at 2x of its 3x for its first 3 s,
+    then at 3x: the rate measured on the slow start dates every later sample ahead. Before,
+    rejected samples never re-measured the clock and nothing was accepted again (CI: 'no
+    telemetry to stream setpoints against within 63.6 s')."""
+    s = Stream(PlausibilityGate(), rate=2.0)
+    s.fly(3.0 * 2.0)
+    assert abs(s.gate.clock.rate - 2.0) < 0.01
+    t_switch, local_switch = s.t, s.rx(s.t)
+    s.rate, s.offset = 3.0, local_switch - t_switch / 3.0  # same moment, now 3x
+    s.rejected.clear()
+    s.fly(3.0 * 3.0)  # 3 s of ours
+    late = s.rejected[:]
+    s.rejected.clear()
+    s.fly(1.0 * 3.0)
+    assert s.rejected == [], late[-3:]
+    assert abs(s.gate.clock.rate - 3.0) < 0.03
