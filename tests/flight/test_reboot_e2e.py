@@ -20,11 +20,11 @@ from conftest_mock import free_port
 from e2e_flight import CIRCLE, CONTROLLER, OFFBOARD, VEHICLE
 
 from asmc_offboard.cli.fly_cmd import connect_with_retry
+from asmc_offboard.errors import LinkTimeout
 from asmc_offboard.flight.mission_flight import fly_mission
 from asmc_offboard.flight.types import CommandLevel
-from asmc_offboard.mission import compile_mission
-from asmc_offboard.errors import LinkTimeout
 from asmc_offboard.link.loopback import stop_process
+from asmc_offboard.mission import compile_mission
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(120)]
 
