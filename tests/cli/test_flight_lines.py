@@ -196,7 +196,7 @@ def test_that_inspect_picks_the_vehicle_asked_for_and_names_the_others(tmp_path,
 
 def test_that_fly_with_a_target_system_commands_only_that_vehicle(tmp_path):
     port = free_port()
-    one, two = _two_vehicles(port, speedup="4")
+    one, two = _two_vehicles(port, speedup="2")  # 4 failed once beside a C++ build
     with one, two:
         proc = run(tmp_path, "fly", "hover", "--connect", f"udpin:127.0.0.1:{port}",
                    "--target-system", "2", "--log", "flight", "--quiet")

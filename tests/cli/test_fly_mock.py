@@ -38,9 +38,10 @@ def test_that_fly_run_beside_a_decoy_package_flies_the_installed_one(tmp_path):
         (tmp_path / name).mkdir()
         (tmp_path / name / "__init__.py").write_text(DECOY.format(name=name))
     # Test
-    # speed-up 4: at 10 a busy 2-core machine cannot keep the mock and fly on schedule (a 20 ms
-    # stall of ours is 0.2 s of held setpoints in its time: a tilt breach, seen once in 6 runs)
-    proc, _ = fly(tmp_path, "hover", "--speedup", "4", "--quiet", "--log", "flight")
+    # speed-up 2: a 2-core machine busy with a C++ build cannot keep the mock and fly on
+    # schedule at 10 (a 20 ms stall of ours is 0.2 s of held setpoints in its time: a tilt
+    # breach in 1 of 6 runs idle) nor at 4 (a 30.3° tilt breach, once, beside two g++ -O2)
+    proc, _ = fly(tmp_path, "hover", "--speedup", "2", "--quiet", "--log", "flight")
     # Assert: the mock (started by fly, from this folder) flew the whole mission
     mock_log = (tmp_path / "flight" / "mock.log").read_text()
     assert "decoy" not in mock_log and "decoy" not in proc.stderr
