@@ -205,15 +205,19 @@ def test_that_fly_with_a_target_system_commands_only_that_vehicle(tmp_path):
     # every command and setpoint sent went to system 2 (the tlog holds both directions)
     tlog = mavutil.mavlink_connection(str(tmp_path / "flight" / "flight.tlog"))
     targets = {"COMMAND_LONG": set(), "SET_ATTITUDE_TARGET": set()}
-    heard = set()
+    heard_after_pin = set()
+    pinned = False  # at system 2's first HEARTBEAT the link pins its address
     while (msg := tlog.recv_match(type=["COMMAND_LONG", "SET_ATTITUDE_TARGET", "HEARTBEAT"]))\
             is not None:
         if msg.get_type() == "HEARTBEAT":
             if msg.get_srcComponent() == 1:
-                heard.add(msg.get_srcSystem())
+                pinned = pinned or msg.get_srcSystem() == 2
+                if pinned:
+                    heard_after_pin.add(msg.get_srcSystem())
             continue
         targets[msg.get_type()].add(msg.target_system)
-    # only system 2's traffic reached the tlog: once the link pinned system 2's address, the
-    # other vehicle's datagrams were dropped unparsed (the bounded receive path, docs/security.md)
-    assert heard == {2}
+    # once the link pinned system 2's address, the other vehicle's datagrams were dropped
+    # unparsed (the bounded receive path, docs/security.md); before it, whichever mock spoke
+    # first is in the tlog (CI: system 1's HEARTBEAT came first in 1 of 3 runs)
+    assert pinned and heard_after_pin == {2}
     assert targets == {"COMMAND_LONG": {2}, "SET_ATTITUDE_TARGET": {2}}
