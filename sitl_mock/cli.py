@@ -82,34 +82,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after this much simulated time")
     p.add_argument("--sysid", type=int, default=1)
-    p.add_argument("--position-jump", type=_position_jump, default=None, metavar="T:DX",
+    p.add_argument("--position-jump", type=_time_and_amount("--position-jump", "T:DX", "20:1.5"),
+                   default=None, metavar="T:DX",
                    help="fault injection: from sim time T s on, report the position DX m "
                         "further north (an estimator reset or a spoofer at our address)")
-    p.add_argument("--position-reset", type=_position_jump, default=None, metavar="T:DX",
+    p.add_argument("--position-reset",
+                   type=_time_and_amount("--position-reset", "T:DX", "9:0.6"), default=None, metavar="T:DX",
                    help="--position-jump as an estimator reset: counted in "
                         "ODOMETRY.reset_counter (as PX4's EKF2 counts a GPS position reset)")
-    p.add_argument("--yaw-reset", type=_yaw_reset, default=None, metavar="T:DEG",
+    p.add_argument("--yaw-reset", type=_time_and_amount("--yaw-reset", "T:DEG", "12:8"),
+                   default=None, metavar="T:DEG",
                    help="an estimator reset: until sim time T s the reported yaw is DEG off, "
                         "then corrected and counted in ODOMETRY.reset_counter (as PX4's EKF2)")
     return p
 
 
-def _yaw_reset(text: str) -> tuple[float, float]:
-    try:
-        at, deg = (float(v) for v in text.split(":"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--yaw-reset {text!r}: expected T:DEG, e.g. "
-                                         "12:8") from None
-    return at, deg
-
-
-def _position_jump(text: str) -> tuple[float, float]:
-    try:
-        at, dx = (float(v) for v in text.split(":"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--position-jump {text!r}: expected T:DX, e.g. "
-                                         "20:1.5") from None
-    return at, dx
+def _time_and_amount(flag: str, form: str, example: str):  # noqa: ANN202
+    """An argparse type for FLAG T:X (sim time s, an amount), naming the flag when wrong."""
+    def parse(text: str) -> tuple[float, float]:
+        try:
+            at, amount = (float(v) for v in text.split(":"))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected {form}, e.g. "
+                                             f"{example}") from None
+        return at, amount
+    return parse
 
 
 def bundled_configs() -> dict[str, Path]:
