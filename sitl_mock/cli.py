@@ -75,6 +75,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ready-after", type=float, default=None, metavar="S",
                    help="sim seconds until GPS/EKF/home are valid (PX4 2, ArduPilot 5)")
     p.add_argument("--tick-ms", type=float, default=2.0, help="autopilot tick [ms]")
+    p.add_argument("--lockstep", action="store_true",
+                   help="while a companion flies the vehicle, hold the clock for its answer to "
+                        "each position sample instead of running free (the speed-up becomes a "
+                        "ceiling; docs/mock.md)")
+    p.add_argument("--lockstep-lead-ms", type=float, default=20.0, metavar="MS",
+                   help="lockstep: sim time the clock may run past an unanswered sample "
+                        "(default 20)")
+    p.add_argument("--lockstep-timeout", type=float, default=0.5, metavar="S",
+                   help="lockstep: wall seconds a hold may last before the clock runs free "
+                        "until the next setpoint (default 0.5)")
     p.add_argument("--wait-for-client", choices=("auto", "yes", "no"), default="auto")
     p.add_argument("--log", type=Path, default=None, metavar="CSV",
                    help="trajectory CSV (every --log-every s of sim time) and CSV.events")
@@ -131,7 +141,8 @@ def options_from_args(a: argparse.Namespace) -> MockOptions:
         log_every_s=a.log_every, system_id=a.sysid, max_sim_s=a.duration,
         position_jump=a.position_reset or a.position_jump,
         position_jump_counted=a.position_reset is not None, yaw_reset=a.yaw_reset,
-        realism=not a.ideal)
+        realism=not a.ideal, lockstep=a.lockstep, lockstep_lead_s=a.lockstep_lead_ms / 1000.0,
+        lockstep_timeout_s=a.lockstep_timeout)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -66,6 +66,14 @@ class MockOptions:
     # the realism model (sitl_mock/realism.py, configs/realism.yaml): on by default; False is the
     # ideal vehicle (no drag, lag, estimate error or telemetry grid) of `sitl-mock --ideal`
     realism: bool = True
+    # lockstep (sitl_mock/lockstep.py): while a companion flies the vehicle (armed, external
+    # setpoints), the clock does not run more than ``lockstep_lead_s`` of sim time past a
+    # telemetry sample that no setpoint has answered yet, waiting up to ``lockstep_timeout_s``
+    # of wall time for the answer (then it runs free until the next setpoint: a controller that
+    # died still meets the autopilot's failsafes)
+    lockstep: bool = False
+    lockstep_lead_s: float = 0.02
+    lockstep_timeout_s: float = 0.5
     vehicle_path: Path
     controller_path: Path
     scenarios_path: Path | None = None
@@ -114,6 +122,9 @@ class MockOptions:
             if not (math.isfinite(at) and at >= 0.0 and math.isfinite(deg) and abs(deg) <= 180):
                 raise ValueError(f"yaw_reset = {self.yaw_reset!r}; allowed (T >= 0 s, "
                                  "|DEG| <= 180)")
+        if not 0.0 <= self.lockstep_lead_s <= 1.0 or not 0.0 < self.lockstep_timeout_s <= 10.0:
+            raise ValueError(f"lockstep_lead_s = {self.lockstep_lead_s}, lockstep_timeout_s = "
+                             f"{self.lockstep_timeout_s}; allowed 0 .. 1 s and (0, 10] s")
         if self.log_every_s <= 0.0:
             raise ValueError(f"log_every_s = {self.log_every_s}; must be > 0")
 

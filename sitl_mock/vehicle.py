@@ -16,7 +16,8 @@ The loop, one autopilot tick at a time (``tick_s`` of simulated time, default 2 
 3. the physics advances ``tick_s`` in 1 kHz steps (`VehicleSim.advance`);
 4. telemetry due at the new sim time is sent.
 
-Pacing: sim time runs ``speedup`` x wall time. When ahead, the loop sleeps in ``select`` (waking as
+Pacing: sim time runs ``speedup`` x wall time (at most: with ``lockstep`` the clock also waits for
+the companion's answer to each position sample, `sitl_mock/lockstep.py`). When ahead, the loop sleeps in ``select`` (waking as
 soon as a packet arrives); when the machine cannot keep up, it runs as fast as it can and
 re-anchors the clock instead of bursting later (counted as ``overruns``). The simulation itself
 never depends on wall time: the same commands applied at the same sim ticks give the same flight
@@ -37,6 +38,7 @@ from asmc_offboard.sim.vehicle_sim import VehicleSim
 from sitl_mock.ardupilot import CopterAutopilot
 from sitl_mock.autopilot import AutopilotCore, AutopilotEvent
 from sitl_mock.handlers import MessageHandlers
+from sitl_mock.lockstep import Lockstep
 from sitl_mock.options import MockOptions
 from sitl_mock.protocol import VehicleLink, wait_readable
 from sitl_mock.protocol import mavlink as ml
@@ -46,6 +48,10 @@ from sitl_mock.signing import disable_signing, enable_signing
 from sitl_mock.streams import ARDUPILOT_DEFAULT_RATES_HZ, PX4_DEFAULT_RATES_HZ, StreamScheduler
 from sitl_mock.telemetry import SUPPORTED, TelemetryBuilder
 
+# what a companion sends in answer to telemetry (what lockstep waits for)
+_SETPOINT_IDS = frozenset((ml.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
+                           ml.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+                           ml.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT))
 REANCHOR_LAG_S = 0.25  # wall seconds behind schedule before the clock is re-anchored
 _STOP_JOIN_TIMEOUT_S = 5.0
 
@@ -100,6 +106,8 @@ class MockVehicle:
         self.telemetry.yaw_reset = options.yaw_reset
         self.telemetry.position_jump_counted = options.position_jump_counted
         self.handlers = MessageHandlers(self)
+        self.lockstep = (Lockstep(options.lockstep_lead_s, options.lockstep_timeout_s)
+                         if options.lockstep else None)
         self.overruns = 0
         self.ticks = 0
         self._stop = threading.Event()
@@ -196,6 +204,8 @@ class MockVehicle:
             for k, v in self.handlers.rejected.items():
                 total[f"rejected_{k}"] = v
             total["overruns"] = self.overruns
+            if self.lockstep is not None:
+                total.update(self.lockstep.stats.as_dict())
             return total
 
     def events(self) -> list[AutopilotEvent]:
@@ -229,13 +239,23 @@ class MockVehicle:
             if now < target_wall:
                 wait_readable(self.links, target_wall - now)  # wakes early on a packet
                 continue
-            if now - target_wall > REANCHOR_LAG_S:
+            if now - target_wall > REANCHOR_LAG_S and not self._lockstep_held():
                 self.overruns += 1
                 wall0, sim0 = now, self.sim.t_s
+            ls = self.lockstep
+            if ls is not None:
+                if not ls.may_advance(self.sim.t_s + tick, now):
+                    wait_readable(self.links, 0.002)  # wakes at once on the answer
+                    continue
+                if ls.release(now):  # resume at the speed-up from here: no catching up
+                    wall0, sim0 = now, self.sim.t_s
             with self._lock:
                 self._tick(tick)
             if opts.max_sim_s is not None and self.sim.t_s >= opts.max_sim_s - 1e-9:
                 break
+
+    def _lockstep_held(self) -> bool:
+        return self.lockstep is not None and self.lockstep.holding
 
     def _poll(self) -> int:
         n = 0
@@ -246,6 +266,8 @@ class MockVehicle:
                 with self._lock:
                     self.ap.t_s = self.sim.t_s
                     for rm in msgs:
+                        if self.lockstep is not None and rm.msg.get_msgId() in _SETPOINT_IDS:
+                            self.lockstep.setpoint_received(self.sim.t_s)
                         self.handlers.dispatch(rm.link_index, rm.msg)
         return n
 
@@ -277,6 +299,9 @@ class MockVehicle:
                     continue
                 if msg is not None:
                     link.send(msg)
+                    if (self.lockstep is not None
+                            and msg_id == ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+                        self.lockstep.sample_sent(t)
         self._last_mode = mode_now
 
     def _flush_statustexts(self) -> None:

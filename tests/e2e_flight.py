@@ -60,7 +60,8 @@ class Mock:
     def __init__(self, autopilot: AutopilotKind, directory: Path, scenario: str | None = None,
                  ideal: bool = False, speedup: float | None = None,
                  extra: list[str] | None = None):
-        argv, self.url = mock_command(autopilot, speedup or SPEEDUP, scenario,
+        self.speedup = speedup or SPEEDUP
+        argv, self.url = mock_command(autopilot, self.speedup, scenario,
                                       (["--ideal"] if ideal else []) + list(extra or []))
         self.csv = directory / "mock.csv"
         argv += ["--log", str(self.csv), "--log-every", "0.05"]
@@ -90,7 +91,10 @@ async def fly(mock: Mock, doc: dict, level: CommandLevel, log_dir: Path, during=
               kind: ControllerKind = ControllerKind.ASMC, controller=None):
     """Connect to the mock and fly doc; `during(link)` runs alongside (e.g. to cut the link)."""
     mission = compile_mission(doc, doc["name"], check_fence=not doc.get("allow_geofence_breach"))
-    link = await connect_with_retry(mock.url, 60.0, None, str(log_dir / TLOG_NAME))
+    # the mock's clock rate is known, as fly knows its embedded mock's (a lockstep mock runs
+    # behind its speed-up whenever it waits for us, never ahead)
+    link = await connect_with_retry(mock.url, 60.0, None, str(log_dir / TLOG_NAME),
+                                    vehicle_clock_rate=mock.speedup)
     side = asyncio.create_task(during(link)) if during else None
     try:
         result, _ = await fly_mission(link, mission, level, OFFBOARD, log_dir,

@@ -48,10 +48,13 @@ def check_mock_options(speedup: float, scenario: str | None) -> None:
 def mock_command(autopilot: AutopilotKind, speedup: float, scenario: str | None,
                  extra: list[str]) -> tuple[list[str], str]:
     """(argv of the mock process, the URL this computer connects to) on a free loopback port."""
-    # PX4 SITL sends to the offboard port; ArduPilot SITL serves TCP (docs/mock.md)
+    # PX4 SITL sends to the offboard port; ArduPilot SITL serves TCP (docs/mock.md). With
+    # --lockstep the mock's clock waits for fly's answers: a busy machine slows the flight down,
+    # it never changes it (docs/mock.md, lockstep)
     mock_conn, url = loopback_urls("udp" if autopilot is AutopilotKind.PX4 else "tcp")
     argv = [sys.executable, "-P", "-m", "sitl_mock",
-            "--autopilot", autopilot.value, "--connect", mock_conn, "--speedup", f"{speedup:g}"]
+            "--autopilot", autopilot.value, "--connect", mock_conn, "--speedup", f"{speedup:g}",
+            "--lockstep"]
     if scenario:
         argv += ["--scenario", scenario]
     return argv + list(extra), url
