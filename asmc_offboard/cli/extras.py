@@ -14,6 +14,7 @@ from asmc_offboard.errors import MissingExtra
 EXTRAS: dict[str, tuple[str, str]] = {
     "asmc_offboard.sim.plots": ("plots", "matplotlib"),
     "asmc_offboard.sim.sweep_plots": ("plots", "matplotlib"),
+    "asmc_offboard.sim.disturbance_plots": ("plots", "matplotlib"),
     "asmc_offboard.sim.tune": ("tune", "scipy"),
 }
 

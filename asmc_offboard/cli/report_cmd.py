@@ -3,7 +3,12 @@
 Reads ``flight.csv`` (+ ``meta.json``) written by ``fly``, turns it into the simulator's flight
 series (t, state, reference, controls, adaptive gains), computes the metrics of docs/model.md with the same
 code as ``simulate`` (``report_data.flight_metrics``) and writes the same figures
-(``plots.plot_all``), plus the steady-state RMSE per trajectory segment.
+(``plots.plot_all``), plus the steady-state RMSE per trajectory segment. A flight whose mission acted on the vehicle
+(meta.json ``actions`` the autopilot accepted: a payload step, wind, a motor loss) also gets one
+row per event of the disturbance metrics (docs/campaign.md) and ``disturbances.png``.
+
+``report --compare DIR [DIR ...]`` overlays several flights of one mission (e.g. one per
+controller): the error around each event, one line per flight, and the events' table side by side.
 
 Notes on what a log can hold: the control time series is u1 (the commanded collective force, N)
 and, at the ``rates`` level, the inner loop's torques; at the ``attitude`` level the torques are the
@@ -20,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from asmc_offboard.cli.extras import draw
-from asmc_offboard.cli.paths import output_dir
+from asmc_offboard.cli.paths import UsageError, output_dir
 from asmc_offboard.config import load_controller
 from asmc_offboard.config.bundled import DEFAULT_CONTROLLER
 from asmc_offboard.errors import AsmcError
@@ -32,6 +37,7 @@ from asmc_offboard.flight.log import (
 )
 from asmc_offboard.flight.rates import euler_rates_from_body
 from asmc_offboard.mission import SegmentKind
+from asmc_offboard.sim import disturbance_metrics as D
 from asmc_offboard.sim import metrics as M
 from asmc_offboard.sim.autopilot_log import find_autopilot_log, read_autopilot_log, tracking_rmse
 from asmc_offboard.sim.report_data import flight_metrics
@@ -40,8 +46,13 @@ from asmc_offboard.sim.report_data import flight_metrics
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="metrics and figures of a flight log (like simulate)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("log", type=Path, help="log directory written by `fly` (or its flight.csv)")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default LOG/report)")
+    p.add_argument("log", type=Path, nargs="?", default=None,
+                   help="log directory written by `fly` (or its flight.csv)")
+    p.add_argument("--compare", type=Path, nargs="+", default=None, metavar="DIR",
+                   help="overlay these flights (and LOG if given) of one mission: the error "
+                        "around each event, one line per flight, and the events side by side")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default LOG/report; with --compare: report-compare)")
     p.add_argument("--steady-state-from", type=float, default=None, metavar="S",
                    help="mission time where the steady-state window starts (default: 4 s into "
                         "the first trajectory segment, or 10 s)")
@@ -149,6 +160,10 @@ def autopilot_lines(ap: dict) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.compare is not None:
+        return run_compare(args)
+    if args.log is None:
+        raise UsageError("report: give a LOG folder written by fly, or --compare DIR [DIR ...]")
     data, meta = read_flight_log(args.log)
     ctrl = load_controller(args.config or DEFAULT_CONTROLLER)  # resolved here, at the CLI
     c1 = np.array([ctrl.asmc.channel(c).c1 for c in ("x", "y", "z", "roll", "pitch", "yaw")])
@@ -170,9 +185,18 @@ def run(args: argparse.Namespace) -> int:
         ap_log = read_autopilot_log(ap_path)
         doc["autopilot_log"] = {"path": str(ap_path), "kind": ap_log.kind,
                                 **tracking_rmse(data, steady_state_mask(data), ap_log)}
+    events = D.flight_events(data, meta)
+    if events:
+        doc["disturbances"] = [m.to_dict() for m in events]
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=str))
     figures = draw(args.no_plots, "asmc_offboard.sim.plots", "plot_all", {label: flight}, out,
                    f"Flight '{meta.get('mission', '?')}':")
+    if events:
+        fig = draw(args.no_plots, "asmc_offboard.sim.disturbance_plots", "plot_disturbances",
+                   D.series_from_log(data, meta.get("controller")), events,
+                   out / DISTURBANCES_PNG, f"'{meta.get('mission', '?')}', "
+                   f"{meta.get('controller', '?')} on {meta.get('autopilot', '?')}")
+        figures = [*figures, fig] if fig else figures
     if args.json:
         print(json.dumps(doc, default=str))
         return 0
@@ -190,5 +214,104 @@ def run(args: argparse.Namespace) -> int:
                "segment (the per-segment RMSE is above)")
     if "autopilot_log" in doc:
         print("\n".join(autopilot_lines(doc["autopilot_log"])))
+    if events:
+        print(f"disturbances: {len(events)} accepted mission actions")
+        print(D.table(events))
     print(f"wrote {out / 'metrics.json'}" + (f" and {len(figures)} figures" if figures else ""))
+    return 0
+
+
+DISTURBANCES_PNG = "disturbances.png"
+COMPARE_PNG = "compare.png"
+
+
+def flight_label(meta: dict, folder: Path, taken: set[str]) -> str:
+    """A flight's label in a comparison: its controller, the folder name added when two share one."""
+    label = str(meta.get("controller", "?"))
+    if label in taken:
+        label = f"{label} ({folder.name})"
+    taken.add(label)
+    return label
+
+
+def compare_flights(folders: list[Path]) -> dict[str, dict]:
+    """label -> {folder, meta, series, events} of each flight log folder (its metrics computed)."""
+    out: dict[str, dict] = {}
+    taken: set[str] = set()
+    for folder in folders:
+        data, meta = read_flight_log(folder)
+        if len(data["t_boot_s"]) < 2:
+            raise AsmcError(f"{folder}: the flight log has {len(data['t_boot_s'])} control "
+                            "cycles; nothing to compare")
+        label = flight_label(meta, folder if folder.is_dir() else folder.parent, taken)
+        out[label] = {"folder": folder, "meta": meta,
+                      "series": D.series_from_log(data, meta.get("controller")),
+                      "events": D.flight_events(data, meta),
+                      "rmse_m": position_rmse_m(data)}
+    return out
+
+
+def compare_table(flights: dict[str, dict]) -> str:
+    """The events of several flights side by side: per event, one line per flight."""
+    n = max((len(f["events"]) for f in flights.values()), default=0)
+    head = (f"{'event':<26} {'flight':<22} {'peak m':>7} {'RMSE> m':>8} {'recov s':>8} "
+            f"{'TV/s':>7} {'HF>5Hz':>7}")
+    lines = [head, "-" * len(head)]
+    if n == 0:
+        lines += [f"{'(no mission actions)':<26} {label[:22]:<22} whole-flight RMSE "
+                  f"{f['rmse_m']:.4f} m" for label, f in flights.items()]
+    for k in range(n):
+        for label, f in flights.items():
+            if k >= len(f["events"]):
+                lines.append(f"{'#' + str(k):<26} {label[:22]:<22} (no such event in this flight)")
+                continue
+            m = f["events"][k]
+            rec = "no" if m.recovery_s is None else f"{m.recovery_s:.2f}"
+            th = m.thrust
+            lines.append(f"{('#' + str(m.event.index) + ' ' + m.event.what)[:26]:<26} "
+                         f"{label[:22]:<22} "
+                         f"{m.peak_m:7.3f} {m.rmse_after_m:8.3f} {rec:>8} "
+                         f"{(f'{th.tv_per_s:7.3f}' if th else '-'):>7} "
+                         f"{(f'{th.hf_fraction:7.3f}' if th else '-'):>7}")
+    return "\n".join(lines)
+
+
+def write_compare(flights: dict[str, dict], out: Path, skip_plots: bool, title: str) -> dict:
+    """compare.json and (unless skip_plots) compare.png of flights (compare_flights) in out."""
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {"flights": {label: {"log": str(f["folder"]), "controller": f["meta"].get("controller"),
+                               "mission": f["meta"].get("mission"),
+                               "autopilot": f["meta"].get("autopilot"),
+                               "exit_reason": f["meta"].get("exit_reason"),
+                               "rmse_m": f["rmse_m"],
+                               "disturbances": [m.to_dict() for m in f["events"]]}
+                       for label, f in flights.items()}}
+    (out / "compare.json").write_text(json.dumps(doc, indent=2, default=str))
+    figures = draw(skip_plots, "asmc_offboard.sim.disturbance_plots", "plot_compare",
+                   {label: (f["series"], f["events"]) for label, f in flights.items()},
+                   out / COMPARE_PNG, title)
+    doc["figure"] = str(figures) if figures else None
+    return doc
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    folders = ([args.log] if args.log is not None else []) + list(args.compare)
+    if len(folders) < 2:
+        raise UsageError("report --compare: give at least two flights (LOG --compare DIR, or "
+                         "--compare DIR DIR ...)")
+    flights = compare_flights(folders)
+    missions = sorted({str(f["meta"].get("mission", "?")) for f in flights.values()})
+    out = output_dir(args.out or Path("report-compare"), "--out")
+    doc = write_compare(flights, out, args.no_plots, f"mission '{', '.join(missions)}'")
+    if args.json:
+        print(json.dumps(doc, default=str))
+        return 0
+    if len(missions) > 1:
+        print(f"note: these flights flew different missions ({', '.join(missions)}): the k-th "
+              "event of each is compared")
+    print(f"{len(flights)} flights of '{', '.join(missions)}': "
+          + ", ".join(f"{label} ({f['meta'].get('exit_reason', '?')})"
+                      for label, f in flights.items()))
+    print(compare_table(flights))
+    print(f"wrote {out / 'compare.json'}" + ("" if args.no_plots else f" and {out / COMPARE_PNG}"))
     return 0

@@ -5,7 +5,7 @@ at its ``ack_s`` (else ``sent_s``) on the mission clock of flight.csv's ``t_miss
 each event, on the 3-D position error norm |e| [m] (flight.csv ``err_*_m``, or ref − pos):
 
 - the *after-window* runs from the event to the first of: ``after_s`` later (default 10 s), the
-  next event, the end of the mission segment the event fell in, the last sample;
+  last sample before the next event, the end of the mission segment the event fell in, the last sample;
 - the *before-window* is the ``before_s`` (default 5 s) before the event (cut at the previous
   event);
 - peak deviation: max |e| in the after-window;
@@ -222,9 +222,9 @@ class Series:
 
 def _window_end(s: Series, ev: Event, next_t: float | None, w: Windows) -> tuple[float, str]:
     t = s.t_s
-    ends = [(ev.t_s + w.after_s, "after_s"), (float(t[-1]), "log_end")]
-    if next_t is not None:
-        ends.append((next_t, "next_event"))
+    # on a tie the next event wins: its own sample is then left out of this window
+    ends = [(next_t, "next_event")] if next_t is not None else []
+    ends += [(ev.t_s + w.after_s, "after_s"), (float(t[-1]), "log_end")]
     if s.segment is not None:
         k = int(np.searchsorted(t, ev.t_s, side="left"))
         if k < t.size:
@@ -238,6 +238,8 @@ def event_metrics(s: Series, ev: Event, prev_t: float | None, next_t: float | No
     """The metrics of one event; prev_t / next_t: the neighbouring events' times (or None)."""
     t, e = s.t_s, s.err_m
     t1, why = _window_end(s, ev, next_t, w)
+    if why == "next_event":   # the next event's own sample belongs to it, not to this one
+        t1 = float(t[max(int(np.searchsorted(t, t1, side="left")) - 1, 0)])
     before0 = ev.t_s - w.before_s if prev_t is None else max(ev.t_s - w.before_s, prev_t)
     after = (t >= ev.t_s) & (t <= t1)
     before = (t >= before0) & (t < ev.t_s)

@@ -79,7 +79,7 @@ def test_that_the_window_ends_at_the_next_event_or_the_segment_end():
     t = _t()
     e = _step_error(t)
     m = D.event_metrics(D.Series(t, e), EVENT, None, 15.0)
-    assert m.window_s == (10.0, 15.0) and m.window_end == "next_event"
+    assert m.window_end == "next_event" and m.window_s[1] == pytest.approx(15.0 - DT)
     seg = np.where(t < 13.0, 1, 2)
     m = D.event_metrics(D.Series(t, e, segment=seg), EVENT, None, None)
     assert m.window_end == "segment_end" and m.window_s[1] == pytest.approx(12.98)
@@ -192,7 +192,7 @@ def test_that_events_outside_the_log_are_skipped_and_the_table_names_every_event
     evs = [EVENT, D.Event(1, "set_param", "SIH_MASS=1.0", 20.0), D.Event(2, "x", "late", 99.0)]
     ms = D.all_events(s, evs)
     assert [m.event.index for m in ms] == [0, 1]
-    assert ms[0].window_end == "after_s" and ms[0].window_s[1] == pytest.approx(20.0)
+    assert ms[0].window_end == "next_event" and ms[0].window_s[1] == pytest.approx(20.0 - DT)
     text = D.table(ms)
     assert "SIH_MASS=1.3" in text and "SIH_MASS=1.0" in text
     assert "1.84" in text   # the first event's recovery
