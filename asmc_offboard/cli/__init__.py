@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, str] = {
     "signing": "asmc_offboard.cli.signing_cmd",
     "configs": "asmc_offboard.cli.configs_cmd",
     "inspect": "asmc_offboard.cli.inspect_cmd",
+    "campaign": "asmc_offboard.cli.campaign_cmd",
 }
 
 # the sub-commands that run numba kernels here or in the mock they start (first run: ~1 min)

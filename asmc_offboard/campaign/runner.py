@@ -1,0 +1,206 @@
+"""Fly a campaign: every (target, mission, controller, run), one flight at a time, each by running
+``asmc-offboard fly`` in its own process with its own log folder (docs/campaign.md).
+
+Resumable: a flight whose folder already holds a finished meta.json (an exit reason and rows: it
+flew) is not flown again unless ``force``; one refused before it flew (no rows) is tried again.
+Each flight also leaves ``campaign_flight.json`` (the command, its exit code, wall time, the last
+lines it printed) and ``fly.out`` (all it printed). Ctrl-C: the flight in progress gets one SIGINT
+(fly lands, as at its own terminal), the campaign waits for it, stops the autopilot it started and
+re-raises; a second Ctrl-C is passed on too (fly stops waiting for the landing).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, nullcontext
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+from asmc_offboard.campaign.config import Campaign, Target, resolve_mission
+from asmc_offboard.campaign.sitl import SitlProcess
+from asmc_offboard.flight.log import META_NAME
+
+FLIGHT_RECORD = "campaign_flight.json"
+FLY_OUTPUT = "fly.out"
+LAND_WAIT_S = 120.0      # after Ctrl-C: time for fly to land and hand back before it is killed
+ABORT_WAIT_S = 15.0      # after a second Ctrl-C
+TAIL_LINES = 6
+
+
+@dataclass(frozen=True)
+class FlightSpec:
+    """One flight of the campaign and its log folder."""
+
+    target: Target
+    mission: str        # as the campaign file names it
+    controller: str
+    run: int            # 1 .. runs
+    folder: Path
+
+    @property
+    def mission_key(self) -> str:
+        return Path(self.mission).stem
+
+
+def plan(campaign: Campaign, out: Path) -> list[FlightSpec]:
+    """Every flight, grouped by target (one autopilot instance can serve a target), then by run,
+    mission and controller: the controllers of one run fly back to back, so a drift of the
+    autopilot over the campaign falls on all of them alike."""
+    specs = []
+    for target in campaign.targets:
+        for run in range(1, campaign.runs + 1):
+            for mission in target.missions:
+                for ctrl in campaign.controllers:
+                    folder = out / target.name / Path(mission).stem / ctrl / f"run-{run}"
+                    specs.append(FlightSpec(target, mission, ctrl, run, folder))
+    return specs
+
+
+def finished(folder: Path) -> bool:
+    """The folder holds a flight that flew to an end: meta.json with an exit reason and rows."""
+    try:
+        meta = json.loads((folder / META_NAME).read_text())
+    except (OSError, ValueError):
+        return False
+    return bool(meta.get("exit_reason")) and int(meta.get("rows") or 0) > 0
+
+
+def fly_argv(spec: FlightSpec, campaign_dir: Path) -> list[str]:
+    t = spec.target
+    argv = [sys.executable, "-P", "-m", "asmc_offboard", "fly",
+            str(resolve_mission(spec.mission, campaign_dir)), "--controller", spec.controller,
+            "--autopilot", t.autopilot, "--level", t.level, "--log", str(spec.folder), "--quiet"]
+    argv += ["--connect", t.connect] if t.connect is not None else ["--speedup", f"{t.speedup:g}"]
+    return argv + list(t.fly_args)
+
+
+def _tail(path: Path, lines: int = TAIL_LINES) -> list[str]:
+    try:
+        return path.read_text(errors="replace").splitlines()[-lines:]
+    except OSError:
+        return []
+
+
+def _wait(proc: subprocess.Popen, timeout_s: float) -> int | None:
+    try:
+        return proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return None
+
+
+def _land_then_kill(proc: subprocess.Popen) -> None:
+    """After an interrupt or a timeout: SIGINT to fly (it lands), then wait; a second Ctrl-C
+    passes a second SIGINT on; SIGKILL to its group as the last resort."""
+    for sig, wait_s in ((signal.SIGINT, LAND_WAIT_S), (signal.SIGINT, ABORT_WAIT_S)):
+        try:
+            if proc.poll() is None:
+                os.kill(proc.pid, sig)
+            if _wait(proc, wait_s) is not None:
+                return
+        except KeyboardInterrupt:
+            continue
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait(timeout=10.0)
+
+
+def fly_one(spec: FlightSpec, campaign_dir: Path, say: Callable[[str], None]) -> dict:
+    """Run fly for one flight; returns (and writes) its campaign_flight.json record."""
+    argv = fly_argv(spec, campaign_dir)
+    spec.folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    started = time.time()
+    timed_out = interrupted = False
+    with open(spec.folder / FLY_OUTPUT, "w", encoding="utf-8") as out:
+        # its own session: the terminal's Ctrl-C reaches the campaign only, which passes it on
+        proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            code = _wait(proc, spec.target.flight_timeout_s)
+            if code is None:
+                timed_out = True
+                say(f"  {spec.folder}: still flying after {spec.target.flight_timeout_s:g} s "
+                    "(flight_timeout_s): interrupting it")
+                _land_then_kill(proc)
+        except KeyboardInterrupt:
+            interrupted = True
+            say(f"  interrupted: fly lands ({spec.folder}) ...")
+            _land_then_kill(proc)
+    record = {"argv": argv, "exit_code": proc.returncode, "wall_s": time.monotonic() - t0,
+              "started_unix_s": started, "timed_out": timed_out, "interrupted": interrupted,
+              "output_tail": _tail(spec.folder / FLY_OUTPUT)}
+    (spec.folder / FLIGHT_RECORD).write_text(json.dumps(record, indent=2) + "\n")
+    if interrupted:
+        raise KeyboardInterrupt
+    return record
+
+
+def _by_target(specs: list[FlightSpec]) -> Iterator[tuple[Target, list[FlightSpec]]]:
+    seen: dict[str, list[FlightSpec]] = {}
+    targets: dict[str, Target] = {}
+    for s in specs:
+        seen.setdefault(s.target.name, []).append(s)
+        targets[s.target.name] = s.target
+    for name, group in seen.items():
+        yield targets[name], group
+
+
+def fly_campaign(campaign: Campaign, out: Path, force: bool = False,
+                 say: Callable[[str], None] = print, sleep: Callable[[float], None] = time.sleep,
+                 ) -> dict[str, int]:
+    """Fly what is left of the campaign; returns counts {'flown', 'skipped'}."""
+    campaign_dir = Path(campaign.source).parent
+    specs = plan(campaign, out)
+    counts = {"flown": 0, "skipped": 0}
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    for target, group in _by_target(specs):
+        todo = [s for s in group if force or not finished(s.folder)]
+        counts["skipped"] += len(group) - len(todo)
+        if not todo:
+            continue
+        say(f"target {target.name}: {len(todo)} flights to fly ({len(group) - len(todo)} "
+            "already flown)")
+        launch = target.launch
+        sitl_dir = out / target.name / "sitl"
+        with ExitStack() as stack:
+            shared: SitlProcess | None = None
+            for k, spec in enumerate(todo):
+                if k and target.between_flights_s:
+                    sleep(target.between_flights_s)
+                if launch is not None and launch.per == "target" and (
+                        shared is None or not shared.alive()):
+                    # the first flight of the target, or the instance died since the last one
+                    n = 1 if shared is None else int(shared.workdir.name.rsplit("-", 1)[-1]) + 1
+                    say(f"  starting the autopilot of {target.name}"
+                        + (" again (it exited)" if shared is not None else "")
+                        + f" (ready after {launch.ready_after_s:g} s)")
+                    shared = stack.enter_context(SitlProcess(
+                        launch, campaign_dir, sitl_dir / f"{stamp}-{n}",
+                        sitl_dir / f"{stamp}-{n}.log", sleep))
+                if force and spec.folder.exists():
+                    shutil.rmtree(spec.folder)
+                per_flight = (SitlProcess(launch, campaign_dir,
+                                          sitl_dir / f"{stamp}-{spec.folder.parent.name}-"
+                                                     f"{spec.mission_key}-{spec.folder.name}",
+                                          spec.folder.parent / f"{spec.folder.name}.sitl.log",
+                                          sleep)
+                              if launch is not None and launch.per == "flight" else nullcontext())
+                say(f"  [{k + 1}/{len(todo)}] {spec.mission_key} {spec.controller} run "
+                    f"{spec.run} -> {spec.folder}")
+                with per_flight:
+                    rec = fly_one(spec, campaign_dir, say)
+                counts["flown"] += 1
+                say(f"      exit code {rec['exit_code']} after {rec['wall_s']:.0f} s"
+                    + (f": {rec['output_tail'][-1]}" if rec["output_tail"]
+                       and rec["exit_code"] else ""))
+    return counts
