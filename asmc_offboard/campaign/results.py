@@ -91,7 +91,8 @@ def collect_flight(spec: FlightSpec, windows: D.Windows) -> dict:
     n = len(data["t_boot_s"])
     row["rows"] = n
     if n >= 2:
-        row["rmse_m"] = position_rmse_m(data, _flown_rows(data))
+        rmse = position_rmse_m(data, _flown_rows(data))   # NaN: it never got past take-off
+        row["rmse_m"] = rmse if math.isfinite(rmse) else None
         ss = position_rmse_m(data, steady_state_mask(data))
         row["trajectory_steady_state_rmse_m"] = ss if math.isfinite(ss) else None
         row["events"] = [_event_row(m) for m in D.flight_events(data, meta, windows)]

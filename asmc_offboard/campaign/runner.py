@@ -7,6 +7,10 @@ Each flight also leaves ``campaign_flight.json`` (the command, its exit code, wa
 lines it printed) and ``fly.out`` (all it printed). Ctrl-C: the flight in progress gets one SIGINT
 (fly lands, as at its own terminal), the campaign waits for it, stops the autopilot it started and
 re-raises; a second Ctrl-C is passed on too (fly stops waiting for the landing).
+
+A target's ``launch`` starts its autopilot per flight, or once per target (``per: target``) and
+reuses it while it runs and each flight finishes (landed and disarmed); after a flight that did
+not finish it is started afresh, as the vehicle may still be in the air.
 """
 
 from __future__ import annotations
@@ -145,6 +149,27 @@ def fly_one(spec: FlightSpec, campaign_dir: Path, say: Callable[[str], None]) ->
     return record
 
 
+def _restart_reason(shared: SitlProcess | None, previous: FlightSpec | None) -> str | None:
+    """Why a target's shared autopilot must be (re)started before the next flight, or None: it
+    is reused only while it runs and the last flight finished (landed, disarmed); after a
+    breach or a lost link it may still be flying, and the next flight would find it armed."""
+    if shared is None:
+        return ""
+    if not shared.alive():
+        return " again (it exited)"
+    if previous is not None and not _landed(previous.folder):
+        return " again (the last flight did not finish: it may still be airborne)"
+    return None
+
+
+def _landed(folder: Path) -> bool:
+    try:
+        meta = json.loads((folder / META_NAME).read_text())
+    except (OSError, ValueError):
+        return False
+    return meta.get("exit_reason") == "finished"
+
+
 def _by_target(specs: list[FlightSpec]) -> Iterator[tuple[Target, list[FlightSpec]]]:
     seen: dict[str, list[FlightSpec]] = {}
     targets: dict[str, Target] = {}
@@ -159,7 +184,7 @@ def fly_campaign(campaign: Campaign, out: Path, force: bool = False,
                  say: Callable[[str], None] = print, sleep: Callable[[float], None] = time.sleep,
                  ) -> dict[str, int]:
     """Fly what is left of the campaign; returns counts {'flown', 'skipped'}."""
-    campaign_dir = Path(campaign.source).parent
+    campaign_dir = Path(campaign.source).resolve().parent
     specs = plan(campaign, out)
     counts = {"flown": 0, "skipped": 0}
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -177,13 +202,13 @@ def fly_campaign(campaign: Campaign, out: Path, force: bool = False,
             for k, spec in enumerate(todo):
                 if k and target.between_flights_s:
                     sleep(target.between_flights_s)
-                if launch is not None and launch.per == "target" and (
-                        shared is None or not shared.alive()):
-                    # the first flight of the target, or the instance died since the last one
+                why = _restart_reason(shared, todo[k - 1] if k else None)
+                if launch is not None and launch.per == "target" and why is not None:
                     n = 1 if shared is None else int(shared.workdir.name.rsplit("-", 1)[-1]) + 1
-                    say(f"  starting the autopilot of {target.name}"
-                        + (" again (it exited)" if shared is not None else "")
-                        + f" (ready after {launch.ready_after_s:g} s)")
+                    if shared is not None:
+                        shared.stop()
+                    say(f"  starting the autopilot of {target.name}{why} (ready after "
+                        f"{launch.ready_after_s:g} s)")
                     shared = stack.enter_context(SitlProcess(
                         launch, campaign_dir, sitl_dir / f"{stamp}-{n}",
                         sitl_dir / f"{stamp}-{n}.log", sleep))

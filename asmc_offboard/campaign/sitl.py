@@ -36,7 +36,7 @@ class SitlProcess:
                  sleep=time.sleep) -> None:
         self.launch = launch
         self.campaign_dir = campaign_dir
-        self.workdir = workdir
+        self.workdir = workdir.absolute()   # the command may run elsewhere (its cwd)
         self.log_path = log_path
         self.proc: subprocess.Popen | None = None
         self._log: IO[str] | None = None
