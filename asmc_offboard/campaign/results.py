@@ -34,7 +34,11 @@ METRICS: tuple[tuple[str, str, str, str], ...] = (
     ("recovery_s", "Recovery time", "s", ".2f"),
     ("thrust_tv_per_s", "Thrust total variation per second", "1/s", ".3f"),
     ("thrust_hf_fraction", "Thrust power above 5 Hz", "fraction", ".3f"),
+    # every controller's motors (flight.csv motor_out_mean): tables drawn when a log has them
+    ("motor_tv_per_s", "Motor outputs' mean, total variation per second", "1/s", ".3f"),
+    ("motor_hf_fraction", "Motor outputs' mean, power above 5 Hz", "fraction", ".3f"),
 )
+OPTIONAL = frozenset({"motor_tv_per_s", "motor_hf_fraction"})
 REFERENCE = "asmc"
 FINISHED = "finished"
 
@@ -143,8 +147,8 @@ def summarise(flights: Sequence[dict], controllers: Sequence[str]) -> list[dict]
                     evs = [f["events"][ordinal] for f in ok if len(f["events"]) > ordinal]
                     cell["event_missing"] = len(ok) - len(evs)
                     for key, *_ in METRICS:
-                        vals = [math.inf if key == "recovery_s" and e[key] is None else e[key]
-                                for e in evs]
+                        vals = [math.inf if key == "recovery_s" and e[key] is None
+                                else e.get(key) for e in evs]
                         cell[key] = _stats([v for v in vals if v is not None
                                             and not (isinstance(v, float) and math.isnan(v))])
                     cell["not_recovered"] = sum(1 for e in evs if e["recovery_s"] is None)
@@ -239,6 +243,9 @@ def markdown(source: str, flights: Sequence[dict], rows: list[dict],
     if not events:
         out += ["", "No accepted mission action in these flights: no disturbance metrics."]
     for key, heading, unit, fmt in METRICS:
+        if key in OPTIONAL and not any(c.get(key) for r in events
+                                       for c in r["controllers"].values()):
+            continue
         if events:
             out += ["", f"## {heading} [{unit}]", "", *_table(events, controllers, key, fmt)]
     return "\n".join(out) + "\n"

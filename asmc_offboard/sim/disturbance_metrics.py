@@ -311,21 +311,21 @@ def _f(v: float | None, fmt: str) -> str:
 
 def table(rows: Sequence[EventMetrics]) -> str:
     """A plain-text table, one line per event (lengths m, times s; TV per s of the signal)."""
-    head = (f"{'#':>2} {'t s':>6} {'action':<22} {'peak m':>7} {'RMSE<':>7} {'RMSE>':>7} "
+    head = (f"{'#':>2} {'t s':>6} {'action':<18} {'peak m':>7} {'RMSE<':>7} {'RMSE>':>7} "
             f"{'band m':>7} {'recov s':>8} {'TV/s':>7} {'HF>5Hz':>7} {'Ĉz<':>6} {'Ĉz>':>6}")
     lines = [head, "-" * len(head)]
     for m in rows:
         rec = "no" if m.recovery_s is None else f"{m.recovery_s:.2f}"
         lines.append(
-            f"{m.event.index:>2} {m.event.t_s:6.1f} {m.event.what[:22]:<22} {_f(m.peak_m, '.3f'):>7} "
+            f"{m.event.index:>2} {m.event.t_s:6.1f} {m.event.what[:18]:<18} {_f(m.peak_m, '.3f'):>7} "
             f"{_f(m.rmse_before_m, '.3f'):>7} {_f(m.rmse_after_m, '.3f'):>7} "
             f"{m.band_m:7.3f} {rec:>8} "
             f"{_f(m.thrust.tv_per_s if m.thrust else None, '.3f'):>7} "
             f"{_f(m.thrust.hf_fraction if m.thrust else None, '.3f'):>7} "
             f"{_f(m.c_hat_before[2], '.2f'):>6} {_f(m.c_hat_after[2], '.2f'):>6}")
     srcs = sorted({m.thrust.signal for m in rows if m.thrust})
-    lines.append("RMSE< / RMSE>: before / after the event; recov: time to stay within the band "
-                 "for 1 s ('no': not recovered in the window)")
-    lines.append(f"TV/s, HF>5Hz on {', '.join(srcs) or 'no thrust signal'}; window ends: "
+    lines.append("RMSE< / RMSE>: before / after the event; recov: until |e| stays in the band "
+                 "for 1 s ('no': never)")
+    lines.append(f"TV/s, HF>5Hz: of {', '.join(srcs) or 'no thrust signal'}; windows end: "
                  + ", ".join(f"#{m.event.index} {m.window_end}" for m in rows))
     return "\n".join(lines)

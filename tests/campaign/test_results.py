@@ -125,6 +125,7 @@ def test_that_report_only_writes_results_and_a_compare_figure(flown, capsys):
     assert cells[5].startswith("0.350 (2 of 3 not finished: run 2: safety_breach, run 3: no_log)")
     assert cells[6:] == ["0.49", "0.63"]   # asmc/pid, asmc/autopilot
     assert "## Thrust power above 5 Hz [fraction]" in md and "## Recovery time [s]" in md
+    assert "## Motor outputs' mean, total variation per second [1/s]" in md
     # strict JSON: no NaN (the autopilot's Γ̂ is null)
     assert "NaN" not in (out / "results.json").read_text()
     assert (out / "px4" / "payload_step_px4" / "compare.png").stat().st_size > 20_000
