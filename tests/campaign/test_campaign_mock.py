@@ -93,13 +93,18 @@ def test_that_a_launched_autopilot_serves_every_flight_of_its_target_then_stops(
     assert _processes_mentioning(mark) == []   # stopped when the target was done
 
 
-def test_that_ctrl_c_lands_the_flight_and_writes_the_results_so_far(tmp_path):
+def test_that_ctrl_c_lands_the_flight_stops_the_autopilot_and_writes_the_results(tmp_path):
+    port = free_port()
+    mark = f"udpout:127.0.0.1:{port}"
     (tmp_path / "c.yaml").write_text(
-        "runs: 2\ncontrollers: [asmc]\noutput: out\n"
-        "targets:\n  - {name: mock, autopilot: px4, speedup: 2, missions: [hover]}\n")
+        "runs: 2\ncontrollers: [asmc]\noutput: out\ntargets:\n"
+        f"  - name: px4\n    autopilot: px4\n    connect: udpin:127.0.0.1:{port}\n"
+        f"    launch: {{command: [{sys.executable}, -P, -m, sitl_mock, --autopilot, px4, "
+        f"--connect, '{mark}', --speedup, '2'], ready_after_s: 1, per: target}}\n"
+        "    missions: [hover]\n")
     p = subprocess.Popen([*CLI, "campaign", "c.yaml"], cwd=tmp_path, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
-    csv = tmp_path / "out" / "mock" / "hover" / "asmc" / "run-1" / "flight.csv"
+    csv = tmp_path / "out" / "px4" / "hover" / "asmc" / "run-1" / "flight.csv"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:   # armed and climbing: 100 rows (2 s of flight)
         if csv.exists() and len(csv.read_text().splitlines()) > 100:
@@ -116,6 +121,7 @@ def test_that_ctrl_c_lands_the_flight_and_writes_the_results_so_far(tmp_path):
     assert meta["exit_reason"] == "interrupted"
     assert meta["handback_mode"] is not None      # it landed (handed back), not killed
     md = (tmp_path / "out" / "results.md").read_text()
-    assert "| mock | hover | asmc | 1 | interrupted |" in md
-    assert "| mock | hover | asmc | 2 | not_flown |" in md
+    assert "| px4 | hover | asmc | 1 | interrupted |" in md
+    assert "| px4 | hover | asmc | 2 | not_flown |" in md
     assert _processes_mentioning(str(tmp_path)) == []   # no fly left behind
+    assert _processes_mentioning(mark) == []            # nor the autopilot it started

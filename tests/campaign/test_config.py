@@ -99,3 +99,14 @@ def test_that_the_sample_campaign_for_the_real_sitls_reads():
     assert ap.connect == "tcp:127.0.0.1:5760" and "--set-guid-options" in ap.fly_args
     assert set(px4.missions) == {"payload_step_px4", "payload_drop_px4", "thrust_loss_px4"}
     assert len(ap.missions) == 4 and c.controllers == ("asmc", "pid", "benchmark", "autopilot")
+
+
+def test_that_the_command_refuses_a_bad_file_in_one_line_before_flying(tmp_path, capsys):
+    from asmc_offboard.cli import main
+
+    path = _write(tmp_path, GOOD.replace("runs: 3", "runs: -1"))
+    assert main(["campaign", str(path)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line == (f"asmc-offboard: error: {path}: key 'runs': = -1 is out of range; "
+                    "allowed: [1, 1000]")
+    assert not (tmp_path / "out").exists()
