@@ -51,9 +51,9 @@ def _flown_rows(data: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def _event_row(m: D.EventMetrics) -> dict:
+    """The event's metrics, with its thrust and motor chattering flattened for the tables
+    (recovery_s None: not recovered, an infinite time in the statistics)."""
     d = m.to_dict()
-    # a flight that never recovered counts as an infinite recovery time in the statistics
-    d["recovery_s"] = m.recovery_s
     d["thrust_tv_per_s"] = m.thrust.tv_per_s if m.thrust else None
     d["thrust_hf_fraction"] = m.thrust.hf_fraction if m.thrust else None
     d["thrust_signal"] = m.thrust.signal if m.thrust else None
@@ -116,10 +116,11 @@ def _stats(values: list[float]) -> dict | None:
 
 
 def _event_keys(flights: list[dict]) -> list[tuple[int, str]]:
-    """(ordinal, what) of the events of a (target, mission), from its flights (the longest
-    list of events: a flight whose action was refused has fewer)."""
+    """(ordinal, '#<action index> <what>') of the events of a (target, mission), from its
+    flights (the longest list of events: a flight whose action was refused has fewer)."""
     best: list[dict] = max((f["events"] for f in flights), key=len, default=[])
-    return [(k, e["event"]["what"]) for k, e in enumerate(best)]
+    return [(k, f"#{e['event'].get('index', k)} {e['event']['what']}")
+            for k, e in enumerate(best)]
 
 
 def summarise(flights: Sequence[dict], controllers: Sequence[str]) -> list[dict]:
@@ -185,7 +186,8 @@ def _cell(cell: dict, key: str, fmt: str) -> str:
     st = cell.get(key)
     parts = []
     if st is not None:
-        parts.append(_num(st["median"], fmt) if st["n"] == 1 else
+        same = format(st["min"], fmt) == format(st["max"], fmt)
+        parts.append(_num(st["median"], fmt) if st["n"] == 1 or same else
                      f"{_num(st['median'], fmt)} [{_num(st['min'], fmt)}–{_num(st['max'], fmt)}]")
     elif cell["runs"] == 0:
         parts.append("not in the campaign")
@@ -210,7 +212,7 @@ def _table(rows: list[dict], controllers: Sequence[str], key: str, fmt: str) -> 
     head = ["target", "disturbance", "event", *controllers, *(f"asmc/{c}" for c in others)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        event = "whole flight" if r["event"] is None else f"#{r['event']} {r['what']}"
+        event = r["what"]
         cells = [_cell(r["controllers"][c], key, fmt) for c in controllers]
         ratios = [_ratio(r["ratios"].get(c, {}).get(key)) for c in others]
         lines.append("| " + " | ".join([r["target"], r["mission"], event, *cells, *ratios])

@@ -12,6 +12,7 @@ docs/campaign.md.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import signal
@@ -82,7 +83,7 @@ def write_results(campaign, out: Path, no_plots: bool) -> dict:
     doc = {"campaign": campaign.source, "generated_unix_s": time.time(), "runs": campaign.runs,
            "controllers": list(campaign.controllers),
            "targets": [t.name for t in campaign.targets],
-           "windows": campaign.windows.__dict__, "flights": flights, "summary": rows,
+           "windows": dataclasses.asdict(campaign.windows), "flights": flights, "summary": rows,
            "figures": figures}
     (out / RESULTS_JSON).write_text(json.dumps(_clean(doc), indent=2) + "\n")
     (out / RESULTS_MD).write_text(R.markdown(campaign.source, flights, rows, campaign.controllers))

@@ -77,7 +77,7 @@ def test_that_the_summary_has_medians_ranges_and_asmc_ratios(flown):
     flights = R.collect(plan(campaign, campaign.output), campaign.windows)
     rows = R.summarise(flights, campaign.controllers)
     assert [(r["event"], r["what"]) for r in rows] == [(None, "whole flight"),
-                                                        (0, "SIH_MASS=1.3"), (1, "SIH_MASS=1.0")]
+                                                        (0, "#0 SIH_MASS=1.3"), (1, "#2 SIH_MASS=1.0")]
     first = rows[1]
     asmc, pid, ap = (first["controllers"][c] for c in ("asmc", "pid", "autopilot"))
     assert asmc["peak_m"]["median"] == pytest.approx(0.22, abs=1e-6)
@@ -94,7 +94,7 @@ def test_that_the_summary_has_medians_ranges_and_asmc_ratios(flown):
 
 
 def test_that_a_flight_that_never_recovers_counts_as_not_recovered():
-    ev = {"event": {"what": "X"}, "peak_m": 0.5, "rmse_after_m": 0.3, "recovery_s": None,
+    ev = {"event": {"index": 0, "what": "X"}, "peak_m": 0.5, "rmse_after_m": 0.3, "recovery_s": None,
           "thrust_tv_per_s": 0.1, "thrust_hf_fraction": 0.2}
     ok = dict(ev, recovery_s=2.0)
     flights = [{"target": "t", "mission": "m", "controller": "asmc", "run": k,
