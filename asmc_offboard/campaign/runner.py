@@ -2,7 +2,8 @@
 ``asmc-offboard fly`` in its own process with its own log folder (docs/campaign.md).
 
 Resumable: a flight whose folder already holds a finished meta.json (an exit reason and rows: it
-flew) is not flown again unless ``force``; one refused before it flew (no rows) is tried again.
+flew) is not flown again unless ``force``; one refused before it flew (no rows) or interrupted
+is flown again.
 Each flight also leaves ``campaign_flight.json`` (the command, its exit code, wall time, the last
 lines it printed) and ``fly.out`` (all it printed). Ctrl-C: the flight in progress gets one SIGINT
 (fly lands, as at its own terminal), the campaign waits for it, stops the autopilot it started and
@@ -69,12 +70,14 @@ def plan(campaign: Campaign, out: Path) -> list[FlightSpec]:
 
 
 def finished(folder: Path) -> bool:
-    """The folder holds a flight that flew to an end: meta.json with an exit reason and rows."""
+    """The folder holds a flight that flew to an end of its own: meta.json with an exit reason
+    and rows. One interrupted (the campaign's Ctrl-C or its flight timeout) is flown again."""
     try:
         meta = json.loads((folder / META_NAME).read_text())
     except (OSError, ValueError):
         return False
-    return bool(meta.get("exit_reason")) and int(meta.get("rows") or 0) > 0
+    return (meta.get("exit_reason") not in (None, "", "interrupted")
+            and int(meta.get("rows") or 0) > 0)
 
 
 def fly_argv(spec: FlightSpec, campaign_dir: Path) -> list[str]:

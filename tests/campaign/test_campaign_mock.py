@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from asmc_offboard.campaign.runner import finished
 from asmc_offboard.link.loopback import free_port
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
@@ -125,3 +126,5 @@ def test_that_ctrl_c_lands_the_flight_stops_the_autopilot_and_writes_the_results
     assert "| px4 | hover | asmc | 2 | not_flown |" in md
     assert _processes_mentioning(str(tmp_path)) == []   # no fly left behind
     assert _processes_mentioning(mark) == []            # nor the autopilot it started
+    # the interrupted flight is flown again when the campaign resumes
+    assert not finished(csv.parent)

@@ -141,3 +141,16 @@ def test_that_an_absent_output_reports_every_flight_as_not_flown(tmp_path, capsy
     assert md.count("| not_flown |") == 9
     assert "No accepted mission action in these flights" in md
     assert not list(Path(tmp_path / "none").rglob("*.png"))
+
+
+@pytest.mark.parametrize("meta, done", [
+    ({"exit_reason": "finished", "rows": 800}, True),
+    ({"exit_reason": "safety_breach", "rows": 60}, True),      # its own end: a result
+    ({"exit_reason": "interrupted", "rows": 300}, False),      # stopped by the campaign
+    ({"exit_reason": "no_heartbeat", "rows": 0}, False),       # refused before it flew
+    ({"rows": 0}, False),                                       # fly was killed while flying
+])
+def test_that_only_a_flight_that_ended_on_its_own_is_not_flown_again(tmp_path, meta, done):
+    (tmp_path / "meta.json").write_text(json.dumps(meta))
+    assert finished(tmp_path) is done
+    assert not finished(tmp_path / "absent")
