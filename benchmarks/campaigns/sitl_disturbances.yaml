@@ -14,7 +14,7 @@ targets:
     autopilot: px4
     connect: udpin:127.0.0.1:14540
     launch:
-      command: [sh, -c, "rm -rf parameters*.bson dataman eeprom log && PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim exec ../bin/px4 -d"]
+      command: [sh, -c, "rm -rf log dataman parameters*.bson eeprom/* && PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim exec ../bin/px4 -d"]
       cwd: /opt/sitl/PX4-Autopilot/build/px4_sitl_offboard/rootfs
       ready_after_s: 5
       per: flight
