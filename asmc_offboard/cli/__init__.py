@@ -28,7 +28,7 @@ SUBCOMMANDS: dict[str, str] = {
 }
 
 # the sub-commands that run numba kernels here or in the mock they start (first run: ~1 min)
-COMPILING = frozenset({"simulate", "fly", "sweep", "tune", "inspect"})
+COMPILING = frozenset({"simulate", "fly", "sweep", "tune", "inspect", "campaign"})
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
