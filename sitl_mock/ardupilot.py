@@ -28,6 +28,7 @@ import numpy as np
 from asmc_offboard.link.modes import AutopilotKind
 from sitl_mock import setpoints as spd
 from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind, command_param
+from sitl_mock.disturbances import CopterSimDisturbances
 from sitl_mock.params import (
     MAV_PARAM_TYPE_INT8,
     MAV_PARAM_TYPE_INT16,
@@ -83,6 +84,34 @@ COPTER_PARAMS: tuple[ParamSpec, ...] = (
               "vertical velocity P (climb-rate requests)"),
     ParamSpec("PSC_VELZ_I", MAV_PARAM_TYPE_REAL32, 2.0, 0.0, 10.0, "1/s^2",
               "vertical velocity I (mock: absorbs payload in climb-rate mode)"),
+    # SITL's disturbances, read live (sitl_mock/disturbances.py; libraries/SITL/SITL.cpp)
+    ParamSpec("SIM_WIND_SPD", MAV_PARAM_TYPE_REAL32, 0.0, 0.0, 100.0, "m/s", "wind speed"),
+    ParamSpec("SIM_WIND_DIR", MAV_PARAM_TYPE_REAL32, 180.0, -360.0, 360.0, "deg",
+              "direction the wind comes from (true)"),
+    ParamSpec("SIM_WIND_TURB", MAV_PARAM_TYPE_REAL32, 0.0, 0.0, 100.0, "m/s",
+              "wind turbulence (standard deviation)"),
+    ParamSpec("SIM_WIND_TC", MAV_PARAM_TYPE_REAL32, 5.0, 0.0, 100.0, "s",
+              "time constant of wind changes"),
+    ParamSpec("SIM_WIND_T", MAV_PARAM_TYPE_INT8, 0, 0, 2, "",
+              "wind profile: 0 square law below SIM_WIND_T_ALT, 1 none, 2 linear"),
+    ParamSpec("SIM_WIND_T_ALT", MAV_PARAM_TYPE_REAL32, 60.0, 0.0, 10000.0, "m",
+              "height of full wind strength"),
+    ParamSpec("SIM_WIND_T_COEF", MAV_PARAM_TYPE_REAL32, 0.01, -10.0, 10.0, "1/s",
+              "linear wind profile coefficient"),
+    ParamSpec("SIM_SHOVE_X", MAV_PARAM_TYPE_REAL32, 0.0, -1000.0, 1000.0, "m/s^2",
+              "shove acceleration, body x (forward)"),
+    ParamSpec("SIM_SHOVE_Y", MAV_PARAM_TYPE_REAL32, 0.0, -1000.0, 1000.0, "m/s^2",
+              "shove acceleration, body y (right)"),
+    ParamSpec("SIM_SHOVE_Z", MAV_PARAM_TYPE_REAL32, 0.0, -1000.0, 1000.0, "m/s^2",
+              "shove acceleration, body z (down)"),
+    ParamSpec("SIM_SHOVE_TIME", MAV_PARAM_TYPE_INT32, 0, 0, 100000, "ms",
+              "shove duration; starts the shove, back to 0 when it ends"),
+    ParamSpec("SIM_ENGINE_MUL", MAV_PARAM_TYPE_REAL32, 0.0, 0.0, 1.0, "",
+              "thrust factor of the motors in SIM_ENGINE_FAIL"),
+    ParamSpec("SIM_ENGINE_FAIL", MAV_PARAM_TYPE_INT32, 0, 0, 2**31 - 1, "bitmask",
+              "motors (bit 0 = servo 1) whose output is scaled by SIM_ENGINE_MUL"),
+    ParamSpec("GRIP_ENABLE", MAV_PARAM_TYPE_INT8, 0, 0, 1, "",
+              "gripper (DO_GRIPPER FAILED while 0)"),
 )
 
 
@@ -125,6 +154,7 @@ class CopterAutopilot(AutopilotCore):
     supports_signing_setup = True
     reports_commanded_thrust = False  # the actual throttle output (docs/mavlink.md)
     disarm_in_air_refusal = (ml.MAV_RESULT_FAILED, "Disarm: vehicle is flying")
+    disturbance_model = CopterSimDisturbances
 
     @staticmethod
     def make_params() -> ParamTable:
@@ -373,6 +403,11 @@ class CopterAutopilot(AutopilotCore):
             return [self.set_mode(CopterMode.LAND)]
         if command == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return [self.set_mode(CopterMode.RTL)]
+        if command == ml.MAV_CMD_DO_GRIPPER:
+            return [self.gripper_command(p, self.params.get_int("GRIP_ENABLE") == 1,
+                                         ml.MAV_RESULT_FAILED)]
+        if command == ml.MAV_CMD_DO_SET_SERVO:   # servo outputs 1-4 are the quad's motors
+            return [self.servo_command(p, motor_channels=4)]
         return [ml.MAV_RESULT_UNSUPPORTED]
 
     def _takeoff(self, height_m: float) -> int:

@@ -22,6 +22,7 @@ from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.sim.vehicle_sim import VehicleSim, VehicleState
 from sitl_mock.behaviours import FlightBehaviours, Nav, Setpoint
 from sitl_mock.behaviours import SetpointKind as SetpointKind  # re-exported
+from sitl_mock.disturbances import Disturbances
 from sitl_mock.params import ParamTable
 from sitl_mock.protocol import mavlink as ml
 
@@ -62,6 +63,8 @@ class AutopilotCore(FlightBehaviours):
     reports_commanded_thrust: ClassVar[bool]
     #: (MAV_RESULT, STATUSTEXT) of a disarm refused because the vehicle is flying
     disarm_in_air_refusal: ClassVar[tuple[int, str]]
+    #: the simulator's parameter-driven disturbances (sitl_mock/disturbances.py)
+    disturbance_model: ClassVar[type[Disturbances]] = Disturbances
 
     def __init__(self, sim: VehicleSim, vehicle: VehicleParams, params: ParamTable,
                  ready_after_s: float) -> None:
@@ -90,6 +93,9 @@ class AutopilotCore(FlightBehaviours):
         self.statustexts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) to send
         self.events: list[AutopilotEvent] = []
         self.t_s = 0.0
+        self.disturbances = self.disturbance_model(params, vehicle)
+        self.gripper_state: str | None = None   # the last DO_GRIPPER accepted: release / grab
+        self.servo_pwm_us: dict[int, int] = {}   # the last DO_SET_SERVO accepted per channel
 
     def tick(self, tick_s: float) -> None:
         """One autopilot tick at the simulated time: the failsafes, then the held command over
@@ -99,9 +105,43 @@ class AutopilotCore(FlightBehaviours):
         self.t_s = t
         self.check_failsafes(t)
         self.update(t, tick_s)
+        self._apply_disturbances(t, tick_s)
         self.sim.advance(tick_s)
         self.t_s = self.sim.t_s
         self.st = self.sim.state()
+
+    def _apply_disturbances(self, t_s: float, tick_s: float) -> None:
+        """The disturbance parameters as they are now, on the plant for this tick."""
+        plant = self.disturbances.update(t_s, tick_s, self.sim.state(noisy=False))
+        self.sim.set_disturbance(plant.mass_scale, plant.acc_enu_m_s2, plant.ang_acc_rad_s2)
+        for text in self.disturbances.events:
+            self.event(text)
+        self.disturbances.events.clear()
+
+    # --- payload commands (MAV_CMD_DO_GRIPPER, MAV_CMD_DO_SET_SERVO) -----------------------------
+
+    def gripper_command(self, p: tuple[float, ...], enabled: bool, refusal: int) -> int:
+        """DO_GRIPPER (param1 instance, param2 0 release / 1 grab): ``refusal`` when the
+        vehicle has no gripper enabled."""
+        if not enabled:
+            self.event("gripper command refused: no gripper enabled")
+            return refusal
+        action = round(command_param(p[1]))
+        if action not in (0, 1):
+            return ml.MAV_RESULT_DENIED
+        self.gripper_state = "release" if action == 0 else "grab"
+        self.event(f"gripper {int(command_param(p[0]))} {self.gripper_state}")
+        return ml.MAV_RESULT_ACCEPTED
+
+    def servo_command(self, p: tuple[float, ...], motor_channels: int) -> int:
+        """DO_SET_SERVO (param1 channel, param2 PWM us): FAILED for a motor's channel."""
+        channel, pwm = round(command_param(p[0])), round(command_param(p[1]))
+        if not 1 <= channel <= 32 or channel <= motor_channels or not 500 <= pwm <= 2500:
+            self.event(f"servo {channel} pwm {pwm} refused")
+            return ml.MAV_RESULT_FAILED
+        self.servo_pwm_us[channel] = pwm
+        self.event(f"servo {channel} pwm {pwm}")
+        return ml.MAV_RESULT_ACCEPTED
 
     # --- small helpers ---------------------------------------------------------------------------
 

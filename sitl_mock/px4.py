@@ -25,6 +25,7 @@ import numpy as np
 from asmc_offboard.link.modes import AutopilotKind, px4_custom_mode
 from sitl_mock import setpoints as spd
 from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind, command_param
+from sitl_mock.disturbances import SihDisturbances
 from sitl_mock.params import (
     MAV_PARAM_TYPE_INT32,
     MAV_PARAM_TYPE_REAL32,
@@ -70,6 +71,14 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
               "geofence: horizontal distance from home (0 off)"),
     ParamSpec("GF_MAX_VER_DIST", MAV_PARAM_TYPE_REAL32, 0.0, 0.0, 10000.0, "m",
               "geofence: height above home (0 off)"),
+    # SIH, read live (sitl_mock/disturbances.py): the mock's airframe weighs its nominal mass at
+    # SIH_MASS 1.0 and carries SIH_MASS / 1.0 of it; thrust is SIH_T_MAX / 5.0 of the command's
+    ParamSpec("SIH_MASS", MAV_PARAM_TYPE_REAL32, 1.0, 0.01, 100.0, "kg",
+              "SIH vehicle mass (true mass = nominal x SIH_MASS / 1.0)"),
+    ParamSpec("SIH_T_MAX", MAV_PARAM_TYPE_REAL32, 5.0, 0.0, 100.0, "N",
+              "SIH max thrust of one propeller (thrust x SIH_T_MAX / 5.0)"),
+    ParamSpec("PD_GRIPPER_EN", MAV_PARAM_TYPE_INT32, 0, 0, 1, "",
+              "payload deliverer gripper (DO_GRIPPER UNSUPPORTED while 0)"),
 )
 
 
@@ -122,6 +131,7 @@ class Px4Autopilot(AutopilotCore):
     supports_signing_setup = False  # PX4 v1.16 has no signing: SETUP_SIGNING is ignored
     reports_commanded_thrust = True
     disarm_in_air_refusal = (ml.MAV_RESULT_TEMPORARILY_REJECTED, "Disarming denied: not landed")
+    disturbance_model = SihDisturbances
 
     @staticmethod
     def make_params() -> ParamTable:
@@ -414,7 +424,10 @@ class Px4Autopilot(AutopilotCore):
                 self.say(ml.MAV_SEVERITY_EMERGENCY, "Flight termination active")
                 self.disarm("termination")
             return [ml.MAV_RESULT_ACCEPTED]
-        return [ml.MAV_RESULT_UNSUPPORTED]
+        if command == ml.MAV_CMD_DO_GRIPPER:   # the payload_deliverer module, when enabled
+            return [self.gripper_command(p, self.params.get_int("PD_GRIPPER_EN") == 1,
+                                         ml.MAV_RESULT_UNSUPPORTED)]
+        return [ml.MAV_RESULT_UNSUPPORTED]   # DO_SET_SERVO too: PX4 has DO_SET_ACTUATOR
 
     def _takeoff_command(self, alt_amsl_m: float, home_alt_amsl_m: float) -> int:
         if not self.ready():

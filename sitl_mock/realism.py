@@ -281,6 +281,11 @@ class RealisticSim:
         self._kind = "own"
         self.inner.command_torques(thrust_n, torque_n_m)
 
+    def set_disturbance(self, *args, **kwargs) -> None:
+        """The plant's disturbance (`VehicleSim.set_disturbance`): the realism model shapes
+        commands and estimates, not the physics."""
+        self.inner.set_disturbance(*args, **kwargs)
+
     def command_motors_off(self) -> None:
         self._kind = "off"
         self._thrust_n = 0.0

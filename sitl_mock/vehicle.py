@@ -75,6 +75,7 @@ def build_autopilot(opts: MockOptions) -> tuple[AutopilotCore, VehicleSim | Real
     sim, model = _make_sim(opts)
     cls = Px4Autopilot if opts.autopilot is AutopilotKind.PX4 else CopterAutopilot
     ap: AutopilotCore = cls(sim, sim.vehicle, cls.make_params(), opts.resolved_ready_after_s)
+    ap.disturbances.seed(opts.seed)   # turbulence: the same flight for the same seed
     if model is not None:
         ap.true_hover_norm = model.hover_norm
         if hasattr(ap, "spool_up_s"):

@@ -69,6 +69,8 @@ class VehicleSim:
         self._vp = pack_vehicle(vehicle)
         self._vp[L.VP_KDV] = float(drag_1_s)  # linear drag -drag_1_s * v on the true plant
         self._pr = self.profile.pack()
+        self._pr_base = self._pr.copy()  # the profile before `set_disturbance`
+        self._mass_scale = 1.0
         self._cp = pack_controller(cfg, vehicle)
         self._chp = pack_channels(cfg)
         self._noise = dict(noise_std or {})
@@ -135,6 +137,24 @@ class VehicleSim:
         self._cmd[:] = 0.0
         self._cmd[: vals.size] = vals
 
+    # ---- what the plant's owner changes in flight (the mock's disturbance parameters) -------
+    def set_disturbance(self, mass_scale: float = 1.0, acc_enu_m_s2=(0.0, 0.0, 0.0),
+                        ang_acc_rad_s2=(0.0, 0.0, 0.0)) -> None:
+        """Scale the true mass (the profile's schedule times ``mass_scale``) and add the
+        accelerations ``acc_enu_m_s2`` [m/s², ENU] and ``ang_acc_rad_s2`` [rad/s², added to the
+        Euler-angle accelerations as Eq. 8's μ] to the profile's disturbance, held until the next
+        call. The controller's nominal model is not touched: this is what it does not know."""
+        vals = np.array([mass_scale, *acc_enu_m_s2, *ang_acc_rad_s2], dtype=float)
+        if vals.shape != (7,) or not np.all(np.isfinite(vals)) or not vals[0] > 0.0:
+            raise ValueError(f"set_disturbance: mass_scale > 0 and 3 + 3 finite accelerations, "
+                             f"got {vals.tolist()}")
+        self._mass_scale = float(vals[0])
+        self._pr[:] = self._pr_base
+        self._pr[L.PR_M0] *= self._mass_scale
+        self._pr[L.PR_M1] *= self._mass_scale
+        for j in range(6):
+            self._pr[L.PR_DIST + 6 * j + 3] += vals[1 + j]  # the offset of axis j's μ
+
     # ---- time --------------------------------------------------------------------------------
     def advance(self, duration_s: float) -> None:
         """Step the physics for round(duration_s / dt_s) steps with the held command."""
@@ -166,7 +186,7 @@ class VehicleSim:
             acc_enu_m_s2=acc, euler_rad=x[L.X_EUL:L.X_EUL + 3], euler_rates_rad_s=rates,
             body_rates_flu_rad_s=body,
             rotor_speed_rad_s=self._out[4:8].copy(), thrust_n=float(self._out[0]),
-            mass_kg=self.profile.mass_kg(t), on_ground=on_ground)
+            mass_kg=self.profile.mass_kg(t) * self._mass_scale, on_ground=on_ground)
 
     def _noisy(self, x: np.ndarray) -> np.ndarray:
         if not self._noise:
