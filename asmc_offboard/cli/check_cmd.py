@@ -74,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     for seg in mission.segments:
         print(f"{seg.index:>2} {seg.kind.value:<10} {seg.t0_s:7.2f} {seg.duration_s:7.2f}  "
               f"{_v(seg.start_enu_m):<22} {_v(seg.end_enu_m):<22}")
+    _print_actions(mission)
     peaks, problems = feasibility(mission, lim.acc_xy_max_m_s2, lim.acc_z_min_m_s2,
                                   lim.acc_z_max_m_s2, lim.tilt_max_rad, g)
     print(f"peaks: speed {peaks['speed_m_s']:.2f} m/s, horizontal acc "
@@ -88,6 +89,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"INFEASIBLE: {prob}")
     print("OK" if not problems else "mission is valid but infeasible for the controller limits")
     return 0 if not problems else 1
+
+
+def _print_actions(mission: Mission) -> None:
+    """The mission's timed actions (validated with the file), when it has any."""
+    spec = mission.actions
+    if not spec.actions:
+        return
+    print(f"actions: {len(spec.actions)}, on_refused {spec.on_refused.value}, restore_params "
+          f"{str(spec.restore_params).lower()}")
+    for a in spec.actions:
+        when = (f"segment {a.at_segment} start" if a.at_segment is not None else "at_s")
+        print(f"{a.index:>2} {a.kind.value:<10} {a.due_s:7.2f}  {a.what} ({when})")
 
 
 def _span(lo_hi) -> str:

@@ -55,7 +55,7 @@ from asmc_offboard.mission import load_mission
 EXIT_CODES = {ExitReason.FINISHED: 0, ExitReason.ERROR: 1, ExitReason.SAFETY_BREACH: 3,
               ExitReason.LINK_LOST: 4, ExitReason.STALE_TELEMETRY: 4,
               ExitReason.OPERATOR_TAKEOVER: 5, ExitReason.VEHICLE_DISARMED: 5,
-              ExitReason.INTERRUPTED: 130}
+              ExitReason.ACTION_REFUSED: 6, ExitReason.INTERRUPTED: 130}
 
 
 def register(sub: argparse._SubParsersAction) -> None:

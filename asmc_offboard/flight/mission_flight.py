@@ -14,6 +14,7 @@ from pathlib import Path
 from asmc_offboard.config import ControllerConfig, VehicleParams
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.errors import AsmcError, SessionInterrupted, VehicleTakenOver
+from asmc_offboard.flight.actions import ActionRunner
 from asmc_offboard.flight.log import FlightLog
 from asmc_offboard.flight.pilot import AsmcPilot
 from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
@@ -68,6 +69,15 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                     "downlink_load": round(plan.downlink_load, 3),
                     "uplink_load": round(plan.uplink_load, 3)}
         pilot = AsmcPilot(mission, level, offboard, controller, vehicle, log, kind)
+        console = console if console is not None else Console()
+        actions = None
+        if mission.actions.actions:
+            # every parameter an action sets is read now, before anything is armed: one the
+            # vehicle lacks refuses the mission (MissionError, exit 2)
+            actions = ActionRunner(mission, link, console.say)
+            await actions.prepare(offboard.session.command_timeout_s)
+            if log is not None:
+                log.meta.update(actions.record())
     except BaseException as exc:
         if log is not None:
             log.close(exit_reason="error", exit_detail=f"{type(exc).__name__}: {exc}")
@@ -76,8 +86,7 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                                   pilot_params=pilot.wanted_params(link.autopilot),
                                   telemetry_rate_hz=telemetry_rate_hz,
                                   min_telemetry_rate_hz=need.min_rate_hz)
-    console = console if console is not None else Console()
-    session = OffboardSession(link, options, log, status, console)
+    session = OffboardSession(link, options, log, status, console, actions)
     loop = asyncio.get_running_loop()
     installed: list[int] = []
     if handle_signals:

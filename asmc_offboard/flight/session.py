@@ -47,6 +47,7 @@ from asmc_offboard.errors import (
     VehicleAlreadyArmed,
     VehicleTakenOver,
 )
+from asmc_offboard.flight.actions import ActionRunner
 from asmc_offboard.flight.handback import HandBack, exit_reason
 from asmc_offboard.flight.log import FlightLog
 from asmc_offboard.flight.ownership import OwnershipWatch, TakeoverKind
@@ -86,10 +87,11 @@ class OffboardSession:
 
     def __init__(self, link: Link, options: SessionOptions, log: FlightLog | None = None,
                  status: Callable[[str], None] | None = None,
-                 console: Console | None = None) -> None:
+                 console: Console | None = None, actions: ActionRunner | None = None) -> None:
         """``console`` shows the phase lines and the live status line (default: stderr);
         ``status`` takes the lines that must never be dropped (a takeover; default: the
-        console's ``line``)."""
+        console's ``line``); ``actions``, the mission's timed actions (flight/actions.py), are
+        ticked every cycle, stopped before the hand-back and undone after it."""
         self.link = link
         self.options = options
         self.log = log
@@ -118,6 +120,7 @@ class OffboardSession:
         self._t0_monotonic_s = time.monotonic()
         self._watch = OwnershipWatch(link.autopilot)
         self._handback = HandBack(link, options, self.result, say=self.console.say)
+        self.actions = actions
 
     # ------------------------------------------------------------------ state
 
@@ -211,12 +214,15 @@ class OffboardSession:
         try:
             self._enter(Phase.HANDING_BACK)
             self.console.end()
+            if self.actions is not None:
+                await self.actions.stop()   # nothing more of the mission's is sent
             await self._handback.run(self._last_sample, self._armed_by_us, self.hover_thrust_norm,
                                      arm_requested=self._arm_requested)
         finally:
             self._enter(Phase.DONE)
             self._say_handed_back()
             self._say_repins(final=True)
+            await self._finish_actions()
             self.link.on_vehicle_state(None)
             if self.log is not None:
                 self.log.close(exit_reason=self.result.reason.value, exit_detail=self.result.detail,
@@ -229,8 +235,24 @@ class OffboardSession:
                                phases=[p.value for p in self.result.phases],
                                notes=self.result.notes, streams_kept=self.result.streams_kept,
                                link=link_record(self.link),
-                               takeover=self._takeover_record())
+                               takeover=self._takeover_record(),
+                               **(self.actions.record() if self.actions is not None else {}))
         return False
+
+    async def _finish_actions(self) -> None:
+        """After the hand-back: the actions' parameters set back (restore_params) while the
+        link still carries commands, and their summary line."""
+        if self.actions is None:
+            return
+        hb = self.link.heartbeat_age_s()
+        why_not = ("taken over: this link sends nothing more" if self.taken_over
+                   else f"link lost (no heartbeat for {hb:.1f} s)"
+                   if hb > self.options.stale_after_s else "")
+        try:
+            await self.actions.restore(not why_not, why_not)
+        except Exception as exc:  # noqa: BLE001 - the log must still close: say what failed
+            self.result.notes.append(f"restoring parameters failed: {type(exc).__name__}: {exc}")
+        self.console.say(self.actions.summary())
 
     def _say_handed_back(self) -> None:
         """The hand-back's outcome as a phase line, from what `HandBack` recorded."""
@@ -467,6 +489,12 @@ class OffboardSession:
                 self.result.reason, self.result.detail = ExitReason.SAFETY_BREACH, out.breach
                 break
             await send_setpoint(link, out.setpoint)
+            if self.actions is not None:
+                refused = self.actions.tick(out.mission_time_s, out.segment_index)
+                if refused is not None:   # on_refused: hold
+                    self.result.reason = ExitReason.ACTION_REFUSED
+                    self.result.detail = refused
+                    break
             self._maybe_status(tel, out)
             if out.finished:
                 self.result.reason = ExitReason.FINISHED

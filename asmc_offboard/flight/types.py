@@ -37,6 +37,8 @@ class ExitReason(enum.Enum):
     # an autopilot failsafe, or a disarm the session did not ask for; nothing is handed back
     OPERATOR_TAKEOVER = "operator_takeover"  # the mode changed
     VEHICLE_DISARMED = "vehicle_disarmed"  # disarmed (kill switch, crash or landing detector)
+    # a mission action was refused or unanswered and the mission says on_refused: hold
+    ACTION_REFUSED = "action_refused"
 
 
 class CommandLevel(enum.Enum):
@@ -55,6 +57,7 @@ HANDBACK: dict[ExitReason, FlightMode] = {
     ExitReason.STALE_TELEMETRY: FlightMode.HOLD,
     ExitReason.LINK_LOST: FlightMode.LAND,
     ExitReason.ERROR: FlightMode.LAND,
+    ExitReason.ACTION_REFUSED: FlightMode.HOLD,
 }
 
 

@@ -21,10 +21,19 @@ continuous, zero velocity and acceleration at both ends); trajectory segments ar
 through a time warp whose speed ramps 0 -> 1 -> 0 with zero slope at the ends over ``ramp_s``, so the
 sliding surface never sees a step in the reference position, velocity or acceleration.
 
+Timed actions (``actions``: set a parameter, a gripper or a servo at a mission time or a segment's
+start; ``on_refused``; ``restore_params``) are ``actions.py``'s.
+
 Errors raise ``MissionError`` naming the file, the segment (index and kind) and the key, with the
 allowed values. This module does no I/O besides reading the mission file in ``load_mission``.
 """
 
+from asmc_offboard.mission.actions import (
+    ActionKind,
+    MissionAction,
+    MissionActions,
+    OnRefused,
+)
 from asmc_offboard.mission.loader import SEGMENT_KEYS, SHAPE_KEYS, compile_mission, load_mission
 from asmc_offboard.mission.model import (
     MIN_JERK_PEAK_SPEED,
@@ -40,6 +49,7 @@ from asmc_offboard.mission.model import (
 )
 
 __all__ = [
+    "ActionKind", "MissionAction", "MissionActions", "OnRefused",
     "MIN_JERK_PEAK_SPEED", "SEGMENT_KEYS", "SHAPE_KEYS", "Mission", "Reference", "SafetyLimits",
     "Segment", "SegmentKind", "Shape", "_warp", "compile_mission", "load_mission", "min_jerk",
     "shape_function",

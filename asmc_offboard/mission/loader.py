@@ -15,6 +15,7 @@ import numpy as np
 
 from asmc_offboard.config import Bound, Section, parse_yaml_file
 from asmc_offboard.errors import ConfigError, MissionError
+from asmc_offboard.mission.actions import ACTION_KEYS, parse_actions
 from asmc_offboard.mission.model import (
     MIN_JERK_PEAK_SPEED,
     Mission,
@@ -320,7 +321,12 @@ def compile_mission(raw: Any, source: str = "<mission>", *, check_fence: bool = 
     ctx = _Ctx(source)
     top = {"name": (False, "string"), "description": (False, "string"),
            "safety": (False, "mapping"), "segments": (True, "list of segments"),
-           "allow_geofence_breach": (False, "boolean (tests only: skip the compile-time check)")}
+           "allow_geofence_breach": (False, "boolean (tests only: skip the compile-time check)"),
+           "actions": (False, "list of timed actions, each at_s or at_segment and one of "
+                              + ", ".join(k for k in ACTION_KEYS if not k.startswith("at_"))),
+           "on_refused": (False, "continue or hold (what a refused action does)"),
+           "restore_params": (False, "boolean (default true): set the actions' parameters back "
+                                     "after the flight")}
     if not isinstance(raw, dict):
         raise ctx.fail("top level", "segments", "the file must be a mapping with 'segments'")
     _check_keys(ctx, "top level", raw, top)
@@ -334,8 +340,10 @@ def compile_mission(raw: Any, source: str = "<mission>", *, check_fence: bool = 
         segs.append(seg)
         pos, yaw, t = seg.end_enu_m.copy(), seg.yaw_end_rad, seg.t1_s
     _check_order(ctx, segs)
+    starts = tuple(s.t0_s for s in segs)
+    actions = parse_actions(ctx, raw, starts, segs[-1].t1_s)
     mission = Mission(str(raw.get("name", Path(source).stem)), source, safety, tuple(segs),
-                      tuple(s.t0_s for s in segs))
+                      starts, actions)
     if check_fence and not raw.get("allow_geofence_breach", False):
         _check_inside(ctx, mission)
     return mission

@@ -18,6 +18,7 @@ import numpy as np
 
 from asmc_offboard.control import trajectories
 from asmc_offboard.frames import wrap_pi
+from asmc_offboard.mission.actions import MissionActions
 
 ShapeFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -98,6 +99,8 @@ class Mission:
     safety: SafetyLimits
     segments: tuple[Segment, ...]
     _starts: tuple[float, ...] = field(repr=False, default=())
+    # timed actions (set_param, gripper, servo), on_refused and restore_params (actions.py)
+    actions: MissionActions = field(default_factory=MissionActions)
 
     @property
     def duration_s(self) -> float:
