@@ -329,6 +329,10 @@ class SimLink(HeartbeatFake, Link):
         self.mode_requests: list[tuple[FlightMode, float, bool]] = []  # (mode, timeout, confirm)
         self.sent: list[tuple[float, str, float]] = []   # (sim time, kind, thrust) per setpoint
         self.healthy_calls: list[bool] = []
+        # parameters besides MPC_THR_HOVER (a test adds its own), and every set: (name, value,
+        # sim time)
+        self.params: dict[str, float] = {}
+        self.param_sets: list[tuple[str, float, float]] = []
         self.closed = False
         self._rx = time.monotonic()
         self._silent_since: float | None = None
@@ -394,9 +398,15 @@ class SimLink(HeartbeatFake, Link):
         self.healthy_calls.append(healthy)
 
     async def get_param(self, name, timeout_s=3.0):
-        return {"MPC_THR_HOVER": self.hover}[name]
+        table = {"MPC_THR_HOVER": self.hover, **self.params}
+        if name not in table:   # a real autopilot does not answer for a missing name
+            raise LinkTimeout(f"no PARAM_VALUE for {name}")
+        return table[name]
 
     async def set_param(self, name, value, timeout_s=3.0):
+        self._guard("set_param")
+        self.param_sets.append((name, value, self.sim.state().t_s))
+        self.params[name] = value
         return value
 
     async def command_long(self, command, params=(), timeout_s=3.0):

@@ -7,7 +7,8 @@ Ctrl-C lands. Exit codes: 0 finished, 1 error after arming (landed), 2 refused b
 (bad config, mission or key; arming refused, an unsigned link to a signing autopilot, a link too
 slow; never armed; the vehicle already armed without --take-over-armed), 3 safety breach
 (hold), 4 link lost or telemetry stale, 5 taken over (an operator, an RC pilot or an autopilot
-failsafe changed the mode, or the vehicle disarmed: nothing is handed back), 130 Ctrl-C.
+failsafe changed the mode, or the vehicle disarmed: nothing is handed back), 6 a mission action
+refused with ``on_refused: hold`` (hold), 130 Ctrl-C.
 """
 
 from __future__ import annotations
