@@ -7,7 +7,6 @@ from __future__ import annotations
 import asyncio
 
 import pytest
-
 from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
 from fakes import SimLink, replace_state
 
