@@ -89,3 +89,23 @@ def test_that_fly_flags_that_cannot_apply_are_refused_before_anything_starts(tmp
     line = _error(run_cli("fly", "hover", "--quiet", "--log", str(tmp_path / "log"), *flags))
     assert expected in line
     assert not (tmp_path / "log").exists()
+
+
+def test_that_check_lists_a_missions_actions():
+    proc = run_cli("check", "motor_loss_ardupilot", "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    i = lines.index("actions: 2, on_refused hold, restore_params true")
+    assert lines[i + 1].split() == ["0", "set_param", "17.00", "SIM_ENGINE_MUL=0.8", "(at_s)"]
+    assert lines[i + 2].split() == ["1", "set_param", "18.00", "SIM_ENGINE_FAIL=1", "(at_s)"]
+    assert lines[-1] == "OK"
+
+
+def test_that_check_refuses_a_bad_action_naming_the_file_the_action_and_the_key(tmp_path):
+    mission = tmp_path / "act.yaml"
+    mission.write_text("name: x\nsegments:\n  - {kind: takeoff, altitude_m: 1.0}\n"
+                       "  - {kind: hold, duration_s: 5}\n  - {kind: land}\n"
+                       "actions:\n  - {at_segment: 1, set_param: {name: SIH_MASS, value: 1.3}}\n"
+                       "  - {at_s: 4, gripper: open}\n")
+    line = _error(run_cli("check", str(mission), "--no-plot"))
+    assert line == f"{mission}: action 1 (gripper): key 'gripper': 'open': allowed release or grab"
