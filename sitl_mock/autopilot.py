@@ -22,7 +22,7 @@ from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.sim.vehicle_sim import VehicleSim, VehicleState
 from sitl_mock.behaviours import FlightBehaviours, Nav, Setpoint
 from sitl_mock.behaviours import SetpointKind as SetpointKind  # re-exported
-from sitl_mock.disturbances import Disturbances
+from sitl_mock.disturbances import UNDISTURBED, Disturbances
 from sitl_mock.params import ParamTable
 from sitl_mock.protocol import mavlink as ml
 
@@ -94,6 +94,7 @@ class AutopilotCore(FlightBehaviours):
         self.events: list[AutopilotEvent] = []
         self.t_s = 0.0
         self.disturbances = self.disturbance_model(params, vehicle)
+        self._plant_input = UNDISTURBED   # what the sim holds (VehicleSim.set_disturbance)
         self.gripper_state: str | None = None   # the last DO_GRIPPER accepted: release / grab
         self.servo_pwm_us: dict[int, int] = {}   # the last DO_SET_SERVO accepted per channel
 
@@ -112,8 +113,10 @@ class AutopilotCore(FlightBehaviours):
 
     def _apply_disturbances(self, t_s: float, tick_s: float) -> None:
         """The disturbance parameters as they are now, on the plant for this tick."""
-        plant = self.disturbances.update(t_s, tick_s, self.sim.state(noisy=False))
-        self.sim.set_disturbance(plant.mass_scale, plant.acc_enu_m_s2, plant.ang_acc_rad_s2)
+        plant = self.disturbances.update(t_s, tick_s, lambda: self.sim.state(noisy=False))
+        if plant != self._plant_input:   # held by the sim until changed
+            self.sim.set_disturbance(plant.mass_scale, plant.acc_enu_m_s2, plant.ang_acc_rad_s2)
+            self._plant_input = plant
         for text in self.disturbances.events:
             self.event(text)
         self.disturbances.events.clear()

@@ -42,6 +42,7 @@ No clocks or sockets; randomness from one seeded generator (`seed`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,6 +157,9 @@ def engine_fail_input(thrust_per_rotor_n: np.ndarray, mask: int, mul: float,
                                         d_yaw / v.izz_kg_m2))
 
 
+UNDISTURBED = PlantInput()
+
+
 class Disturbances:
     """No disturbance parameters (the base of both personalities' models)."""
 
@@ -165,6 +169,7 @@ class Disturbances:
         self.rng = np.random.default_rng(seed)
         self.events: list[str] = []   # what changed this tick, for the mock's event log
         self._said: dict[str, str] = {}
+        self._said_values: tuple = ()   # the parameter values last described
 
     def seed(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
@@ -177,23 +182,30 @@ class Disturbances:
                 self.events.append(text)
             self._said[key] = text
 
-    def update(self, t_s: float, tick_s: float, state) -> PlantInput:
-        """The plant input for the tick from t_s (``state``: the sim's true VehicleState)."""
-        return PlantInput()
+    def update(self, t_s: float, tick_s: float, state: Callable[[], object]) -> PlantInput:
+        """The plant input for the tick from t_s; ``state()`` gives the sim's true VehicleState
+        (called only when a disturbance needs it: an undisturbed tick costs a few lookups)."""
+        return UNDISTURBED
 
 
 class SihDisturbances(Disturbances):
     """PX4 SIH: SIH_MASS (true mass) and SIH_T_MAX (thrust per normalised command)."""
 
-    def update(self, t_s: float, tick_s: float, state) -> PlantInput:
-        mass_scale = self.params.get("SIH_MASS") / SIH_MASS_DEFAULT_KG
-        thrust_scale = self.params.get("SIH_T_MAX") / SIH_T_MAX_DEFAULT_N
-        self._note("mass", f"disturbance: true mass {mass_scale:.3g} x nominal "
-                           f"(SIH_MASS {self.params.get('SIH_MASS'):g} kg)")
-        self._note("tmax", f"disturbance: thrust {thrust_scale:.3g} x commanded "
-                           f"(SIH_T_MAX {self.params.get('SIH_T_MAX'):g} N)")
+    def update(self, t_s: float, tick_s: float, state: Callable[[], object]) -> PlantInput:
+        mass, t_max = self.params.get("SIH_MASS"), self.params.get("SIH_T_MAX")
+        if (mass, t_max) != self._said_values:
+            self._said_values = (mass, t_max)
+            self._note("mass", f"disturbance: true mass {mass / SIH_MASS_DEFAULT_KG:.3g} x "
+                               f"nominal (SIH_MASS {mass:g} kg)")
+            self._note("tmax", f"disturbance: thrust {t_max / SIH_T_MAX_DEFAULT_N:.3g} x "
+                               f"commanded (SIH_T_MAX {t_max:g} N)")
+        mass_scale = mass / SIH_MASS_DEFAULT_KG
+        thrust_scale = t_max / SIH_T_MAX_DEFAULT_N
+        if thrust_scale == 1.0:
+            return UNDISTURBED if mass_scale == 1.0 else PlantInput(mass_scale)
+        st = state()
         mass_kg = self.vehicle.mass_kg * mass_scale
-        acc = (thrust_scale - 1.0) * float(state.thrust_n) / mass_kg * body_z_enu(state.euler_rad)
+        acc = (thrust_scale - 1.0) * float(st.thrust_n) / mass_kg * body_z_enu(st.euler_rad)
         return PlantInput(mass_scale, tuple(acc))
 
 
@@ -256,20 +268,32 @@ class CopterSimDisturbances(Disturbances):
         flu = np.array([frd[0], -frd[1], -frd[2]])
         return euler_to_rot(np.asarray(euler_rad, dtype=float)) @ flu
 
-    def update(self, t_s: float, tick_s: float, state) -> PlantInput:
-        airborne = not state.on_ground
-        wind = self._wind_enu(t_s, tick_s, float(state.pos_enu_m[2]), airborne)
+    def update(self, t_s: float, tick_s: float, state: Callable[[], object]) -> PlantInput:
+        p = self.params
+        speed, turb = p.get("SIM_WIND_SPD"), p.get("SIM_WIND_TURB")
+        mask, mul = p.get_int("SIM_ENGINE_FAIL"), p.get("SIM_ENGINE_MUL")
+        values = (speed, p.get("SIM_WIND_DIR"), turb, mask, mul)
+        if values != self._said_values:
+            self._said_values = values
+            self._note("wind", f"disturbance: wind {speed:g} m/s from {values[1]:g} deg, "
+                               f"turbulence {turb:g} m/s")
+            self._note("engine", f"disturbance: SIM_ENGINE_FAIL mask {mask} at SIM_ENGINE_MUL "
+                                 f"{mul:g}" if mask else "disturbance: no engine failure")
+        if (speed == 0.0 and turb == 0.0 and self.wind_speed_active_m_s < 1e-6 and not mask
+                and p.get("SIM_SHOVE_TIME") <= 0.0 and self._shove_left_s is None):
+            # nothing set: a few lookups a tick; with no wind blowing its direction is moot, so
+            # it follows SIM_WIND_DIR at once (SITL slews it from boot: converged by then)
+            self.wind_dir_active_deg = (p.get("SIM_WIND_DIR") + 180.0) % 360.0 - 180.0
+            return UNDISTURBED
+        st = state()
+        airborne = not st.on_ground
+        wind = self._wind_enu(t_s, tick_s, float(st.pos_enu_m[2]), airborne)
         acc = np.zeros(3)
         if np.any(wind != 0.0) and airborne:
-            acc += wind_drag_acc_enu(wind, state.vel_enu_m_s, state.euler_rad)
-        self._note("wind", f"disturbance: wind {self.params.get('SIM_WIND_SPD'):g} m/s from "
-                           f"{self.params.get('SIM_WIND_DIR'):g} deg, turbulence "
-                           f"{self.params.get('SIM_WIND_TURB'):g} m/s")
-        acc += self._shove_acc_enu(tick_s, state.euler_rad)
-        mask, mul = self.params.get_int("SIM_ENGINE_FAIL"), self.params.get("SIM_ENGINE_MUL")
-        self._note("engine", f"disturbance: SIM_ENGINE_FAIL mask {mask} at SIM_ENGINE_MUL {mul:g}"
-                   if mask else "disturbance: no engine failure")
+            acc += wind_drag_acc_enu(wind, st.vel_enu_m_s, st.euler_rad)
+        acc += self._shove_acc_enu(tick_s, st.euler_rad)
         ang = np.zeros(3)
+        state = st
         if mask and not state.on_ground:
             rotor_thrust = self.vehicle.thrust_coeff * np.asarray(state.rotor_speed_rad_s) ** 2
             fail = engine_fail_input(rotor_thrust, mask, mul, self.vehicle, state.euler_rad,

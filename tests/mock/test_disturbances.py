@@ -88,7 +88,7 @@ def _copter_wind(params: dict[str, float], height_m: float, seconds: float, seed
     st = sim.state(noisy=False)
     out = []
     for i in range(int(round(seconds / TICK_S))):
-        out.append(np.array(model.update(i * TICK_S, TICK_S, st).acc_enu_m_s2))
+        out.append(np.array(model.update(i * TICK_S, TICK_S, lambda: st).acc_enu_m_s2))
     return model, np.array(out)
 
 
