@@ -139,6 +139,8 @@ class ActionRunner:
             rec.result, rec.detail = TIMEOUT, str(exc)
         except ControlRelinquished as exc:
             rec.result, rec.sent_s, rec.detail = NOT_SENT, None, str(exc)
+        except Exception as exc:  # noqa: BLE001 - one action's failure must not stop the rest
+            rec.result, rec.detail = REFUSED, f"{type(exc).__name__}: {exc}"
         if rec.result in (ACCEPTED, REFUSED):
             rec.ack_s = _t(self._now_s)
         late = "" if rec.sent_s is None else f" (due {rec.due_s:.2f} s, sent {rec.sent_s:.2f} s)"
