@@ -21,6 +21,7 @@ class BreachKind(enum.Enum):
     TILT = "tilt"
     SPEED = "speed"
     MIN_ALTITUDE = "min_altitude"
+    LIFTOFF = "liftoff"  # a takeoff that never left the ground (flight/pilot.py)
 
 
 @dataclass(frozen=True)
