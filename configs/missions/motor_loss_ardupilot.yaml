@@ -6,7 +6,7 @@ name: motor_loss_ardupilot
 safety:
   geofence_enu_m: {x: [-2, 2], y: [-2, 2], z: [-0.5, 3]}
   max_tilt_deg: 35
-  max_speed_m_s: 3.0   # the takeoff after ArduPilot's 2.4 s spool-up jumps past 2 m/s
+  max_speed_m_s: 3.0   # room for the push of the disturbance itself (a gust, a shove)
   min_altitude_m: 0.3
 segments:
   - {kind: takeoff, altitude_m: 1.5, speed_m_s: 0.5}   # 0 - 5.6 s
