@@ -42,6 +42,11 @@ class LinkUnavailable(AsmcError):
     package is not installed): waiting longer would not help."""
 
 
+class SetpointUnsupported(AsmcError):
+    """The link cannot send the setpoint the chosen controller needs (e.g. position targets
+    through MAVSDK to ArduPilot): refused before anything is asked of the vehicle."""
+
+
 class LinkTooSlow(AsmcError):
     """The link cannot carry the control loop's rate (by its baud rate before connecting, or by
     the sample rate measured before arming): the session refuses to arm."""

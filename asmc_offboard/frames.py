@@ -69,6 +69,8 @@ pos_ned_to_enu_m = ned_to_enu
 pos_enu_to_ned_m = enu_to_ned
 vel_ned_to_enu_m_s = ned_to_enu
 vel_enu_to_ned_m_s = enu_to_ned
+acc_ned_to_enu_m_s2 = ned_to_enu
+acc_enu_to_ned_m_s2 = enu_to_ned
 
 
 # --- body vectors (body rates in rad/s, body forces) ---------------------------------------------

@@ -52,6 +52,7 @@ from types import TracebackType
 from typing import TYPE_CHECKING
 
 from asmc_offboard.errors import LinkUnavailable as LinkUnavailable  # re-exported
+from asmc_offboard.errors import SetpointUnsupported
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState
 from asmc_offboard.link.urls import parse_url
 from asmc_offboard.link.urls import resolve_url as resolve_url  # re-exported
@@ -64,6 +65,9 @@ DEFAULT_CONNECT_TIMEOUT_S = 10.0
 DEFAULT_COMMAND_TIMEOUT_S = 3.0
 COMPANION_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER (docs/mavlink.md)
 COMPANION_HEARTBEAT_PERIOD_S = 1.0
+MOTOR_COUNT = 4  # the vehicle model is a quadrotor (docs/model.md): SERVO_OUTPUT_RAW 1..4
+MOTOR_OUTPUT_STALE_S = 1.0  # a SERVO_OUTPUT_RAW older than this (wall time) is not reported
+MOTOR_OUTPUT_RATE_HZ = 20.0  # asked for with the telemetry (best-effort)
 
 # backend name -> module defining `open_link(url, **options) -> Link` (awaitable)
 BACKENDS: dict[str, str] = {
@@ -110,6 +114,9 @@ class Telemetry:
     custom_mode: int  # HEARTBEAT.custom_mode as sent, in the autopilot's encoding
     landed_state: LandedState
     sample_index: int  # 1, 2, ... per link, increases with each new pair
+    # the mean of the motor outputs of the newest SERVO_OUTPUT_RAW (its first MOTOR_COUNT
+    # channels, 1000..2000 us as 0..1), NaN when none arrived within MOTOR_OUTPUT_STALE_S
+    motor_out_mean: float = math.nan
 
     @property
     def yaw_rad(self) -> float:
@@ -404,6 +411,25 @@ class Link(abc.ABC):
         """SET_ATTITUDE_TARGET, type_mask 128 (body rates + thrust, attitude ignored).
 
         Body rates (p, q, r) about FLU axes in rad/s, converted to FRD."""
+
+    def position_target_refusal(self) -> str | None:
+        """Why this link cannot send `send_position_target` (one line naming what is not
+        supported), or None where it can. This default is for a backend without it."""
+        return (f"{type(self).__name__} cannot send SET_POSITION_TARGET_LOCAL_NED "
+                "(--controller autopilot)")
+
+    async def send_position_target(self, pos_enu_m: Sequence[float],
+                                   vel_enu_m_s: Sequence[float],
+                                   acc_enu_m_s2: Sequence[float], yaw_rad: float) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED with `POSITION_TARGET_TYPE_MASK`
+        (position, velocity, acceleration and yaw used; yaw rate ignored): the autopilot's own
+        position controller tracks it (docs/flying.md).
+
+        Position [m], velocity [m/s] and acceleration [m/s²] in world ENU relative to the local
+        origin, yaw [rad] from east anticlockwise; converted to NED here through
+        `asmc_offboard.frames`. ValueError for non-finite input; `SetpointUnsupported` where
+        ``position_target_refusal()`` names a reason (this default: always)."""
+        raise SetpointUnsupported(self.position_target_refusal() or "position targets")
 
     # --- signing ------------------------------------------------------------------------------
     @property

@@ -12,7 +12,8 @@ How it maps the interface onto MAVSDK (docs/mavlink.md):
   PARAM_REQUEST_READ / PARAM_SET sent through MavlinkDirect and decoded by
   `asmc_offboard.link.params` (not the Param plugin: its blocking calls cannot be cancelled).
 * Setpoints: the Offboard plugin (``set_attitude`` in NED degrees, ``set_attitude_rate`` in
-  FRD deg/s). Entering OFFBOARD (PX4) / GUIDED (ArduPilot) is ``Offboard.start()``.
+  FRD deg/s, ``set_position_velocity_acceleration_ned`` for ``--controller autopilot`` on PX4;
+  refused for ArduPilot, see `MavsdkLink.position_target_refusal`). Entering OFFBOARD (PX4) / GUIDED (ArduPilot) is ``Offboard.start()``.
 * Watchdog: after ``Offboard.start()`` MAVSDK re-sends the last setpoint at 20 Hz by itself,
   even if our control loop has died. A task checks every 50 ms; if the caller has not sent a
   setpoint for ``stall_timeout_s`` (configs/offboard.yaml ``mavsdk_stall_timeout_s``), or
@@ -45,7 +46,13 @@ try:
     from mavsdk.asyncio.plugins.offboard import OffboardAsync
     from mavsdk.logging import LogLevel, log_subscribe
     from mavsdk.plugins.mavlink_direct import MavlinkMessage
-    from mavsdk.plugins.offboard import Attitude, AttitudeRate
+    from mavsdk.plugins.offboard import (
+        AccelerationNed,
+        Attitude,
+        AttitudeRate,
+        PositionNedYaw,
+        VelocityNedYaw,
+    )
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError(
         "the MAVSDK link backend needs MAVSDK-Python >= 4 (native core): "
@@ -55,11 +62,17 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from asmc_offboard import frames
-from asmc_offboard.errors import CommandRejected, LinkTimeout, SigningRequired
+from asmc_offboard.errors import (
+    CommandRejected,
+    LinkTimeout,
+    SetpointUnsupported,
+    SigningRequired,
+)
 from asmc_offboard.link.base import (
     COMPANION_COMPONENT_ID,
     COMPANION_HEARTBEAT_PERIOD_S,
     DEFAULT_COMMAND_TIMEOUT_S,
+    MOTOR_COUNT,
     CommandAck,
     autopilot_mismatch,
     check_finite,
@@ -73,6 +86,7 @@ from asmc_offboard.link.signing import SigningConfig
 from asmc_offboard.link.tlog import TlogWriter
 from asmc_offboard.link.urls import parse_url
 from asmc_offboard.link.wire import (
+    position_target_ned,
     result_name,
 )
 
@@ -238,6 +252,12 @@ class MavsdkLink(BackendBase):
                                rx_s: float) -> None:
         self._tel.on_landed_state(fields["landed_state"])
 
+    def _on_servo_output_raw(self, fields: dict[str, Any], component: int,
+                             rx_s: float) -> None:
+        if component == self.target_component and int(fields.get("port", 0)) == 0:
+            self._tel.on_servo_output_raw(
+                tuple(int(fields[f"servo{i}_raw"]) for i in range(1, MOTOR_COUNT + 1)), rx_s)
+
     def _on_odometry(self, fields: dict[str, Any], component: int, rx_s: float) -> None:
         # the autopilot's own estimate only (a visual-odometry companion sends ODOMETRY too)
         if component == self.target_component:
@@ -264,6 +284,7 @@ class MavsdkLink(BackendBase):
         "ATTITUDE": _on_attitude,
         "EXTENDED_SYS_STATE": _on_extended_sys_state,
         "ODOMETRY": _on_odometry,
+        "SERVO_OUTPUT_RAW": _on_servo_output_raw,
         "PARAM_VALUE": _on_param_value,
         "STATUSTEXT": _on_statustext,
     }
@@ -479,6 +500,33 @@ class MavsdkLink(BackendBase):
         p_frd, q_frd, r_frd = (math.degrees(float(v))
                                for v in frames.rates_flu_to_frd_rad_s((p, q, r)))
         await self._offboard.set_attitude_rate(AttitudeRate(p_frd, q_frd, r_frd, thrust))
+        self._last_setpoint_s = time.monotonic()
+        self._tx += 1
+
+    def position_target_refusal(self) -> str | None:
+        if self.autopilot is AutopilotKind.PX4:
+            return None
+        # a landed Copter ignores position targets until MAV_CMD_NAV_TAKEOFF has lifted it
+        # (mode_guided.cpp); MAVSDK's offboard plugin re-sends the last target at 20 Hz from
+        # Offboard.start() on, and each one (set_destination_posvelaccel) ends the takeoff
+        # while the copter is still on the ground, so it would never leave it
+        return ("--controller autopilot is not supported through MAVSDK against ArduPilot "
+                "(MAVSDK's 20 Hz re-sending of the position target cancels GUIDED's takeoff); "
+                "use a pymavlink URL (tcp:HOST:PORT)")
+
+    async def send_position_target(self, pos_enu_m: Sequence[float],
+                                   vel_enu_m_s: Sequence[float],
+                                   acc_enu_m_s2: Sequence[float], yaw_rad: float) -> None:
+        refusal = self.position_target_refusal()
+        if refusal is not None:
+            raise SetpointUnsupported(refusal)
+        t = position_target_ned(pos_enu_m, vel_enu_m_s, acc_enu_m_s2, yaw_rad)
+        if self._withhold_setpoint():
+            return
+        yaw_deg = math.degrees(t.yaw_ned_rad)
+        await self._offboard.set_position_velocity_acceleration_ned(
+            PositionNedYaw(*t.pos_ned_m, yaw_deg), VelocityNedYaw(*t.vel_ned_m_s, yaw_deg),
+            AccelerationNed(*t.acc_ned_m_s2))
         self._last_setpoint_s = time.monotonic()
         self._tx += 1
 

@@ -62,6 +62,7 @@ from asmc_offboard.link.base import (
     COMPANION_COMPONENT_ID,
     COMPANION_HEARTBEAT_PERIOD_S,
     DEFAULT_COMMAND_TIMEOUT_S,
+    MOTOR_COUNT,
     CommandAck,
     autopilot_mismatch,
     check_finite,
@@ -102,6 +103,7 @@ from asmc_offboard.link.wire import (
     COMMAND_RESEND_S,
     NOT_A_VEHICLE_TYPES,
     RATES_TYPE_MASK,
+    position_target_ned,
     result_name,
 )
 
@@ -649,6 +651,12 @@ class PymavlinkLink(BackendBase):
     def _on_extended_sys_state(self, msg: Any, rx_s: float) -> None:
         self._tel.on_landed_state(msg.landed_state)
 
+    def _on_servo_output_raw(self, msg: Any, rx_s: float) -> None:
+        if msg.get_srcComponent() != self.target_component or getattr(msg, "port", 0) != 0:
+            return  # the autopilot's main outputs only (port 0: servo1..8)
+        self._tel.on_servo_output_raw(
+            tuple(getattr(msg, f"servo{i}_raw") for i in range(1, MOTOR_COUNT + 1)), rx_s)
+
     def _on_odometry(self, msg: Any, rx_s: float) -> None:
         # the autopilot's own estimate only: a visual-odometry companion sends ODOMETRY with
         # the vehicle's system id from its own component, and its counter is not the EKF's
@@ -683,6 +691,7 @@ class PymavlinkLink(BackendBase):
         "ATTITUDE": _on_attitude,
         "EXTENDED_SYS_STATE": _on_extended_sys_state,
         "ODOMETRY": _on_odometry,
+        "SERVO_OUTPUT_RAW": _on_servo_output_raw,
         "COMMAND_ACK": _on_command_ack,
         "PARAM_VALUE": _on_param_value,
         "STATUSTEXT": _on_statustext,
@@ -833,6 +842,21 @@ class PymavlinkLink(BackendBase):
             *(float(v) for v in frames.rates_flu_to_frd_rad_s((p, q, r))),
             thrust,
         )
+        self._tx += 1
+
+    def position_target_refusal(self) -> str | None:
+        return None
+
+    async def send_position_target(self, pos_enu_m: Sequence[float],
+                                   vel_enu_m_s: Sequence[float],
+                                   acc_enu_m_s2: Sequence[float], yaw_rad: float) -> None:
+        t = position_target_ned(pos_enu_m, vel_enu_m_s, acc_enu_m_s2, yaw_rad)
+        if self._withhold_setpoint():
+            return
+        self._conn.mav.set_position_target_local_ned_send(
+            self._time_boot_ms(), self.target_system, self.target_component,
+            t.coordinate_frame, t.type_mask, *t.pos_ned_m, *t.vel_ned_m_s, *t.acc_ned_m_s2,
+            t.yaw_ned_rad, 0.0)
         self._tx += 1
 
 

@@ -16,7 +16,14 @@ import numpy as np
 
 from asmc_offboard import frames
 from asmc_offboard.errors import ImplausibleTelemetry, LinkTimeout
-from asmc_offboard.link.base import StatusText, Telemetry, VehicleState, VehicleStateListener
+from asmc_offboard.link.base import (
+    MOTOR_COUNT,
+    MOTOR_OUTPUT_STALE_S,
+    StatusText,
+    Telemetry,
+    VehicleState,
+    VehicleStateListener,
+)
 from asmc_offboard.link.modes import AutopilotKind, FlightMode, LandedState, decode_mode
 from asmc_offboard.link.plausibility import PlausibilityGate, PlausibilityLimits
 
@@ -76,6 +83,7 @@ class TelemetryAssembler:
         self.state_listener: VehicleStateListener | None = None
         self.texts: deque[StatusText] = deque(maxlen=STATUSTEXT_KEEP)
         self._latest: Telemetry | None = None
+        self._motor_out: tuple[float, float] = (math.nan, -math.inf)  # (mean 0..1, rx time)
         self._returned_index = 0
         self._samples = 0
         self._event = asyncio.Event()
@@ -112,6 +120,22 @@ class TelemetryAssembler:
             self.estimator_resets += 1
             self.gate.note_estimator_reset(t_s)
         self._reset_counter = counter
+
+    def on_servo_output_raw(self, servo_raw_us: tuple[int, ...], rx_monotonic_s: float) -> None:
+        """SERVO_OUTPUT_RAW's channels 1.. [us]: the mean of the first MOTOR_COUNT as 0..1
+        (1000 us = 0, 2000 us = 1, clipped), attached to the samples that follow. A message
+        with fewer channels, or an unused channel (0 us), is no motor reading: kept as NaN."""
+        motors = [int(v) for v in servo_raw_us[:MOTOR_COUNT]]
+        if len(motors) < MOTOR_COUNT or any(v <= 0 for v in motors):
+            self._motor_out = (math.nan, rx_monotonic_s)
+            return
+        norm = [min(max((v - 1000.0) / 1000.0, 0.0), 1.0) for v in motors]
+        self._motor_out = (sum(norm) / len(norm), rx_monotonic_s)
+
+    def motor_out_mean(self, now_monotonic_s: float) -> float:
+        """The newest motor-output mean, NaN if none came within MOTOR_OUTPUT_STALE_S."""
+        value, rx_s = self._motor_out
+        return value if now_monotonic_s - rx_s <= MOTOR_OUTPUT_STALE_S else math.nan
 
     def on_landed_state(self, landed_state: int) -> None:
         self.landed_state = LandedState.from_wire(landed_state)
@@ -240,11 +264,12 @@ class TelemetryAssembler:
         self._samples += 1
         pos_t, pos, vel = self._pos
         att_t, q, euler, rates = self._att
+        rx_s = max(self._pos_rx_s, self._att_rx_s)
         self._latest = Telemetry(
             time_boot_s=max(pos_t, att_t),
             pos_time_boot_s=pos_t,
             att_time_boot_s=att_t,
-            received_monotonic_s=max(self._pos_rx_s, self._att_rx_s),
+            received_monotonic_s=rx_s,
             pos_enu_m=pos,
             vel_enu_m_s=vel,
             quat_enu_flu=q,
@@ -255,6 +280,7 @@ class TelemetryAssembler:
             custom_mode=self.custom_mode,
             landed_state=self.landed_state,
             sample_index=self._samples,
+            motor_out_mean=self.motor_out_mean(rx_s),
         )
         self._event.set()
 
