@@ -26,6 +26,7 @@ import enum
 import numpy as np
 
 from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.sim.vehicle_sim import PositionGains
 from sitl_mock import setpoints as spd
 from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind, command_param
 from sitl_mock.params import (
@@ -79,6 +80,14 @@ COPTER_PARAMS: tuple[ParamSpec, ...] = (
               "5 terminate 6 DO_LAND_START/RTL 7 Brake/Land"),
     ParamSpec("MAV_SYSID", MAV_PARAM_TYPE_INT16, 1, 1, 255, "",
               "system id (read only here; ArduPilot 4.7 renamed SYSID_THISMAV)"),
+    # AC_PosControl's Copter defaults (AC_PosControl.cpp): the cascade that flies a companion's
+    # position target (PSC_VELZ_P / _I below close its vertical loop)
+    ParamSpec("PSC_POSXY_P", MAV_PARAM_TYPE_REAL32, 1.0, 0.5, 2.0, "1/s", "horizontal position P"),
+    ParamSpec("PSC_VELXY_P", MAV_PARAM_TYPE_REAL32, 2.0, 0.1, 6.0, "1/s", "horizontal velocity P"),
+    ParamSpec("PSC_VELXY_I", MAV_PARAM_TYPE_REAL32, 1.0, 0.02, 1.0, "1/s^2",
+              "horizontal velocity I"),
+    ParamSpec("PSC_VELXY_D", MAV_PARAM_TYPE_REAL32, 0.25, 0.0, 1.0, "", "horizontal velocity D"),
+    ParamSpec("PSC_POSZ_P", MAV_PARAM_TYPE_REAL32, 1.0, 1.0, 3.0, "1/s", "vertical position P"),
     ParamSpec("PSC_VELZ_P", MAV_PARAM_TYPE_REAL32, 5.0, 1.0, 8.0, "1/s",
               "vertical velocity P (climb-rate requests)"),
     ParamSpec("PSC_VELZ_I", MAV_PARAM_TYPE_REAL32, 2.0, 0.0, 10.0, "1/s^2",
@@ -214,22 +223,62 @@ class CopterAutopilot(AutopilotCore):
         return "ok"
 
     def handle_position_target(self, msg: object, t_s: float) -> str:
+        """SET_POSITION_TARGET_LOCAL_NED as GCS_MAVLINK_Copter::handle_message_set_position_
+        target_local_ned reads it: GUIDED only; a group (position, velocity, acceleration) is
+        ignored when any of its bits is set; an unsupported frame, FORCE with an acceleration,
+        a combination it has no sub-mode for, or an unusable value re-initialise guided mode
+        (brake to a hold). The offset and body frames (7, 8, 9) are not emulated (ignored)."""
         if self.mode != CopterMode.GUIDED:
             return self._ignore("not_guided")
-        sp = spd.position_setpoint(msg, t_s, float(self.st.euler_rad[2]))
+        f = spd.read_position_target(msg)
+        if f.frame not in (spd.MAV_FRAME_LOCAL_NED, spd.MAV_FRAME_LOCAL_OFFSET_NED,
+                           spd.MAV_FRAME_BODY_NED, spd.MAV_FRAME_BODY_OFFSET_NED):
+            return self._guided_reinit("unsupported_frame")
+        if f.frame != spd.MAV_FRAME_LOCAL_NED:
+            return self._ignore("frame_not_emulated")
+        pos_i = f.ignores(spd.POS_IGNORE_POSITION)
+        vel_i = f.ignores(spd.POS_IGNORE_VELOCITY)
+        acc_i = f.ignores(spd.POS_IGNORE_ACCELERATION)
+        if f.force and not acc_i:
+            return self._guided_reinit("force_set")
+        if not ((not vel_i) or (pos_i and not acc_i) or (not pos_i and acc_i)):
+            return self._guided_reinit("invalid_combination")  # e.g. position + acceleration
+        sp = spd.position_setpoint(f, t_s, float(self.st.euler_rad[2]), per_axis=False)
         if sp is None:
-            return self._ignore("unusable_position_target")
+            return self._guided_reinit("unusable_position_target")
         self.setpoint = sp
+        self.guided_timed_out = False
         if self.nav is not Nav.EXTERNAL:
-            self.set_nav(Nav.EXTERNAL)
+            self.set_nav(Nav.EXTERNAL)  # ends a GUIDED takeoff, as set_destination does
         return "ok"
+
+    def _guided_reinit(self, reason: str) -> str:
+        """copter.mode_guided.init(true): the target is dropped and the copter holds."""
+        self.guided_reinits += 1
+        self._enter(self.mode, f"guided re-init: {reason}")
+        return self._ignore(reason)
+
+    def position_gains(self) -> PositionGains:
+        """AC_PosControl's gains (PSC_*), as the parameters now are."""
+        g = self.params.get
+        return PositionGains(g("PSC_POSXY_P"), g("PSC_POSZ_P"), g("PSC_VELXY_P"),
+                             g("PSC_VELXY_I"), g("PSC_VELXY_D"), g("PSC_VELZ_P"),
+                             g("PSC_VELZ_I"), 0.0)
 
     def thrust_is_thrust(self) -> bool:
         return bool(self.params.get_int("GUID_OPTIONS") & GUID_OPTION_THRUST)
 
     def external_command(self, sp: Setpoint, dt_s: float) -> None:
         if sp.kind is SetpointKind.POSITION:
-            spd.command_position_setpoint(self.sim, sp, self.st)
+            if self.landed():
+                # posvelaccel_control_run: is_disarmed_or_landed() -> make_safe_ground_handling:
+                # a landed copter stays on the ground whatever the target (NAV_TAKEOFF lifts it)
+                self.sim.command_motors_off()
+                return
+            # after GUID_TIMEOUT without a target: velocity and acceleration zeroed, the
+            # position target held
+            stale = self.t_s - sp.t_s > self.params.get("GUID_TIMEOUT")
+            spd.command_position_setpoint(self.sim, sp, self.st, hold_only=stale)
             return
         if self.guided_timed_out:
             # levelled, holding height, horizontal velocity uncontrolled

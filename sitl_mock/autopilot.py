@@ -19,7 +19,7 @@ import numpy as np
 
 from asmc_offboard.config import VehicleParams
 from asmc_offboard.link.modes import AutopilotKind
-from asmc_offboard.sim.vehicle_sim import VehicleSim, VehicleState
+from asmc_offboard.sim.vehicle_sim import PositionGains, VehicleSim, VehicleState
 from sitl_mock.behaviours import FlightBehaviours, Nav, Setpoint
 from sitl_mock.behaviours import SetpointKind as SetpointKind  # re-exported
 from sitl_mock.params import ParamTable
@@ -98,6 +98,12 @@ class AutopilotCore(FlightBehaviours):
         t = self.sim.t_s
         self.t_s = t
         self.check_failsafes(t)
+        sp = self.setpoint
+        # a companion's position target flies on the autopilot's own gains (its parameters);
+        # the vehicle's other behaviours on the controller config's cascade
+        flying_target = (self.nav is Nav.EXTERNAL and sp is not None
+                         and sp.kind is SetpointKind.POSITION)
+        self.sim.set_position_gains(self.position_gains() if flying_target else None)
         self.update(t, tick_s)
         self.sim.advance(tick_s)
         self.t_s = self.sim.t_s
@@ -135,6 +141,21 @@ class AutopilotCore(FlightBehaviours):
 
     def thrust_n_to_norm(self, thrust_n: float) -> float:
         return thrust_n / self.weight_nominal_n() * self.thrust_curve_hover_norm()
+
+    def motor_outputs_norm(self) -> tuple[float, float, float, float]:
+        """The four motor outputs 0..1 (SERVO_OUTPUT_RAW): each rotor's thrust b Ω² on the same
+        thrust curve as the collective (four rotors carrying m0 g read the hover thrust); 0
+        when disarmed (the outputs at their disarmed minimum)."""
+        if not self.armed:
+            return (0.0, 0.0, 0.0, 0.0)
+        b = self.vehicle.thrust_coeff
+        return tuple(float(np.clip(self.thrust_n_to_norm(4.0 * b * float(w) ** 2), 0.0, 1.0))
+                     for w in self.st.rotor_speed_rad_s[:4])  # type: ignore[return-value]
+
+    def position_gains(self) -> PositionGains | None:
+        """The gains of the autopilot's position controller for a companion's position target
+        (`PositionGains`, from the personality's parameters); None: the vehicle config's."""
+        return None
 
     # --- arming ----------------------------------------------------------------------------------
 

@@ -60,9 +60,12 @@ class Setpoint:
     rates_flu_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     thrust_norm: float = 0.0  # as sent (meaning depends on personality)
     q_ned_frd: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    # position targets: None for a group the type_mask ignores; NaN for one ignored axis (PX4
+    # ignores axis by axis: the cascade then tracks from where the vehicle is on that axis)
     pos_enu_m: tuple[float, float, float] | None = None
     vel_enu_m_s: tuple[float, float, float] | None = None
     yaw_rad: float | None = None
+    acc_enu_m_s2: tuple[float, float, float] | None = None
 
 
 class FlightBehaviours(abc.ABC):

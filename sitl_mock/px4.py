@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from asmc_offboard.link.modes import AutopilotKind, px4_custom_mode
+from asmc_offboard.sim.vehicle_sim import PositionGains
 from sitl_mock import setpoints as spd
 from sitl_mock.autopilot import AutopilotCore, Nav, Setpoint, SetpointKind, command_param
 from sitl_mock.params import (
@@ -58,6 +59,21 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
               "landing at MPC_LAND_SPEED below this height"),
     ParamSpec("MPC_XY_CRUISE", MAV_PARAM_TYPE_REAL32, 5.0, 3.0, 20.0, "m/s", "return speed"),
     ParamSpec("RTL_RETURN_ALT", MAV_PARAM_TYPE_REAL32, 60.0, 0.0, 150.0, "m", "return height"),
+    # mc_pos_control's gains (multicopter_position_control_gain_params.c, v1.16 defaults): the
+    # cascade that flies a companion's position target
+    ParamSpec("MPC_XY_P", MAV_PARAM_TYPE_REAL32, 0.95, 0.0, 2.0, "1/s", "horizontal position P"),
+    ParamSpec("MPC_Z_P", MAV_PARAM_TYPE_REAL32, 1.0, 0.1, 1.5, "1/s", "vertical position P"),
+    ParamSpec("MPC_XY_VEL_P_ACC", MAV_PARAM_TYPE_REAL32, 1.8, 1.2, 5.0, "1/s",
+              "horizontal velocity P"),
+    ParamSpec("MPC_XY_VEL_I_ACC", MAV_PARAM_TYPE_REAL32, 0.4, 0.0, 60.0, "1/s^2",
+              "horizontal velocity I"),
+    ParamSpec("MPC_XY_VEL_D_ACC", MAV_PARAM_TYPE_REAL32, 0.2, 0.1, 2.0, "",
+              "horizontal velocity D"),
+    ParamSpec("MPC_Z_VEL_P_ACC", MAV_PARAM_TYPE_REAL32, 4.0, 2.0, 15.0, "1/s",
+              "vertical velocity P"),
+    ParamSpec("MPC_Z_VEL_I_ACC", MAV_PARAM_TYPE_REAL32, 2.0, 0.2, 3.0, "1/s^2",
+              "vertical velocity I"),
+    ParamSpec("MPC_Z_VEL_D_ACC", MAV_PARAM_TYPE_REAL32, 0.0, 0.0, 2.0, "", "vertical velocity D"),
     ParamSpec("MAV_SYS_ID", MAV_PARAM_TYPE_INT32, 1, 1, 250, "", "system id (read only here)"),
     ParamSpec("SYS_AUTOSTART", MAV_PARAM_TYPE_INT32, 1100, 0, 9999999, "", "airframe (SIH quad)"),
     ParamSpec("NAV_DLL_ACT", MAV_PARAM_TYPE_INT32, 0, 0, 6, "", "GCS loss action (not emulated)"),
@@ -256,11 +272,33 @@ class Px4Autopilot(AutopilotCore):
         return "ok"
 
     def handle_position_target(self, msg: object, t_s: float) -> str:
-        sp = spd.position_setpoint(msg, t_s, float(self.st.euler_rad[2]))
+        """SET_POSITION_TARGET_LOCAL_NED as mavlink_receiver.cpp reads it: LOCAL_NED axis by
+        axis (an ignored axis is NaN: not controlled), BODY_NED velocity/acceleration only (not
+        emulated here: ignored), any other frame refused with a critical STATUSTEXT, as are
+        FORCE with an acceleration and a target with nothing set."""
+        f = spd.read_position_target(msg)
+        if f.frame != spd.MAV_FRAME_LOCAL_NED:
+            if f.frame == spd.MAV_FRAME_BODY_NED:
+                return "body_frame_not_emulated"
+            self.say(ml.MAV_SEVERITY_CRITICAL,
+                     f"SET_POSITION_TARGET_LOCAL_NED coordinate frame {f.frame} unsupported")
+            return "unsupported_frame"
+        if f.force and (f.type_mask & spd.POS_IGNORE_ACCELERATION) != spd.POS_IGNORE_ACCELERATION:
+            self.say(ml.MAV_SEVERITY_CRITICAL, "SET_POSITION_TARGET_LOCAL_NED force not supported")
+            return "force_not_supported"
+        sp = spd.position_setpoint(f, t_s, float(self.st.euler_rad[2]), per_axis=True)
         if sp is None:
+            self.say(ml.MAV_SEVERITY_CRITICAL, "SET_POSITION_TARGET_LOCAL_NED invalid")
             return "unusable_position_target"
         self._note_setpoint(sp)
         return "ok"
+
+    def position_gains(self) -> PositionGains:
+        """mc_pos_control's gains (MPC_*_P, MPC_*_VEL_*_ACC), as the parameters now are."""
+        g = self.params.get
+        return PositionGains(g("MPC_XY_P"), g("MPC_Z_P"), g("MPC_XY_VEL_P_ACC"),
+                             g("MPC_XY_VEL_I_ACC"), g("MPC_XY_VEL_D_ACC"), g("MPC_Z_VEL_P_ACC"),
+                             g("MPC_Z_VEL_I_ACC"), g("MPC_Z_VEL_D_ACC"))
 
     def external_command(self, sp: Setpoint, dt_s: float) -> None:
         if sp.kind is SetpointKind.POSITION:

@@ -277,6 +277,9 @@ class RealisticSim:
         self._kind = "own"
         self.inner.command_position(*args, **kwargs)
 
+    def set_position_gains(self, gains) -> None:
+        self.inner.set_position_gains(gains)
+
     def command_torques(self, thrust_n: float, torque_n_m) -> None:
         self._kind = "own"
         self.inner.command_torques(thrust_n, torque_n_m)

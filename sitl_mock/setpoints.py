@@ -5,8 +5,9 @@ SET_ATTITUDE_TARGET (82) ``type_mask`` bits (1 = ignore): 1 roll rate, 2 pitch r
 ``q`` is (w, x, y, z) rotating NED to FRD; body rates are FRD rad/s.
 
 SET_POSITION_TARGET_LOCAL_NED (84) ``type_mask`` bits (1 = ignore): 1|2|4 position, 8|16|32
-velocity, 64|128|256 acceleration, 512 force, 1024 yaw, 2048 yaw rate; only
-``MAV_FRAME_LOCAL_NED`` (1) is accepted.
+velocity, 64|128|256 acceleration, 512 force, 1024 yaw, 2048 yaw rate. PX4 ignores axis by
+axis, ArduPilot a whole group when any of its bits is set (``per_axis``); which frames and
+combinations each accepts is the personality's (docs/mock.md).
 
 The personality rules (what is accepted when) live in px4.py / ardupilot.py; this module only
 reads the fields and converts frames with `asmc_offboard.frames`.
@@ -33,12 +34,19 @@ ATT_IGNORE_ATTITUDE = 128
 
 POS_IGNORE_POSITION = 7
 POS_IGNORE_VELOCITY = 56
+POS_IGNORE_ACCELERATION = 448
+POS_FORCE_SET = 512
 POS_IGNORE_YAW = 1024
+POS_IGNORE_YAW_RATE = 2048
 MAV_FRAME_LOCAL_NED = 1
+MAV_FRAME_LOCAL_OFFSET_NED = 7
+MAV_FRAME_BODY_NED = 8
+MAV_FRAME_BODY_OFFSET_NED = 9
 MAX_BODY_RATE_RAD_S = 2.0 * math.pi  # commanded body rates are clipped to this (both autopilots
 # limit rates; PX4's MC_*RATE_MAX defaults are 200-220 deg/s)
 MAX_TARGET_POS_M = 1e5  # position targets farther than this from home are refused
 MAX_TARGET_VEL_M_S = 100.0
+MAX_TARGET_ACC_M_S2 = 100.0
 
 
 @dataclass(frozen=True)
@@ -117,33 +125,90 @@ def attitude_setpoint(f: AttitudeTargetFields, t_s: float, thrust_norm: float,
                     q_ned_frd=tuple(float(v) for v in q_unit))
 
 
-def position_setpoint(msg: object, t_s: float, current_yaw_enu_rad: float) -> Setpoint | None:
-    """A SET_POSITION_TARGET_LOCAL_NED as a position/velocity Setpoint; None if unusable."""
-    if int(msg.coordinate_frame) != MAV_FRAME_LOCAL_NED:
+@dataclass(frozen=True)
+class PositionTargetFields:
+    """The raw fields of a SET_POSITION_TARGET_LOCAL_NED (wire frame, NED, rad)."""
+
+    frame: int
+    type_mask: int
+    pos_ned_m: tuple[float, float, float]
+    vel_ned_m_s: tuple[float, float, float]
+    acc_ned_m_s2: tuple[float, float, float]
+    yaw_ned_rad: float
+
+    def ignores(self, bits: int) -> bool:
+        """Any of ``bits`` set (ArduPilot reads each group this way)."""
+        return bool(self.type_mask & bits)
+
+    @property
+    def force(self) -> bool:
+        return bool(self.type_mask & POS_FORCE_SET)
+
+
+def read_position_target(msg: object) -> PositionTargetFields:
+    return PositionTargetFields(
+        int(msg.coordinate_frame), int(msg.type_mask),
+        (float(msg.x), float(msg.y), float(msg.z)),
+        (float(msg.vx), float(msg.vy), float(msg.vz)),
+        (float(msg.afx), float(msg.afy), float(msg.afz)), float(msg.yaw))
+
+
+def _group(values: tuple[float, float, float], mask: int, first_bit: int, per_axis: bool,
+           limit: float) -> tuple[float, float, float] | None | bool:
+    """One NED group of a position target: its values with ignored axes NaN (``per_axis``,
+    PX4) or None when any of its bits is set (ArduPilot) / all are (PX4); False if a used value
+    is not finite or beyond ``limit``."""
+    ignored = [bool(mask & (first_bit << i)) for i in range(3)]
+    if all(ignored) or (not per_axis and any(ignored)):
         return None
-    mask = int(msg.type_mask)
-    pos = vel = None
-    if not mask & POS_IGNORE_POSITION:
-        p = (float(msg.x), float(msg.y), float(msg.z))
-        if not all(math.isfinite(v) and abs(v) <= MAX_TARGET_POS_M for v in p):
+    out = tuple(math.nan if ig else float(v) for v, ig in zip(values, ignored, strict=True))
+    used = [v for v, ig in zip(out, ignored, strict=True) if not ig]
+    if not all(math.isfinite(v) and abs(v) <= limit for v in used):
+        return False
+    return out
+
+
+def position_setpoint(f: PositionTargetFields, t_s: float, current_yaw_enu_rad: float,
+                      per_axis: bool) -> Setpoint | None:
+    """A LOCAL_NED position target as a POSITION Setpoint in ENU (groups or axes the type_mask
+    ignores: None / NaN, see `Setpoint`); None if nothing usable is left or a used value is
+    not finite. The frame and the allowed combinations are the personality's to check."""
+    mask = f.type_mask
+    groups = []
+    for values, bit, limit in ((f.pos_ned_m, 1, MAX_TARGET_POS_M),
+                               (f.vel_ned_m_s, 8, MAX_TARGET_VEL_M_S),
+                               (f.acc_ned_m_s2, 64, MAX_TARGET_ACC_M_S2)):
+        g = _group(values, mask, bit, per_axis, limit)
+        if g is False:
             return None
-        pos = tuple(float(v) for v in frames.pos_ned_to_enu_m(p))
-    if not mask & POS_IGNORE_VELOCITY:
-        v = (float(msg.vx), float(msg.vy), float(msg.vz))
-        if not all(math.isfinite(c) and abs(c) <= MAX_TARGET_VEL_M_S for c in v):
-            return None
-        vel = tuple(float(c) for c in frames.vel_ned_to_enu_m_s(v))
-    if pos is None and vel is None:
+        groups.append(None if g is None else tuple(float(v) for v in frames.ned_to_enu(g)))
+    pos, vel, acc = groups
+    if pos is None and vel is None and acc is None:
         return None
     yaw = current_yaw_enu_rad
-    if not mask & POS_IGNORE_YAW and math.isfinite(float(msg.yaw)):
-        yaw = float(frames.yaw_ned_to_enu_rad(float(msg.yaw)))
+    if not mask & POS_IGNORE_YAW and math.isfinite(f.yaw_ned_rad):
+        yaw = float(frames.yaw_ned_to_enu_rad(f.yaw_ned_rad))
     return Setpoint(t_s=t_s, kind=SetpointKind.POSITION, pos_enu_m=pos, vel_enu_m_s=vel,
-                    yaw_rad=yaw)
+                    yaw_rad=yaw, acc_enu_m_s2=acc)
 
 
-def command_position_setpoint(sim: object, sp: Setpoint, st: object) -> None:
-    """Feed a POSITION setpoint to the sim's cascade (velocity-only: track from where it is)."""
-    vel = sp.vel_enu_m_s or (0.0, 0.0, 0.0)
-    pos = sp.pos_enu_m if sp.pos_enu_m is not None else tuple(np.asarray(st.pos_enu_m, float))
-    sim.command_position(pos, vel, yaw_rad=sp.yaw_rad if sp.yaw_rad is not None else 0.0)
+def command_position_setpoint(sim: object, sp: Setpoint, st: object,
+                              hold_only: bool = False) -> None:
+    """Feed a POSITION setpoint to the sim's cascade: an ignored position (group or axis) is
+    tracked from where the vehicle is, an ignored velocity or acceleration is zero (no
+    feed-forward). ``hold_only``: the position alone (ArduPilot after GUID_TIMEOUT).
+
+    ``st`` is what the autopilot's estimator reports (`AutopilotCore.st`); the sim's cascade
+    runs on the true state, so the target is moved by the estimate's error (estimate - truth):
+    the autopilot flies its estimate onto the target, as the real ones do, and the error the
+    companion sees against its reference is the tracking error, not the estimate's."""
+    truth = sim.state(noisy=False)
+    d_pos = np.asarray(st.pos_enu_m, float) - np.asarray(truth.pos_enu_m, float)
+    d_vel = np.asarray(st.vel_enu_m_s, float) - np.asarray(truth.vel_enu_m_s, float)
+    here = np.asarray(st.pos_enu_m, float)
+    pos = here.copy() if sp.pos_enu_m is None else np.where(np.isnan(sp.pos_enu_m), here,
+                                                            sp.pos_enu_m)
+    vel = np.zeros(3) if sp.vel_enu_m_s is None or hold_only else np.nan_to_num(sp.vel_enu_m_s)
+    acc = np.zeros(3) if sp.acc_enu_m_s2 is None or hold_only else np.nan_to_num(sp.acc_enu_m_s2)
+    sim.command_position(tuple(pos - d_pos), tuple(vel - d_vel), tuple(acc),
+                         yaw_rad=sp.yaw_rad if sp.yaw_rad is not None else 0.0)

@@ -35,6 +35,8 @@ PX4_DEFAULT_RATES_HZ: dict[int, float] = {
     # px4-1.16-offboard-loss-land.tlog: 9.7 and 48 per s in the first 20 s)
     ml.MAVLINK_MSG_ID_ALTITUDE: 10.0,
     ml.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0,
+    # mavlink_main.cpp, MAVLINK_MODE_ONBOARD (the 14540 link): SERVO_OUTPUT_RAW_0 at 10 Hz
+    ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
 }
 
 ARDUPILOT_DEFAULT_RATES_HZ: dict[int, float] = {
@@ -49,6 +51,7 @@ DATA_STREAM_GROUPS: dict[int, tuple[int, ...]] = {
                                          ml.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
     ml.MAV_DATA_STREAM_POSITION: (ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                   ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    ml.MAV_DATA_STREAM_RC_CHANNELS: (ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),  # SRx_RC_CHAN
     ml.MAV_DATA_STREAM_EXTRA1: (ml.MAVLINK_MSG_ID_ATTITUDE,),
     ml.MAV_DATA_STREAM_EXTRA2: (ml.MAVLINK_MSG_ID_VFR_HUD,),
     ml.MAV_DATA_STREAM_EXTRA3: (ml.MAVLINK_MSG_ID_SYSTEM_TIME,),

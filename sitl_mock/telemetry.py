@@ -67,8 +67,9 @@ SUPPORTED = frozenset({
     ml.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, ml.MAVLINK_MSG_ID_ATTITUDE_TARGET,
     ml.MAVLINK_MSG_ID_ODOMETRY, ml.MAVLINK_MSG_ID_HIGHRES_IMU, ml.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
     ml.MAVLINK_MSG_ID_HOME_POSITION, ml.MAVLINK_MSG_ID_VFR_HUD, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-    ml.MAVLINK_MSG_ID_ALTITUDE,
+    ml.MAVLINK_MSG_ID_ALTITUDE, ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
 })
+PWM_MIN_US, PWM_MAX_US = 1000, 2000  # motor outputs 0..1 on the wire (both autopilots' SITL)
 
 
 class TelemetryBuilder:
@@ -227,6 +228,14 @@ class TelemetryBuilder:
         return ml.MAVLink_altitude_message(self._time_usec(), amsl, amsl, -float(pos[2]),
                                            -float(pos[2]), nan, nan)
 
+    def servo_output_raw(self) -> object:
+        """SERVO_OUTPUT_RAW port 0: the four motor outputs (`AutopilotCore.motor_outputs_norm`)
+        as 1000..2000 us, channels 5..8 unused (0)."""
+        us = [int(round(PWM_MIN_US + (PWM_MAX_US - PWM_MIN_US) * u))
+              for u in self.ap.motor_outputs_norm()]
+        return ml.MAVLink_servo_output_raw_message(self._time_usec() & 0xFFFFFFFF, 0, *us,
+                                                   0, 0, 0, 0)
+
     def extended_sys_state(self) -> object:
         return ml.MAVLink_extended_sys_state_message(ml.MAV_VTOL_STATE_UNDEFINED,
                                                      self.landed_state())
@@ -280,4 +289,5 @@ _BUILDERS = {
     ml.MAVLINK_MSG_ID_VFR_HUD: TelemetryBuilder.vfr_hud,
     ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION: TelemetryBuilder.autopilot_version,
     ml.MAVLINK_MSG_ID_ALTITUDE: TelemetryBuilder.altitude,
+    ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: TelemetryBuilder.servo_output_raw,
 }

@@ -21,6 +21,9 @@ from asmc_offboard.core import vehicle_kernel as K
 from asmc_offboard.core.kinematics import euler_to_body_rates
 from asmc_offboard.sim.profiles import PlantProfile
 
+_POSITION_GAIN_SLOTS = (L.CP_PXY, L.CP_PZ, L.CP_VPXY, L.CP_VIXY, L.CP_VDXY, L.CP_VPZ,
+                        L.CP_VIZ, L.CP_VDZ)
+
 
 class InnerLoopKind(enum.Enum):
     """The vehicle's own attitude loop."""
@@ -44,6 +47,23 @@ class VehicleState:
     thrust_n: float
     mass_kg: float
     on_ground: bool
+
+
+@dataclass(frozen=True)
+class PositionGains:
+    """The position cascade's gains (position P -> velocity PID -> acceleration), per axis
+    group: what `VehicleSim.set_position_gains` installs in place of the controller config's
+    ``pid`` block (the mock's autopilots fly a companion's position target with their own
+    parameters: PX4 MPC_*, ArduPilot PSC_*)."""
+
+    pos_p_xy: float  # 1/s
+    pos_p_z: float  # 1/s
+    vel_p_xy: float  # 1/s
+    vel_i_xy: float  # 1/s^2
+    vel_d_xy: float  # -
+    vel_p_z: float
+    vel_i_z: float
+    vel_d_z: float
 
 
 class VehicleSim:
@@ -70,6 +90,8 @@ class VehicleSim:
         self._vp[L.VP_KDV] = float(drag_1_s)  # linear drag -drag_1_s * v on the true plant
         self._pr = self.profile.pack()
         self._cp = pack_controller(cfg, vehicle)
+        self._cp_config = self._cp.copy()
+        self._position_gains: PositionGains | None = None
         self._chp = pack_channels(cfg)
         self._noise = dict(noise_std or {})
         unknown = set(self._noise) - {"pos_m", "vel_m_s", "att_rad", "rate_rad_s"}
@@ -117,6 +139,18 @@ class VehicleSim:
     def command_position(self, pos_enu_m, vel_enu_m_s=(0.0, 0.0, 0.0),
                          acc_enu_m_s2=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> None:
         self._set(K.CMD_POSITION, (*pos_enu_m, *vel_enu_m_s, *acc_enu_m_s2, yaw_rad))
+
+    def set_position_gains(self, gains: PositionGains | None) -> None:
+        """The position cascade's gains from now on; None: the controller config's again."""
+        if gains == self._position_gains:
+            return
+        self._position_gains = gains
+        src = self._cp_config
+        for index, value in zip(_POSITION_GAIN_SLOTS, (
+                (src[i] for i in _POSITION_GAIN_SLOTS) if gains is None else (
+                    gains.pos_p_xy, gains.pos_p_z, gains.vel_p_xy, gains.vel_i_xy,
+                    gains.vel_d_xy, gains.vel_p_z, gains.vel_i_z, gains.vel_d_z)), strict=True):
+            self._cp[index] = float(value)
 
     def command_torques(self, thrust_n: float, torque_n_m) -> None:
         """Apply u1 [N] and torques (u2, u3, u4) [N m] directly (an external attitude loop)."""
