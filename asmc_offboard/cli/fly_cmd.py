@@ -34,6 +34,7 @@ from asmc_offboard.config.bundled import (
 )
 from asmc_offboard.control.asmc import ControllerKind
 from asmc_offboard.errors import AsmcError, ConfigError, LinkTimeout, MockExited, SigningRequired
+from asmc_offboard.flight.autopilot_pilot import AUTOPILOT_CONTROLLER
 from asmc_offboard.flight.log import (
     META_NAME,
     TLOG_NAME,
@@ -71,9 +72,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--level", choices=[c.value for c in CommandLevel], default="attitude",
                    help="attitude: outer ASMC -> quaternion + thrust; rates: outer + inner ASMC "
                         "-> body rates + thrust (default attitude)")
-    p.add_argument("--controller", choices=[k.value for k in ControllerKind], default="asmc",
+    p.add_argument("--controller", choices=[k.value for k in ControllerKind]
+                   + [AUTOPILOT_CONTROLLER], default="asmc",
                    help="asmc: the paper's adaptive SMC; benchmark: its constant-gain sign(s) "
-                        "law; pid: the PX4-style cascade (default asmc)")
+                        "law; pid: the PX4-style cascade; autopilot: the autopilot's own "
+                        "position controller, sent the mission's reference as "
+                        "SET_POSITION_TARGET_LOCAL_NED (--level does not apply) (default asmc)")
     p.add_argument("--log", type=Path, default=None, metavar="DIR",
                    help="log directory (default logs/<mission>-<time>)")
     p.add_argument("--speedup", type=float, default=1.0,
@@ -105,6 +109,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="vehicle config, the nominal model (default: the bundled vehicle_os4.yaml)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     p.set_defaults(func=run)
+
+
+def controller_kind(name: str) -> ControllerKind | str:
+    """--controller as fly_mission takes it: a ControllerKind, or "autopilot"."""
+    return name if name == AUTOPILOT_CONTROLLER else ControllerKind(name)
 
 
 HEARTBEAT_NOTICE_PERIOD_S = 5.0  # "waiting for heartbeat" at once, then this often
@@ -253,11 +262,14 @@ async def _fly(args: argparse.Namespace, log_dir: Path) -> int:
             check_signing(link, signing)
             console.say(f"connected: {link.autopilot.value}, system {link.target_system} "
                         f"component {link.target_component}, at {url}")
-            console.say(f"mission '{mission.name}' ({mission.duration_s:.1f} s) at the "
-                        f"{level.value} level with the {args.controller} controller")
+            how = ("as position targets for the autopilot's own controller"
+                   if args.controller == AUTOPILOT_CONTROLLER else
+                   f"at the {level.value} level with the {args.controller} controller")
+            console.say(f"mission '{mission.name}' ({mission.duration_s:.1f} s) {how}")
             result, _ = await fly_mission(link, mission, level, offboard, log_dir,
                                           controller=controller, vehicle=vehicle,
-                                          kind=ControllerKind(args.controller), console=console)
+                                          kind=controller_kind(args.controller),
+                                          console=console)
         finally:
             await link.close()
     except AsmcError as exc:

@@ -155,7 +155,10 @@ def run(args: argparse.Namespace) -> int:
     flight = logged_flight(data, c1)
     ss_from = args.steady_state_from if args.steady_state_from is not None \
         else default_steady_start(data)
-    label = f"asmc ({meta.get('level', '?')})"
+    # meta.json's controller (logs from before it existed were the ASMC's); the autopilot's
+    # own controller flies position targets, at no command level of ours
+    name = meta.get("controller", "asmc")
+    label = name if name == "autopilot" else f"{name} ({meta.get('level', '?')})"
     metrics = flight_metrics(flight, ss_from)
     segs = segment_table(data)
     traj_rmse = position_rmse_m(data, steady_state_mask(data))

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 
 from asmc_offboard.errors import AsmcError, ImplausibleTelemetry, LinkTimeout
-from asmc_offboard.flight.stream import SetpointStream, hover_setpoint
+from asmc_offboard.flight.stream import PositionHold, SetpointStream, hover_setpoint
 from asmc_offboard.flight.types import (
     HANDBACK,
     TAKEN_OVER,
@@ -98,8 +98,11 @@ class HandBack:
             link.set_healthy(False)  # stop the companion heartbeat: the controller is not healthy
         stream = None
         if not lost:
+            # position targets (the autopilot's controller): hold where the hand-back began
+            make = (PositionHold() if opt.position_targets else
+                    lambda t: hover_setpoint(t, hover_thrust_norm, opt.idle_thrust_norm))
             stream = SetpointStream(
-                link, lambda t: hover_setpoint(t, hover_thrust_norm, opt.idle_thrust_norm),
+                link, make,
                 opt.stale_after_s, lambda: Phase.HANDING_BACK, last_sample=last_sample,
                 resend_period_s=opt.stale_resend_period_s).start()
         timeout_s = opt.lost_link_mode_timeout_s if lost else opt.command_timeout_s

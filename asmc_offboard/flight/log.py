@@ -98,6 +98,9 @@ class LogRow:
     link_age_s: float = _col("link_age_s")
     # attitude level: the roll and pitch sent (after the lead); NaN at the rates level
     att_sent_rad: tuple[float, float] = _col("roll_sp_rad", "pitch_sp_rad")
+    # the mean of the vehicle's motor outputs (SERVO_OUTPUT_RAW, 1000..2000 us -> 0..1) as the
+    # autopilot last reported them; NaN when none was received (Telemetry.motor_out_mean)
+    motor_out_mean: float = field(default=math.nan, metadata={"columns": ("motor_out_mean",)})
 
     def values(self) -> list[float]:
         """The row in COLUMNS order; ValueError if a vector field has the wrong length."""

@@ -13,16 +13,42 @@ from pathlib import Path
 
 from asmc_offboard.config import ControllerConfig, VehicleParams
 from asmc_offboard.control.asmc import ControllerKind
-from asmc_offboard.errors import AsmcError, SessionInterrupted, VehicleTakenOver
+from asmc_offboard.errors import (
+    AsmcError,
+    SessionInterrupted,
+    SetpointUnsupported,
+    VehicleTakenOver,
+)
+from asmc_offboard.flight.autopilot_pilot import (
+    AUTOPILOT_CONTROLLER,
+    AUTOPILOT_MIN_RATE_HZ,
+    AutopilotPilot,
+)
 from asmc_offboard.flight.log import FlightLog
 from asmc_offboard.flight.pilot import AsmcPilot
-from asmc_offboard.flight.rate_need import min_control_rate_hz, plan_serial_link
+from asmc_offboard.flight.rate_need import (
+    ControlRateNeed,
+    min_control_rate_hz,
+    plan_serial_link,
+)
 from asmc_offboard.flight.session import OffboardSession
 from asmc_offboard.flight.settings import OffboardConfig
 from asmc_offboard.flight.status import Console
 from asmc_offboard.flight.types import CommandLevel, Phase, SessionResult
-from asmc_offboard.link.base import Link
-from asmc_offboard.mission import Mission
+from asmc_offboard.link.base import MOTOR_OUTPUT_RATE_HZ, Link
+from asmc_offboard.mission import Mission, SegmentKind
+
+MIN_TAKEOFF_HEIGHT_M = 0.5
+
+
+def takeoff_height_m(mission: Mission) -> float:
+    """The height [m] an ArduPilot GUIDED takeoff climbs to before position targets take over
+    (--controller autopilot): the end of the mission's first takeoff segment, at least
+    MIN_TAKEOFF_HEIGHT_M; that minimum for a mission without one."""
+    for seg in mission.segments:
+        if seg.kind is SegmentKind.TAKEOFF:
+            return max(float(seg.end_enu_m[2] - seg.start_enu_m[2]), MIN_TAKEOFF_HEIGHT_M)
+    return MIN_TAKEOFF_HEIGHT_M
 
 
 async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboard: OffboardConfig,
@@ -30,9 +56,9 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                       status: Callable[[str], None] | None = None, *,
                       controller: ControllerConfig, vehicle: VehicleParams,
                       handle_signals: bool = True,
-                      kind: ControllerKind = ControllerKind.ASMC,
+                      kind: ControllerKind | str = ControllerKind.ASMC,
                       console: Console | None = None,
-                      ) -> tuple[SessionResult, AsmcPilot]:
+                      ) -> tuple[SessionResult, AsmcPilot | AutopilotPilot]:
     """Fly ``mission`` over an open ``link``; Ctrl-C / SIGTERM end it into LAND.
 
     On a serial link (``/dev/ttyX,BAUD``) the telemetry rate is lowered to what the baud rate
@@ -40,13 +66,29 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
     (`min_control_rate_hz`) it raises `LinkTooSlow` before asking anything of the vehicle. On
     every link the session refuses to arm if the rate measured while streaming is below it.
 
+    ``kind`` "autopilot" (`AUTOPILOT_CONTROLLER`) flies the autopilot's own position controller
+    on the mission's reference (`AutopilotPilot`); a link that cannot send position targets
+    (`Link.position_target_refusal`) raises `SetpointUnsupported` before anything is asked of
+    the vehicle.
+
     Returns the session result and the pilot (its ``errors_m`` for summaries). The flight log
     (if ``log_dir``) is closed with the exit reason on every path.
     """
+    by_autopilot = kind == AUTOPILOT_CONTROLLER  # a str; the other three are ControllerKinds
+    if by_autopilot:
+        refusal = link.position_target_refusal()
+        if refusal is not None:
+            raise SetpointUnsupported(refusal)
+    name = AUTOPILOT_CONTROLLER if by_autopilot else ControllerKind(kind).value
     meta = {"mission": mission.name, "mission_file": mission.source, "level": level.value,
             "autopilot": link.autopilot.value, "url": link.url,
-            "offboard_config": offboard.source, "controller": ControllerKind(kind).value}
-    need = min_control_rate_hz(controller, level, offboard, kind)
+            "offboard_config": offboard.source, "controller": name}
+    if by_autopilot:
+        meta["setpoint"] = "SET_POSITION_TARGET_LOCAL_NED"
+        need = ControlRateNeed(AUTOPILOT_MIN_RATE_HZ, "reference stream (the autopilot's own "
+                               "position controller)", 0.0)
+    else:
+        need = min_control_rate_hz(controller, level, offboard, kind)
     meta["min_control_rate_hz"] = round(need.min_rate_hz, 2)
     telemetry_rate_hz = offboard.telemetry_rate_hz(level)
     log = FlightLog(log_dir, meta).open() if log_dir is not None else None
@@ -67,7 +109,8 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                     "max_setpoint_hz": round(plan.max_setpoint_hz, 2),
                     "downlink_load": round(plan.downlink_load, 3),
                     "uplink_load": round(plan.uplink_load, 3)}
-        pilot = AsmcPilot(mission, level, offboard, controller, vehicle, log, kind)
+        pilot = (AutopilotPilot(mission, log) if by_autopilot else
+                 AsmcPilot(mission, level, offboard, controller, vehicle, log, kind))
     except BaseException as exc:
         if log is not None:
             log.close(exit_reason="error", exit_detail=f"{type(exc).__name__}: {exc}")
@@ -75,7 +118,10 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
     options = dataclasses.replace(offboard.session, level=level,
                                   pilot_params=pilot.wanted_params(link.autopilot),
                                   telemetry_rate_hz=telemetry_rate_hz,
-                                  min_telemetry_rate_hz=need.min_rate_hz)
+                                  min_telemetry_rate_hz=need.min_rate_hz,
+                                  position_targets=by_autopilot,
+                                  takeoff_height_m=takeoff_height_m(mission),
+                                  motor_output_rate_hz=MOTOR_OUTPUT_RATE_HZ)
     console = console if console is not None else Console()
     session = OffboardSession(link, options, log, status, console)
     loop = asyncio.get_running_loop()

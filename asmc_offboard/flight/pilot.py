@@ -57,6 +57,16 @@ GROUND_HOLD_M = 0.15     # rates level: inner loop held at rest below this heigh
 MAX_CLOCK_REPEATS = 50   # samples with a vehicle clock that did not advance (≈ 1 s at 50 Hz)
 
 
+def touched_down(tel: Telemetry, kind: SegmentKind, err: np.ndarray, vel: np.ndarray) -> bool:
+    """Touchdown before the land segment's end: hand over to the autopilot's LAND at once.
+    On real PX4 the estimate's altitude drifted +0.27 m in a flight, so the vehicle sat on
+    the ground while the reference still descended, and the horizontal channels wound up
+    against ground friction into a tilt breach (2 of 3 MAVSDK runs)."""
+    return kind is SegmentKind.LAND and (
+        tel.landed_state is LandedState.ON_GROUND
+        or (err[2] > TOUCHDOWN_ERR_M and vel[2] > -TOUCHDOWN_VZ_M_S))
+
+
 class AsmcPilot:
     """One mission flown by the ASMC; see the module docstring. Implements session.Pilot."""
 
@@ -147,7 +157,7 @@ class AsmcPilot:
         breach = self._check_limits(seg, pos, vel, tel.euler_rad)
         cmd, thrust = self._outer_step(tel, pos, vel, ref, ref_pos, dt)
         sp, inner, sent = self._setpoint(tel, seg.kind, pos, cmd, thrust, dt)
-        finished = t_m >= self.mission.duration_s or self._touched_down(tel, seg.kind, err, vel)
+        finished = t_m >= self.mission.duration_s or touched_down(tel, seg.kind, err, vel)
         out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
                           pos_err_m=err_norm,
                           land_handover=finished and self.mission.ends_with_land,
@@ -167,7 +177,7 @@ class AsmcPilot:
                 acc_cmd_enu_m_s2=cmd.acc_cmd_enu_m_s2, thrust_n=thrust.thrust_n,
                 thrust_norm=thrust.thrust_norm, thrust_saturation=thrust.saturation.value,
                 att_cmd_rad=(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad), inner=inner,
-                link_age_s=link_age_s, att_sent_rad=sent))
+                link_age_s=link_age_s, att_sent_rad=sent, motor_out_mean=tel.motor_out_mean))
         return out
 
     def _advance_clock(self, tel: Telemetry) -> float | None:
@@ -234,16 +244,6 @@ class AsmcPilot:
                             q_enu_flu=tuple(float(v) for v in q))
         return sp, INNER_NOT_RUN, (roll_sp, pitch_sp)
 
-    @staticmethod
-    def _touched_down(tel: Telemetry, kind: SegmentKind, err: np.ndarray,
-                      vel: np.ndarray) -> bool:
-        """Touchdown before the land segment's end: hand over to the autopilot's LAND at once.
-        On real PX4 the estimate's altitude drifted +0.27 m in a flight, so the vehicle sat on
-        the ground while the reference still descended, and the horizontal channels wound up
-        against ground friction into a tilt breach (2 of 3 MAVSDK runs)."""
-        return kind is SegmentKind.LAND and (
-            tel.landed_state is LandedState.ON_GROUND
-            or (err[2] > TOUCHDOWN_ERR_M and vel[2] > -TOUCHDOWN_VZ_M_S))
 
     def _rates_setpoint(self, tel: Telemetry, cmd: OuterCommand, thrust: ThrustCommand,
                         dt: float) -> tuple[AttitudeTarget, InnerLoopRecord]:

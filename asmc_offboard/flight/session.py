@@ -53,6 +53,7 @@ from asmc_offboard.flight.ownership import OwnershipWatch, TakeoverKind
 from asmc_offboard.flight.rate_need import check_streamed_rate, streamed_rate_hz
 from asmc_offboard.flight.status import Console, FlightStatus, format_status, link_record
 from asmc_offboard.flight.stream import (
+    PositionHold,
     SetpointStream,
     hover_setpoint,
     idle_setpoint,
@@ -64,11 +65,19 @@ from asmc_offboard.flight.types import (
     Phase,
     Pilot,
     PilotOutput,
+    PositionTarget,
     SessionOptions,
     SessionResult,
 )
 from asmc_offboard.link.base import Link, LinkStats, Telemetry, VehicleState, gate_note
-from asmc_offboard.link.modes import AutopilotKind, FlightMode, mode_label, offboard_mode
+from asmc_offboard.link.modes import (
+    AutopilotKind,
+    FlightMode,
+    LandedState,
+    mode_label,
+    offboard_mode,
+)
+from asmc_offboard.link.wire import MAV_CMD_NAV_TAKEOFF
 
 GUID_OPTIONS_THRUST_BIT = 8  # ArduPilot GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
 # MAV_RESULT DENIED, UNSUPPORTED, FAILED for "stop this stream": the autopilot does not send it
@@ -79,6 +88,10 @@ HOVER_PARAM = {AutopilotKind.PX4: "MPC_THR_HOVER", AutopilotKind.ARDUPILOT: "MOT
 TAKEOVER_TEXT_WINDOW_S = 10.0
 TAKEOVER_TEXTS_KEPT = 6
 MAV_SEVERITY_WARNING = 4  # failsafes announce themselves at WARNING or worse, not at INFO
+# ArduPilot GUIDED takeoff before position targets (fly --controller autopilot): the targets
+# start once the copter is this high above where it armed (or says it is no longer landed)...
+LIFT_HANDOVER_M = 0.25
+LIFT_TIMEOUT_S = 15.0  # ...or the flight ends (wall time; LAND) if it has not lifted by then
 
 
 class OffboardSession:
@@ -113,6 +126,8 @@ class OffboardSession:
         self._repins_engaging: int | None = None  # the link's re-pins when streaming began
         self._reboots_preflight: int | None = None  # the vehicle's reboots when preflight began
         self._armed_by_us = False
+        self._lift_origin_z_m = 0.0
+        self._lift_deadline_s = math.inf
         self._found_armed = False
         self._arm_requested = False
         self._t0_monotonic_s = time.monotonic()
@@ -312,6 +327,13 @@ class OffboardSession:
             except (CommandRejected, LinkTimeout, ValueError) as exc:
                 self.result.notes.append(f"could not ask for ODOMETRY (estimator resets will "
                                          f"not be seen; a reset's jump holds the flight): {exc}")
+        if opt.motor_output_rate_hz > 0:
+            try:
+                await link.request_message_interval("SERVO_OUTPUT_RAW", opt.motor_output_rate_hz,
+                                                    timeout_s=opt.command_timeout_s)
+            except (CommandRejected, LinkTimeout, ValueError) as exc:
+                self.result.notes.append(f"could not ask for SERVO_OUTPUT_RAW (motor_out_mean "
+                                         f"stays NaN unless the autopilot sends it): {exc}")
         self.hover_thrust_norm = float(await link.get_param(HOVER_PARAM[link.autopilot],
                                                             opt.command_timeout_s))
         self.params_read[HOVER_PARAM[link.autopilot]] = self.hover_thrust_norm
@@ -320,7 +342,8 @@ class OffboardSession:
         if not 0.0 < self.hover_thrust_norm < 1.0:
             raise ConfigError(link.url, HOVER_PARAM[link.autopilot],
                               f"= {self.hover_thrust_norm:g}; the hover thrust must be in (0, 1)")
-        if link.autopilot is AutopilotKind.ARDUPILOT:
+        if link.autopilot is AutopilotKind.ARDUPILOT and not opt.position_targets:
+            # GUID_OPTIONS bit 3 matters to SET_ATTITUDE_TARGET's thrust only
             await self._check_guid_options()
         for name in opt.pilot_params:
             try:
@@ -361,9 +384,16 @@ class OffboardSession:
         samples: list[tuple[float, float]] = []
         bad_before = link.stats().rx_bad
 
-        def idle(tel: Telemetry | None) -> AttitudeTarget:
+        hold = PositionHold(follow=not self._found_armed)
+
+        def idle(tel: Telemetry | None) -> AttitudeTarget | PositionTarget:
             if tel is not None and (not samples or tel.time_boot_s > samples[-1][0]):
                 samples.append((tel.time_boot_s, tel.received_monotonic_s))  # not a re-send
+            if opt.position_targets:
+                # the autopilot's own controller: a position target under the vehicle (PX4
+                # arms in OFFBOARD only on a live stream; an attitude one would be the wrong
+                # kind of offboard control), or where a vehicle taken over armed is
+                return hold(tel)
             if self._found_armed:  # taking over a flying vehicle: hover, never idle thrust
                 return hover_setpoint(tel, self.hover_thrust_norm, opt.idle_thrust_norm)
             return idle_setpoint(tel, opt.idle_thrust_norm)
@@ -447,6 +477,9 @@ class OffboardSession:
             tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
         pilot.configure(self.autopilot_params, link.autopilot)
         pilot.begin(tel, self.hover_thrust_norm)
+        lift = self._guided_takeoff_needed()
+        if lift:
+            await self._guided_takeoff(tel)
         while self._stop_reason is None:
             try:
                 tel = await link.next_telemetry(timeout_s=opt.stale_after_s)
@@ -466,7 +499,10 @@ class OffboardSession:
             if out.breach is not None:
                 self.result.reason, self.result.detail = ExitReason.SAFETY_BREACH, out.breach
                 break
-            await send_setpoint(link, out.setpoint)
+            if lift:
+                lift = self._still_lifting(tel)
+            if not lift:
+                await send_setpoint(link, out.setpoint)
             self._maybe_status(tel, out)
             if out.finished:
                 self.result.reason = ExitReason.FINISHED
@@ -477,6 +513,39 @@ class OffboardSession:
         if self.result.reason is None:
             self.result.reason = self._stop_reason or ExitReason.INTERRUPTED
         return self.result
+
+    def _guided_takeoff_needed(self) -> bool:
+        """A landed ArduPilot flies no position target (mode_guided.cpp: every position
+        sub-mode runs make_safe_ground_handling while land_complete); MAV_CMD_NAV_TAKEOFF lifts
+        it first (docs/flying.md). PX4's OFFBOARD position control takes off by itself."""
+        return (self.options.position_targets and self.link.autopilot is AutopilotKind.ARDUPILOT
+                and not self._found_armed)
+
+    async def _guided_takeoff(self, tel: Telemetry) -> None:
+        """MAV_CMD_NAV_TAKEOFF (param7: height above home [m]); the loop then sends no target
+        until `_still_lifting` says the copter has left the ground (each target would end the
+        takeoff, and on the ground it would stay there)."""
+        height = self.options.takeoff_height_m
+        self.console.say(f"GUIDED takeoff to {height:.2f} m (MAV_CMD_NAV_TAKEOFF); position "
+                         "targets once airborne")
+        self._lift_origin_z_m = float(tel.pos_enu_m[2])
+        self._lift_deadline_s = time.monotonic() + LIFT_TIMEOUT_S
+        await self.link.command_long(MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, height),
+                                     timeout_s=self.options.command_timeout_s)
+
+    def _still_lifting(self, tel: Telemetry) -> bool:
+        """True until the copter is off the ground (ArduPilot's landed state no longer
+        ON_GROUND, i.e. land_complete cleared, or LIFT_HANDOVER_M above where it armed);
+        CommandRejected (an error: hand back in LAND) if that takes more than LIFT_TIMEOUT_S."""
+        height = float(tel.pos_enu_m[2]) - self._lift_origin_z_m
+        if (tel.landed_state in (LandedState.IN_AIR, LandedState.TAKEOFF)
+                or height >= LIFT_HANDOVER_M):
+            self.console.say(f"airborne ({height:.2f} m): streaming position targets")
+            return False
+        if time.monotonic() > self._lift_deadline_s:
+            raise CommandRejected(f"the GUIDED takeoff did not leave the ground within "
+                                  f"{LIFT_TIMEOUT_S:g} s (height {height:.2f} m)")
+        return True
 
     def _stale(self) -> None:
         age = self.link.telemetry_age_s()

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from typing import Self
 
 from asmc_offboard.errors import ImplausibleTelemetry, LinkTimeout
-from asmc_offboard.flight.types import AttitudeTarget, CommandLevel, Phase
+from asmc_offboard.flight.types import AttitudeTarget, CommandLevel, Phase, PositionTarget
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Link, Telemetry, gate_note
 
@@ -40,9 +40,34 @@ def hover_setpoint(tel: Telemetry | None, hover_thrust_norm: float,
     return AttitudeTarget(sp.level, thrust if armed else idle_thrust_norm, sp.q_enu_flu)
 
 
-async def send_setpoint(link: Link, sp: AttitudeTarget) -> None:
-    """One SET_ATTITUDE_TARGET: body rates or attitude, as the setpoint's level says."""
-    if sp.level is CommandLevel.RATES and sp.rates_flu_rad_s is not None:
+class PositionHold:
+    """``make`` for a `SetpointStream` of position targets (``fly --controller autopilot``):
+    hold where the vehicle was at the first sample (zero velocity and acceleration, its yaw),
+    or, with ``follow``, where it is at each sample (on the ground before arming: the target
+    stays under the vehicle, so arming in OFFBOARD / GUIDED asks it to go nowhere)."""
+
+    def __init__(self, follow: bool = False) -> None:
+        self.follow = follow
+        self._held: PositionTarget | None = None
+
+    def __call__(self, tel: Telemetry | None) -> PositionTarget:
+        if tel is None:
+            if self._held is None:
+                raise LinkTimeout("no position sample to hold: nothing to stream")
+            return self._held
+        if self._held is None or self.follow:
+            self._held = PositionTarget(tuple(float(v) for v in tel.pos_enu_m),
+                                        yaw_rad=float(tel.yaw_rad))
+        return self._held
+
+
+async def send_setpoint(link: Link, sp: AttitudeTarget | PositionTarget) -> None:
+    """One setpoint: SET_POSITION_TARGET_LOCAL_NED for a `PositionTarget`, SET_ATTITUDE_TARGET
+    with body rates or attitude, as an `AttitudeTarget`'s level says."""
+    if isinstance(sp, PositionTarget):
+        await link.send_position_target(sp.pos_enu_m, sp.vel_enu_m_s, sp.acc_enu_m_s2,
+                                        sp.yaw_rad)
+    elif sp.level is CommandLevel.RATES and sp.rates_flu_rad_s is not None:
         await link.send_rates_target(sp.rates_flu_rad_s, sp.thrust_norm)
     elif sp.level is CommandLevel.ATTITUDE and sp.q_enu_flu is not None:
         await link.send_attitude_target(sp.q_enu_flu, sp.thrust_norm)
@@ -60,7 +85,8 @@ class SetpointStream:
     ``last_sample`` is the newest sample streamed against (``None``: none yet).
     """
 
-    def __init__(self, link: Link, make: Callable[[Telemetry | None], AttitudeTarget],
+    def __init__(self, link: Link,
+                 make: Callable[[Telemetry | None], AttitudeTarget | PositionTarget],
                  stale_after_s: float, phase: Callable[[], Phase], *,
                  last_sample: Telemetry | None = None, duration_s: float = 0.0,
                  resend_period_s: float) -> None:

@@ -75,10 +75,31 @@ class AttitudeTarget:
 
 
 @dataclass(frozen=True)
+class PositionTarget:
+    """One SET_POSITION_TARGET_LOCAL_NED for the autopilot's own position controller (``fly
+    --controller autopilot``): position [m], velocity [m/s] and acceleration [m/s²] in world
+    ENU, relative to the autopilot's local origin (LOCAL_POSITION_NED's), and yaw [rad, ENU]."""
+
+    pos_enu_m: tuple[float, float, float]
+    vel_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    acc_enu_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_rad: float = 0.0
+
+    @property
+    def thrust_norm(self) -> float:
+        """No thrust is commanded (the autopilot's controller chooses it): NaN, for the status
+        line and the log, which show an AttitudeTarget's thrust here."""
+        return math.nan
+
+
+Setpoint = AttitudeTarget | PositionTarget
+
+
+@dataclass(frozen=True)
 class PilotOutput:
     """What the pilot returns each cycle: the setpoint and how the flight stands."""
 
-    setpoint: AttitudeTarget
+    setpoint: AttitudeTarget | PositionTarget
     finished: bool = False
     breach: str | None = None  # a safety-limit message: ends offboard into hold
     pos_err_m: float = math.nan  # for the status line
@@ -144,6 +165,14 @@ class SessionOptions:
     # fly a vehicle that is already armed (someone flies it): without this the session refuses
     # (VehicleAlreadyArmed); with it, it takes it over where it is (--take-over-armed)
     take_over_armed: bool = False
+    # the pilot sends position targets (fly --controller autopilot): the streams before arming
+    # and at the hand-back hold a position instead of an attitude, ArduPilot's GUID_OPTIONS is
+    # not needed, and a landed ArduPilot is sent MAV_CMD_NAV_TAKEOFF to this height [m] first
+    position_targets: bool = False
+    takeoff_height_m: float = 1.0
+    # SERVO_OUTPUT_RAW is asked for at this rate in preflight, best-effort (flight.csv's
+    # motor_out_mean); 0: not asked for
+    motor_output_rate_hz: float = 0.0
 
 
 @dataclass

@@ -1,0 +1,114 @@
+"""The autopilot's own position controller as a fourth controller (``fly --controller autopilot``).
+
+`AutopilotPilot` implements the session's `Pilot` like `pilot.AsmcPilot` does, with the same
+mission clock (the vehicle's ``time_boot_s``), the same reference, safety limits, touchdown
+hand-over and flight log, but computes no command: each cycle the mission's reference
+(position, velocity, acceleration and yaw, ENU, relative to the arming origin) goes to the
+autopilot as a `PositionTarget` (SET_POSITION_TARGET_LOCAL_NED, docs/flying.md), and PX4's
+mc_pos_control / ArduPilot's AC_PosControl fly it. So one mission compares all four controllers
+on the same vehicle. The log's thrust and attitude-command columns are NaN (not commanded);
+ref_*, pos_*, err_* are filled as for the others.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from asmc_offboard.errors import LinkTimeout
+from asmc_offboard.flight.log import INNER_NOT_RUN, NAN3, SEGMENT_KIND_CODES, FlightLog, LogRow
+from asmc_offboard.flight.pilot import MAX_CLOCK_REPEATS, touched_down
+from asmc_offboard.flight.safety import check_limits
+from asmc_offboard.flight.types import PilotOutput, PositionTarget
+from asmc_offboard.link.base import Telemetry
+from asmc_offboard.link.modes import AutopilotKind
+from asmc_offboard.mission import Mission, SegmentKind
+
+AUTOPILOT_CONTROLLER = "autopilot"  # the --controller name and meta.json's "controller"
+# the rate the reference is streamed at must keep both autopilots' offboard timeouts far away
+# (PX4 COM_OF_LOSS_T 1 s; ArduPilot's GUID_TIMEOUT 3 s) and sample the reference finely; the
+# tracking loop itself runs on the autopilot
+AUTOPILOT_MIN_RATE_HZ = 10.0
+MAX_DT_S = 0.1  # the logged dt is clamped to this (a gap in telemetry, not a control input)
+
+
+class AutopilotPilot:
+    """One mission flown by the autopilot's position controller; see the module docstring."""
+
+    def __init__(self, mission: Mission, log: FlightLog | None = None) -> None:
+        self.mission, self.log = mission, log
+        self.origin_enu_m = np.zeros(3)
+        self._t0_s = 0.0
+        self._last_t_s = 0.0
+        self._last: PilotOutput | None = None
+        self._clock_repeats = 0
+        self.errors_m: list[float] = []  # |position error| per cycle (for tests / summaries)
+
+    # ---- session.Pilot -----------------------------------------------------------------------
+
+    def wanted_params(self, autopilot: AutopilotKind) -> tuple[str, ...]:
+        return ()
+
+    def configure(self, params: dict[str, float], autopilot: AutopilotKind | None = None) -> None:
+        return None
+
+    def begin(self, tel: Telemetry, hover_thrust_norm: float) -> None:
+        self.origin_enu_m = np.array(tel.pos_enu_m, dtype=float)
+        self._t0_s = self._last_t_s = tel.time_boot_s
+
+    def step(self, tel: Telemetry, link_age_s: float) -> PilotOutput:
+        dt = self._advance_clock(tel)
+        if dt is None:
+            return self._last  # type: ignore[return-value]  # None only after a first cycle
+        t_m = tel.time_boot_s - self._t0_s
+        ref = self.mission.reference(t_m)
+        seg = self.mission.segments[ref.segment_index]
+        pos = np.array(tel.pos_enu_m, dtype=float)
+        vel = np.array(tel.vel_enu_m_s, dtype=float)
+        ref_pos = self.origin_enu_m + ref.pos_enu_m
+        err = pos - ref_pos
+        err_norm = float(np.linalg.norm(err))
+        self.errors_m.append(err_norm)
+        roll, pitch, _ = tel.euler_rad
+        airborne = seg.kind not in (SegmentKind.TAKEOFF, SegmentKind.LAND)
+        breach = check_limits(self.mission.safety, pos - self.origin_enu_m, vel, roll, pitch,
+                              airborne)
+        sp = PositionTarget(tuple(float(v) for v in ref_pos),
+                            tuple(float(v) for v in ref.vel_enu_m_s),
+                            tuple(float(v) for v in ref.acc_enu_m_s2), float(ref.yaw_rad))
+        finished = t_m >= self.mission.duration_s or touched_down(tel, seg.kind, err, vel)
+        out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
+                          pos_err_m=err_norm,
+                          land_handover=finished and self.mission.ends_with_land,
+                          mission_time_s=t_m, segment_index=ref.segment_index,
+                          segment_count=len(self.mission.segments), segment_kind=seg.kind.value,
+                          time_left_s=max(0.0, self.mission.duration_s - t_m))
+        self._last = out
+        if self.log is not None:
+            self.log.write(LogRow(
+                t_boot_s=tel.time_boot_s, t_mission_s=t_m, dt_s=dt,
+                segment=ref.segment_index, segment_kind=SEGMENT_KIND_CODES[seg.kind],
+                ref_pos_enu_m=ref_pos, ref_vel_enu_m_s=ref.vel_enu_m_s,
+                ref_acc_enu_m_s2=ref.acc_enu_m_s2, ref_yaw_rad=ref.yaw_rad,
+                pos_enu_m=pos, vel_enu_m_s=vel, euler_rad=tuple(tel.euler_rad),
+                body_rates_flu_rad_s=tel.body_rates_flu_rad_s, err_enu_m=err,
+                s=NAN3, gamma_hat=NAN3, c_hat=NAN3, acc_cmd_enu_m_s2=NAN3,
+                thrust_n=math.nan, thrust_norm=math.nan, thrust_saturation=math.nan,
+                att_cmd_rad=NAN3, inner=INNER_NOT_RUN, link_age_s=link_age_s,
+                att_sent_rad=(math.nan, math.nan), motor_out_mean=tel.motor_out_mean))
+        return out
+
+    def _advance_clock(self, tel: Telemetry) -> float | None:
+        """The cycle's dt [s] by the vehicle clock, or None for the same vehicle instant again
+        (as `AsmcPilot._advance_clock`: a clock that stops for good ends the flight)."""
+        dt = tel.time_boot_s - self._last_t_s
+        if dt <= 0.0 and self._last is not None:
+            self._clock_repeats += 1
+            if self._clock_repeats > MAX_CLOCK_REPEATS:
+                raise LinkTimeout(f"the vehicle clock has not advanced for {self._clock_repeats} "
+                                  f"samples (time_boot {tel.time_boot_s:.3f} s): stopping")
+            return None
+        self._clock_repeats = 0
+        self._last_t_s = tel.time_boot_s
+        return min(max(dt, 1e-4), MAX_DT_S)
