@@ -103,6 +103,7 @@ class _PosTarget:
         self.coordinate_frame, self.type_mask = frame, type_mask
         self.x, self.y, self.z = x, y, z
         self.vx = self.vy = self.vz = 0.0
+        self.afx = self.afy = self.afz = 0.0
         self.yaw = 0.0
 
 
@@ -139,7 +140,8 @@ def test_that_px4_body_rate_targets_are_flown_in_frd():
 def test_that_px4_position_targets_in_ned_move_the_vehicle_in_enu():
     ap, st = _offboard_flight(lambda t: _PosTarget(x=1.0, y=0.0, z=-1.5), 12.0)
     assert st.pos_enu_m == pytest.approx([0.0, 1.0, 1.5], abs=0.15)  # north -> ENU y
-    assert ap.handle_position_target(_PosTarget(frame=8), 12.0) == "unusable_position_target"
+    # BODY_NED: PX4 takes velocity / acceleration in it (mavlink_receiver.cpp); not emulated
+    assert ap.handle_position_target(_PosTarget(frame=8), 12.0) == "body_frame_not_emulated"
 
 
 def test_that_copter_rtl_climbs_to_rtl_alt_flies_home_lands_and_disarms_two_seconds_later():
