@@ -133,6 +133,7 @@ class CopterAutopilot(AutopilotCore):
     banner = "ArduCopter V4.7.0-dev (sitl_mock)"
     supports_signing_setup = True
     reports_commanded_thrust = False  # the actual throttle output (docs/mavlink.md)
+    disarmed_pwm_us = 1000  # MOT_PWM_MIN: disarmed motors at their minimum
     disarm_in_air_refusal = (ml.MAV_RESULT_FAILED, "Disarm: vehicle is flying")
 
     @staticmethod

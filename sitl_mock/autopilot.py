@@ -60,6 +60,8 @@ class AutopilotCore(FlightBehaviours):
     supports_signing_setup: ClassVar[bool]
     #: ATTITUDE_TARGET reports the commanded thrust (PX4); False: the actual output (ArduPilot)
     reports_commanded_thrust: ClassVar[bool]
+    #: SERVO_OUTPUT_RAW of a disarmed motor [us] (PX4 SITL's pwm_out_sim 900, Copter MOT_PWM_MIN)
+    disarmed_pwm_us: ClassVar[int]
     #: (MAV_RESULT, STATUSTEXT) of a disarm refused because the vehicle is flying
     disarm_in_air_refusal: ClassVar[tuple[int, str]]
 

@@ -137,6 +137,7 @@ class Px4Autopilot(AutopilotCore):
     banner = "PX4 v1.16.0 (sitl_mock)"
     supports_signing_setup = False  # PX4 v1.16 has no signing: SETUP_SIGNING is ignored
     reports_commanded_thrust = True
+    disarmed_pwm_us = 900  # PWMSim.hpp PWM_SIM_DISARMED_MAGIC
     disarm_in_air_refusal = (ml.MAV_RESULT_TEMPORARILY_REJECTED, "Disarming denied: not landed")
 
     @staticmethod

@@ -230,9 +230,13 @@ class TelemetryBuilder:
 
     def servo_output_raw(self) -> object:
         """SERVO_OUTPUT_RAW port 0: the four motor outputs (`AutopilotCore.motor_outputs_norm`)
-        as 1000..2000 us, channels 5..8 unused (0)."""
-        us = [int(round(PWM_MIN_US + (PWM_MAX_US - PWM_MIN_US) * u))
-              for u in self.ap.motor_outputs_norm()]
+        as 1000..2000 us (disarmed: the personality's `disarmed_pwm_us`), channels 5..8 unused
+        (0)."""
+        if not self.ap.armed:
+            us = [self.ap.disarmed_pwm_us] * 4
+        else:
+            us = [int(round(PWM_MIN_US + (PWM_MAX_US - PWM_MIN_US) * u))
+                  for u in self.ap.motor_outputs_norm()]
         return ml.MAVLink_servo_output_raw_message(self._time_usec() & 0xFFFFFFFF, 0, *us,
                                                    0, 0, 0, 0)
 

@@ -224,7 +224,7 @@ def test_that_motor_outputs_are_zero_disarmed_and_on_the_servo_message():
     builder = TelemetryBuilder(ap, ap_home())
     assert ap.motor_outputs_norm() == (0.0, 0.0, 0.0, 0.0)
     msg = builder.build(ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
-    assert (msg.port, msg.servo1_raw, msg.servo4_raw, msg.servo5_raw) == (0, 1000, 1000, 0)
+    assert (msg.port, msg.servo1_raw, msg.servo4_raw, msg.servo5_raw) == (0, 900, 900, 0)
 
 
 def ap_home():
