@@ -3,6 +3,7 @@ the command in its own process, the mock in another (cli/embedded_mock.py)."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -130,3 +131,19 @@ def test_that_the_mock_accepts_exactly_what_fly_lets_through():
             check_mock_options(speedup, None)
         with pytest.raises(ValueError):
             MockOptions(**bundled_configs(), speedup=speedup)
+
+
+@pytest.mark.e2e
+@pytest.mark.timeout(240)
+def test_that_fly_controller_autopilot_flies_the_bundled_hover_on_the_ardupilot_mock(tmp_path):
+    # the whole command as a user types it: the embedded ArduPilot mock, GUIDED takeoff first
+    proc, _ = fly(tmp_path, "hover", "--controller", "autopilot", "--autopilot", "ardupilot",
+                  "--speedup", "3", "--log", "flight", timeout=200)
+    assert proc.returncode == 0, proc.stderr
+    assert "as position targets for the autopilot's own controller" in proc.stderr
+    assert re.search(r"-- GUIDED takeoff to \d+\.\d\d m \(MAV_CMD_NAV_TAKEOFF\)", proc.stderr)
+    assert "streaming position targets" in proc.stderr
+    assert "exit: finished" in proc.stdout and "handed back in: land (confirmed)" in proc.stdout
+    meta = json.loads((tmp_path / "flight" / "meta.json").read_text())
+    assert meta["controller"] == "autopilot" and "motor_out_mean" in meta["columns"]
+    assert meta["autopilot_params_set"] == {}  # GUID_OPTIONS is not needed for position targets
