@@ -19,6 +19,7 @@ from asmc_offboard.errors import (
     SetpointUnsupported,
     VehicleTakenOver,
 )
+from asmc_offboard.flight.actions import ActionRunner
 from asmc_offboard.flight.autopilot_pilot import (
     AUTOPILOT_CONTROLLER,
     AUTOPILOT_MIN_RATE_HZ,
@@ -111,6 +112,15 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                     "uplink_load": round(plan.uplink_load, 3)}
         pilot = (AutopilotPilot(mission, log) if by_autopilot else
                  AsmcPilot(mission, level, offboard, controller, vehicle, log, kind))
+        console = console if console is not None else Console()
+        actions = None
+        if mission.actions.actions:
+            # every parameter an action sets is read now, before anything is armed: one the
+            # vehicle lacks refuses the mission (MissionError, exit 2)
+            actions = ActionRunner(mission, link, console.say)
+            await actions.prepare(offboard.session.command_timeout_s)
+            if log is not None:
+                log.meta.update(actions.record())
     except BaseException as exc:
         if log is not None:
             log.close(exit_reason="error", exit_detail=f"{type(exc).__name__}: {exc}")
@@ -122,8 +132,7 @@ async def fly_mission(link: Link, mission: Mission, level: CommandLevel, offboar
                                   position_targets=by_autopilot,
                                   takeoff_height_m=takeoff_height_m(mission),
                                   motor_output_rate_hz=MOTOR_OUTPUT_RATE_HZ)
-    console = console if console is not None else Console()
-    session = OffboardSession(link, options, log, status, console)
+    session = OffboardSession(link, options, log, status, console, actions)
     loop = asyncio.get_running_loop()
     installed: list[int] = []
     if handle_signals:
