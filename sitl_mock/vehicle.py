@@ -36,7 +36,7 @@ from asmc_offboard.config import load_controller, load_vehicle
 from asmc_offboard.link.modes import AutopilotKind
 from asmc_offboard.sim.vehicle_sim import VehicleSim
 from sitl_mock.ardupilot import CopterAutopilot
-from sitl_mock.autopilot import AutopilotCore, AutopilotEvent
+from sitl_mock.autopilot import AutopilotCore, AutopilotEvent, Nav
 from sitl_mock.handlers import MessageHandlers
 from sitl_mock.lockstep import Lockstep
 from sitl_mock.options import MockOptions
@@ -255,6 +255,13 @@ class MockVehicle:
             if opts.max_sim_s is not None and self.sim.t_s >= opts.max_sim_s - 1e-9:
                 break
 
+    def _companion_answers(self) -> bool:
+        """Whether a sample now asks the companion for a setpoint (lockstep): before arming
+        (its stream then) and while its setpoints fly the vehicle, not while the vehicle flies
+        a behaviour of its own (an ArduPilot GUIDED takeoff that `fly --controller autopilot`
+        commands and waits out, streaming nothing: each target would end it)."""
+        return not self.ap.armed or self.ap.nav is Nav.EXTERNAL
+
     def _lockstep_held(self) -> bool:
         return self.lockstep is not None and self.lockstep.holding
 
@@ -301,7 +308,8 @@ class MockVehicle:
                 if msg is not None:
                     link.send(msg)
                     if (self.lockstep is not None
-                            and msg_id == ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+                            and msg_id == ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+                            and self._companion_answers()):
                         self.lockstep.sample_sent(t)
         self._last_mode = mode_now
 
