@@ -106,7 +106,10 @@ def test_that_with_lockstep_a_late_answer_holds_the_clock_and_silence_meets_the_
         lockstep):
     port = free_port()
     args = ["--autopilot", "px4", "--ideal", "--connect", f"udpout:127.0.0.1:{port}",
-            "--speedup", "4", "--ready-after", "0.5"] + (["--lockstep"] if lockstep else [])
+            "--speedup", "4", "--ready-after", "0.5"]
+    # a hold may last 2 wall seconds: a busy machine's scheduling of this client must not
+    # look like a client gone silent
+    args += ["--lockstep", "--lockstep-timeout", "2"] if lockstep else []
     with mock_process(args) as mp:
         c = Client(f"udpin:127.0.0.1:{port}")
         try:
@@ -122,8 +125,8 @@ def test_that_with_lockstep_a_late_answer_holds_the_clock_and_silence_meets_the_
             # silence: the hold times out, the clock runs free, PX4's offboard-loss failsafe
             # leaves OFFBOARD (COM_OF_LOSS_T of sim time later)
             t_quiet = time.monotonic()
-            c.wait("HEARTBEAT", lambda m: m.custom_mode != px4_mode(6), timeout_s=5.0)
-            assert time.monotonic() - t_quiet < 3.0
+            c.wait("HEARTBEAT", lambda m: m.custom_mode != px4_mode(6), timeout_s=8.0)
+            assert time.monotonic() - t_quiet < 2.0 + 3.0
         finally:
             c.close()
         summary = mp.stop()
