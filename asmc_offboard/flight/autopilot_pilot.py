@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 
-from asmc_offboard.errors import LinkTimeout
 from asmc_offboard.flight.log import INNER_NOT_RUN, NAN3, SEGMENT_KIND_CODES, FlightLog, LogRow
-from asmc_offboard.flight.pilot import MAX_CLOCK_REPEATS, touched_down
+from asmc_offboard.flight.mission_clock import MissionClock
+from asmc_offboard.flight.pilot import liftoff_breach, touched_down
 from asmc_offboard.flight.safety import check_limits
 from asmc_offboard.flight.types import PilotOutput, PositionTarget
 from asmc_offboard.link.base import Telemetry
@@ -39,10 +39,8 @@ class AutopilotPilot:
     def __init__(self, mission: Mission, log: FlightLog | None = None) -> None:
         self.mission, self.log = mission, log
         self.origin_enu_m = np.zeros(3)
-        self._t0_s = 0.0
-        self._last_t_s = 0.0
+        self.clock = MissionClock(mission, MAX_DT_S)
         self._last: PilotOutput | None = None
-        self._clock_repeats = 0
         self.errors_m: list[float] = []  # |position error| per cycle (for tests / summaries)
 
     # ---- session.Pilot -----------------------------------------------------------------------
@@ -55,16 +53,19 @@ class AutopilotPilot:
 
     def begin(self, tel: Telemetry, hover_thrust_norm: float) -> None:
         self.origin_enu_m = np.array(tel.pos_enu_m, dtype=float)
-        self._t0_s = self._last_t_s = tel.time_boot_s
+        self.clock.begin(tel.time_boot_s)
 
     def step(self, tel: Telemetry, link_age_s: float) -> PilotOutput:
-        dt = self._advance_clock(tel)
+        dt = self.clock.advance(tel.time_boot_s)
         if dt is None:
             return self._last  # type: ignore[return-value]  # None only after a first cycle
-        t_m = tel.time_boot_s - self._t0_s
+        pos = np.array(tel.pos_enu_m, dtype=float)
+        height = float(pos[2] - self.origin_enu_m[2])
+        # the same takeoff leash as the ASMC's: ArduPilot's GUIDED takeoff (docs/flying.md)
+        # spools its motors up before it climbs, and the mission must not be in its hold by then
+        t_m = self.clock.mission_time(tel.time_boot_s, height)
         ref = self.mission.reference(t_m)
         seg = self.mission.segments[ref.segment_index]
-        pos = np.array(tel.pos_enu_m, dtype=float)
         vel = np.array(tel.vel_enu_m_s, dtype=float)
         ref_pos = self.origin_enu_m + ref.pos_enu_m
         err = pos - ref_pos
@@ -72,8 +73,9 @@ class AutopilotPilot:
         self.errors_m.append(err_norm)
         roll, pitch, _ = tel.euler_rad
         airborne = seg.kind not in (SegmentKind.TAKEOFF, SegmentKind.LAND)
-        breach = check_limits(self.mission.safety, pos - self.origin_enu_m, vel, roll, pitch,
-                              airborne)
+        breach = (check_limits(self.mission.safety, pos - self.origin_enu_m, vel, roll, pitch,
+                               airborne)
+                  or liftoff_breach(self.clock, height))
         sp = PositionTarget(tuple(float(v) for v in ref_pos),
                             tuple(float(v) for v in ref.vel_enu_m_s),
                             tuple(float(v) for v in ref.acc_enu_m_s2), float(ref.yaw_rad))
@@ -98,17 +100,3 @@ class AutopilotPilot:
                 att_cmd_rad=NAN3, inner=INNER_NOT_RUN, link_age_s=link_age_s,
                 att_sent_rad=(math.nan, math.nan), motor_out_mean=tel.motor_out_mean))
         return out
-
-    def _advance_clock(self, tel: Telemetry) -> float | None:
-        """The cycle's dt [s] by the vehicle clock, or None for the same vehicle instant again
-        (as `AsmcPilot._advance_clock`: a clock that stops for good ends the flight)."""
-        dt = tel.time_boot_s - self._last_t_s
-        if dt <= 0.0 and self._last is not None:
-            self._clock_repeats += 1
-            if self._clock_repeats > MAX_CLOCK_REPEATS:
-                raise LinkTimeout(f"the vehicle clock has not advanced for {self._clock_repeats} "
-                                  f"samples (time_boot {tel.time_boot_s:.3f} s): stopping")
-            return None
-        self._clock_repeats = 0
-        self._last_t_s = tel.time_boot_s
-        return min(max(dt, 1e-4), MAX_DT_S)

@@ -22,7 +22,6 @@ from asmc_offboard.config import (
 )
 from asmc_offboard.control.asmc import ControllerKind, InnerAsmc, OuterAsmc, OuterCommand
 from asmc_offboard.control.trajectories import RefSample
-from asmc_offboard.errors import LinkTimeout
 from asmc_offboard.flight.attitude_lead import AttitudeLead
 from asmc_offboard.flight.log import (
     INNER_NOT_RUN,
@@ -31,6 +30,7 @@ from asmc_offboard.flight.log import (
     InnerLoopRecord,
     LogRow,
 )
+from asmc_offboard.flight.mission_clock import TAKEOFF_WAIT_MAX_S, MissionClock
 from asmc_offboard.flight.rates import RateModel, euler_rates_from_body, torque_to_body_rates
 from asmc_offboard.flight.safety import Breach, BreachKind, check_limits
 from asmc_offboard.flight.settings import (
@@ -54,13 +54,6 @@ from asmc_offboard.mission import Mission, Reference, Segment, SegmentKind
 TOUCHDOWN_ERR_M = 0.08   # land segment: this far above the reference and no longer descending...
 TOUCHDOWN_VZ_M_S = 0.05  # ...(vertical speed above -this): the ground holds it, hand over to LAND
 GROUND_HOLD_M = 0.15     # rates level: inner loop held at rest below this height in the takeoff
-MAX_CLOCK_REPEATS = 50   # samples with a vehicle clock that did not advance (≈ 1 s at 50 Hz)
-# takeoff: the reference waits for the vehicle (a lift-off leash). Real ArduPilot sat 2.4 s on
-# the ground after arming in GUIDED while its motors spooled up; the takeoff reference ran 0.7 m
-# ahead meanwhile and the vehicle left the ground at 2.04 m/s, a breach of the bundled hover
-# mission's 2 m/s (the mock, fitted to it, did the same)
-TAKEOFF_LEASH_M = 0.10      # the mission clock holds while the reference leads by more than this
-TAKEOFF_WAIT_MAX_S = 10.0   # ...for at most this long (vehicle time); then the flight ends
 LIFTOFF_HEIGHT_M = 0.05     # takeoff: below this height the ground holds the vehicle, and the
 # outer loop's ∫e and Γ̂ are held (they wound up to -2.1 m/s² against it in ArduPilot's spool-up)
 
@@ -73,6 +66,15 @@ def touched_down(tel: Telemetry, kind: SegmentKind, err: np.ndarray, vel: np.nda
     return kind is SegmentKind.LAND and (
         tel.landed_state is LandedState.ON_GROUND
         or (err[2] > TOUCHDOWN_ERR_M and vel[2] > -TOUCHDOWN_VZ_M_S))
+
+
+def liftoff_breach(clock: MissionClock, height_m: float) -> Breach | None:
+    """The takeoff waited for the vehicle longer than TAKEOFF_WAIT_MAX_S: it did not lift."""
+    if not clock.waited_too_long:
+        return None
+    return Breach(BreachKind.LIFTOFF, clock.held_s, TAKEOFF_WAIT_MAX_S,
+                  f"still {height_m:.2f} m above the arming point after {clock.held_s:.1f} s "
+                  "of takeoff: did not leave the ground")
 
 
 class AsmcPilot:
@@ -99,12 +101,8 @@ class AsmcPilot:
         self.lead: AttitudeLead | None = None
         self.tilt_max_rad = controller.asmc.limits.tilt_max_rad
         self.origin_enu_m = np.zeros(3)
-        self._t0_s = 0.0
-        self._last_t_s = 0.0
-        self._t_m = 0.0          # mission time of the last cycle
-        self._held_s = 0.0       # vehicle time the mission clock was held (lift-off leash)
+        self.clock = MissionClock(mission, offboard.max_dt_s)
         self._last: PilotOutput | None = None
-        self._clock_repeats = 0
         self.errors_m: list[float] = []  # |position error| per cycle (for tests / summaries)
         self._warm_up()
 
@@ -139,8 +137,7 @@ class AsmcPilot:
 
     def begin(self, tel: Telemetry, hover_thrust_norm: float) -> None:
         self.origin_enu_m = np.array(tel.pos_enu_m, dtype=float)
-        self._t0_s = self._last_t_s = tel.time_boot_s
-        self._t_m = self._held_s = 0.0
+        self.clock.begin(tel.time_boot_s)
         self.tmap = ThrustMap(hover_thrust_norm, self.vehicle.mass_kg, self.vehicle.g_m_s2,
                               self.cfg.thrust_min_norm, self.cfg.thrust_max_norm,
                               self.cfg.tilt_comp_max_rad)
@@ -153,12 +150,13 @@ class AsmcPilot:
     def step(self, tel: Telemetry, link_age_s: float) -> PilotOutput:
         if self.tmap is None:
             raise RuntimeError("AsmcPilot.step() called before begin()")
-        dt = self._advance_clock(tel)
+        dt = self.clock.advance(tel.time_boot_s)
         if dt is None:
             return self._last  # type: ignore[return-value]  # None only after a first cycle
         pos = np.array(tel.pos_enu_m, dtype=float)
         vel = np.array(tel.vel_enu_m_s, dtype=float)
-        t_m, on_ground = self._mission_clock(tel, pos, dt)
+        height = float(pos[2] - self.origin_enu_m[2])
+        t_m = self.clock.mission_time(tel.time_boot_s, height)
         ref = self.mission.reference(t_m)
         seg = self.mission.segments[ref.segment_index]
         ref_pos = self.origin_enu_m + ref.pos_enu_m
@@ -166,12 +164,8 @@ class AsmcPilot:
         err_norm = float(np.linalg.norm(err))
         self.errors_m.append(err_norm)
         breach = self._check_limits(seg, pos, vel, tel.euler_rad)
-        if breach is None and self._held_s > TAKEOFF_WAIT_MAX_S:
-            breach = Breach(BreachKind.LIFTOFF, self._held_s, TAKEOFF_WAIT_MAX_S,
-                            f"still {pos[2] - self.origin_enu_m[2]:.2f} m above the arming "
-                            f"point after {self._held_s:.1f} s of takeoff: did not leave the "
-                            "ground")
-        if on_ground:
+        breach = breach or liftoff_breach(self.clock, height)
+        if seg.kind is SegmentKind.TAKEOFF and height < LIFTOFF_HEIGHT_M:
             # the ground holds the vehicle: ∫e and Γ̂ would only wind up against it
             self.outer.hold_integrators()
         cmd, thrust = self._outer_step(tel, pos, vel, ref, ref_pos, dt)
@@ -199,43 +193,10 @@ class AsmcPilot:
                 link_age_s=link_age_s, att_sent_rad=sent, motor_out_mean=tel.motor_out_mean))
         return out
 
-    def _mission_clock(self, tel: Telemetry, pos: np.ndarray, dt: float) -> tuple[float, bool]:
-        """(mission time, still on the ground). The mission clock runs with the vehicle's,
-        except in a takeoff while the reference leads the vehicle by more than TAKEOFF_LEASH_M:
-        then it holds (the reference waits for the vehicle to leave the ground). In a takeoff
-        below LIFTOFF_HEIGHT_M the vehicle counts as still on the ground."""
-        t_m = tel.time_boot_s - self._t0_s - self._held_s
-        ref = self.mission.reference(t_m)
-        on_ground = False
-        if self.mission.segments[ref.segment_index].kind is SegmentKind.TAKEOFF:
-            height = pos[2] - self.origin_enu_m[2]
-            on_ground = height < LIFTOFF_HEIGHT_M
-            if ref.pos_enu_m[2] - height > TAKEOFF_LEASH_M and t_m > self._t_m:
-                self._held_s += t_m - self._t_m
-                t_m = self._t_m
-        self._t_m = t_m
-        return t_m, on_ground
-
     @property
     def mission_clock_held_s(self) -> float:
         """Vehicle seconds the mission clock waited for the vehicle in takeoffs."""
-        return self._held_s
-
-    def _advance_clock(self, tel: Telemetry) -> float | None:
-        """The controller dt [s] by the vehicle clock (clamped to [1e-4, max_dt_s]), or None
-        for the same vehicle instant again (the caller repeats its last output)."""
-        dt = tel.time_boot_s - self._last_t_s
-        if dt <= 0.0 and self._last is not None:
-            # the same vehicle instant (a re-sent message): repeat, but not forever: a vehicle
-            # clock that stops or runs backwards (a reboot) must not keep a stale setpoint alive
-            self._clock_repeats += 1
-            if self._clock_repeats > MAX_CLOCK_REPEATS:
-                raise LinkTimeout(f"the vehicle clock has not advanced for {self._clock_repeats} "
-                                  f"samples (time_boot {tel.time_boot_s:.3f} s): stopping")
-            return None
-        self._clock_repeats = 0
-        self._last_t_s = tel.time_boot_s
-        return min(max(dt, 1e-4), self.cfg.max_dt_s)
+        return self.clock.held_s
 
     def _check_limits(self, seg: Segment, pos: np.ndarray, vel: np.ndarray,
                       euler_rad: tuple[float, float, float]) -> Breach | None:

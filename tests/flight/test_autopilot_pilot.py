@@ -44,9 +44,10 @@ def test_that_the_target_is_the_reference_from_the_arming_origin(tmp_path):
     log = FlightLog(tmp_path, {"controller": "autopilot", "level": "attitude"}).open()
     pilot = AutopilotPilot(mission, log)
     origin = (0.4, -0.2, 0.1)
+    up = (0.4, -0.2, 1.6)  # at the takeoff's altitude: the takeoff leash never holds the clock
     pilot.begin(tel(10.0, origin), 0.5)
     for k in range(1, 401):
-        out = pilot.step(tel(10.0 + 0.02 * k, origin), 0.0)
+        out = pilot.step(tel(10.0 + 0.02 * k, up), 0.0)
     log.close()
     ref = mission.reference(8.0)
     sp = out.setpoint
@@ -56,13 +57,14 @@ def test_that_the_target_is_the_reference_from_the_arming_origin(tmp_path):
     assert_allclose(sp.acc_enu_m_s2, ref.acc_enu_m_s2, atol=1e-9)
     assert sp.yaw_rad == pytest.approx(ref.yaw_rad)
     assert math.isnan(sp.thrust_norm)
-    assert out.pos_err_m == pytest.approx(float(np.linalg.norm(ref.pos_enu_m)))
+    err = np.array(up) - (np.array(origin) + ref.pos_enu_m)
+    assert out.pos_err_m == pytest.approx(float(np.linalg.norm(err)))
     data, meta = read_flight_log(tmp_path)
     assert meta["rows"] == 400
     assert np.isnan(data["thrust_n"]).all() and np.isnan(data["acc_cmd_x_m_s2"]).all()
     assert np.isnan(data["s_x"]).all() and np.isnan(data["roll_sp_rad"]).all()
     assert_allclose(data["motor_out_mean"], 0.5)
-    assert_allclose(data["err_z_m"][-1], -ref.pos_enu_m[2], atol=1e-9)
+    assert_allclose(data["err_z_m"][-1], err[2], atol=1e-9)
 
 
 def test_that_the_safety_limits_apply_as_for_the_other_controllers():

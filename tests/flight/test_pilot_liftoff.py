@@ -16,16 +16,12 @@ import pytest
 from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
 
 from asmc_offboard.core import layout as L
-from asmc_offboard.flight.pilot import (
-    LIFTOFF_HEIGHT_M,
-    TAKEOFF_LEASH_M,
-    TAKEOFF_WAIT_MAX_S,
-    AsmcPilot,
-)
+from asmc_offboard.flight.mission_clock import TAKEOFF_LEASH_M, TAKEOFF_WAIT_MAX_S, MissionClock
+from asmc_offboard.flight.pilot import LIFTOFF_HEIGHT_M, AsmcPilot
 from asmc_offboard.flight.types import CommandLevel
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
-from asmc_offboard.mission import compile_mission
+from asmc_offboard.mission import SegmentKind, compile_mission
 
 CONTROLLER, VEHICLE = bundled_controller(), bundled_vehicle()
 OFFBOARD = bundled_offboard(status_period_s=0.0)
@@ -74,7 +70,7 @@ def test_that_the_clock_runs_again_once_the_vehicle_follows():
     z = 0.0
     for _ in range(50):  # then it climbs, right on the reference
         t += DT
-        z = MISSION.reference(pilot._t_m + DT).pos_enu_m[2]
+        z = MISSION.reference(pilot.clock._t_m + DT).pos_enu_m[2]
         out = pilot.step(_tel(t, z, 0.5), 0.0)
     assert z > LIFTOFF_HEIGHT_M
     assert out.mission_time_s == pytest.approx(t_m0 + 51 * DT, abs=2 * DT)
@@ -91,3 +87,26 @@ def test_that_a_vehicle_that_never_leaves_the_ground_ends_the_flight():
             break
     assert out.breach is not None and "did not leave the ground" in out.breach
     assert TAKEOFF_WAIT_MAX_S < pilot.mission_clock_held_s < TAKEOFF_WAIT_MAX_S + 1.5
+
+
+def test_that_a_clock_that_was_not_stepped_during_a_wait_resumes_at_the_leash():
+    """`--controller autopilot` on ArduPilot streams nothing during its GUIDED takeoff: its
+    first cycle comes 3.5 s after arming with the vehicle 0.07 m up. Real ArduPilot, before the
+    shared clock: the mission was in its hold by then, a minimum-altitude breach at 0.13 m."""
+    clock = MissionClock(MISSION, 0.1)
+    clock.begin(10.0)
+    assert clock.advance(13.5) is not None
+    t_m = clock.mission_time(13.5, 0.07)
+    ref = MISSION.reference(t_m)
+    assert MISSION.segments[ref.segment_index].kind is SegmentKind.TAKEOFF
+    assert ref.pos_enu_m[2] == pytest.approx(0.07 + TAKEOFF_LEASH_M, abs=1e-6)
+    assert clock.held_s == pytest.approx(3.5 - t_m, abs=1e-6)
+    # from there the clock runs with the vehicle's while it follows
+    assert clock.mission_time(13.52, ref.pos_enu_m[2]) == pytest.approx(t_m + 0.02, abs=1e-9)
+
+
+def test_that_the_clock_never_runs_backwards_when_the_vehicle_sinks():
+    clock = MissionClock(MISSION, 0.1)
+    clock.begin(0.0)
+    t1 = clock.mission_time(1.0, 0.3)
+    assert clock.mission_time(1.02, 0.0) >= t1

@@ -129,7 +129,8 @@ def test_that_the_attitude_setpoint_tilts_towards_the_position_error_at_any_head
 
 def test_that_a_stopped_vehicle_clock_ends_the_flight_instead_of_repeating_forever():
     from asmc_offboard.errors import LinkTimeout
-    from asmc_offboard.flight.pilot import MAX_CLOCK_REPEATS, AsmcPilot
+    from asmc_offboard.flight.mission_clock import MAX_CLOCK_REPEATS
+    from asmc_offboard.flight.pilot import AsmcPilot
     hover = {"segments": [{"kind": "takeoff", "altitude_m": 1.0},
                           {"kind": "hold", "duration_s": 30.0}, {"kind": "land"}]}
     pilot = AsmcPilot(compile_mission(hover, "inline"), CommandLevel.ATTITUDE, OFFBOARD, CONTROLLER, VEHICLE)
@@ -167,6 +168,8 @@ def _hover_pilot(thrust_max_norm: float):
         ch = pilot.outer._cs[L.CS_CH:L.CS_CH + 9].reshape(3, 3)
         return ch[:, 0].copy(), ch[:, 1].copy()          # ∫e and Γ̂ of x, y, z
     pilot.begin(tel(0.0, 0.0), 0.5)
+    pilot.step(tel(15.0, 1.0), 0.0)  # in the hold, at its height (past the takeoff's leash)
+    pilot.outer.reset()              # the next update starts the integrals afresh
     return pilot, tel, integrators
 
 
@@ -174,10 +177,10 @@ def _hover_pilot(thrust_max_norm: float):
 def test_that_thrust_saturation_holds_the_outer_integrators(thrust_max, holds):
     # 1.5 m below the hold reference: the z channel asks for more than 0.55 of thrust
     pilot, tel, integrators = _hover_pilot(thrust_max)
-    first = pilot.step(tel(10.0, -0.5), 0.0)
+    first = pilot.step(tel(20.0, -0.5), 0.0)
     assert (first.setpoint.thrust_norm == pytest.approx(0.55)) is holds
     ie0, g0 = integrators()
-    pilot.step(tel(10.01, -0.5), 0.0)
+    pilot.step(tel(20.01, -0.5), 0.0)
     ie1, g1 = integrators()
     if holds:   # saturated last cycle: ∫e and Γ̂ of every channel held this cycle
         np.testing.assert_array_equal(ie1, ie0)
