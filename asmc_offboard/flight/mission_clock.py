@@ -12,8 +12,9 @@ the mission time this clock gives:
   GUIDED while its motors spooled up (and its GUIDED takeoff for `--controller autopilot` waits
   the same); with a free clock the takeoff reference ran 0.7 m ahead and the bundled hover left
   the ground at 2.04 m/s, a speed breach (asmc), or the mission was in its hold with the vehicle
-  at 0.13 m, a minimum-altitude breach (autopilot). The held time is `held_s`; past
-  `TAKEOFF_WAIT_MAX_S` the takeoff has failed (`waited_too_long`).
+  at 0.13 m, a minimum-altitude breach (autopilot). The held time is `held_s`; held more than
+  `TAKEOFF_WAIT_MAX_S` with the vehicle still on the ground (below `LIFTOFF_HEIGHT_M`), the
+  takeoff has failed (`waited_too_long`).
 
 Pure bookkeeping on the numbers it is given: no I/O.
 """
@@ -25,7 +26,8 @@ from asmc_offboard.mission import Mission, SegmentKind
 
 MAX_CLOCK_REPEATS = 50      # samples with a vehicle clock that did not advance (≈ 1 s at 50 Hz)
 TAKEOFF_LEASH_M = 0.10      # in a takeoff, the reference leads the vehicle by at most this
-TAKEOFF_WAIT_MAX_S = 10.0   # vehicle seconds the takeoff may wait for the vehicle in all
+TAKEOFF_WAIT_MAX_S = 10.0   # vehicle seconds the takeoff may wait for a vehicle on the ground
+LIFTOFF_HEIGHT_M = 0.05     # below this height above the arming point the vehicle is on the ground
 _BISECT_STEPS = 30          # the leashed instant to ~1e-9 of the interval searched
 
 
@@ -41,13 +43,14 @@ class MissionClock:
         self._repeats = 0
         self._t_m = 0.0
         self.held_s = 0.0
+        self.held_on_ground_s = 0.0
 
     def begin(self, time_boot_s: float) -> None:
         """Mission time 0 is this vehicle instant (arming)."""
         self._t0_s = self._last_boot_s = float(time_boot_s)
         self._started = False
         self._repeats = 0
-        self._t_m = self.held_s = 0.0
+        self._t_m = self.held_s = self.held_on_ground_s = 0.0
 
     def advance(self, time_boot_s: float) -> float | None:
         """The cycle's dt [s] by the vehicle clock (clamped to [1e-4, max_dt_s]), or None for the
@@ -75,6 +78,8 @@ class MissionClock:
                 mid = 0.5 * (lo + hi)
                 lo, hi = (lo, mid) if self._leads(mid, height_m) else (mid, hi)
             self.held_s += t - lo
+            if height_m < LIFTOFF_HEIGHT_M:
+                self.held_on_ground_s += t - lo
             t = lo
         self._t_m = max(t, self._t_m)
         return self._t_m
@@ -91,4 +96,7 @@ class MissionClock:
 
     @property
     def waited_too_long(self) -> bool:
-        return self.held_s > TAKEOFF_WAIT_MAX_S
+        """The takeoff waited more than TAKEOFF_WAIT_MAX_S for a vehicle still on the ground (a
+        vehicle that climbs slower than the reference, e.g. PX4's own controller with a 30 %
+        payload, is waited for without limit: it is flying)."""
+        return self.held_on_ground_s > TAKEOFF_WAIT_MAX_S

@@ -30,7 +30,7 @@ from asmc_offboard.flight.log import (
     InnerLoopRecord,
     LogRow,
 )
-from asmc_offboard.flight.mission_clock import TAKEOFF_WAIT_MAX_S, MissionClock
+from asmc_offboard.flight.mission_clock import LIFTOFF_HEIGHT_M, TAKEOFF_WAIT_MAX_S, MissionClock
 from asmc_offboard.flight.rates import RateModel, euler_rates_from_body, torque_to_body_rates
 from asmc_offboard.flight.safety import Breach, BreachKind, check_limits
 from asmc_offboard.flight.settings import (
@@ -54,8 +54,8 @@ from asmc_offboard.mission import Mission, Reference, Segment, SegmentKind
 TOUCHDOWN_ERR_M = 0.08   # land segment: this far above the reference and no longer descending...
 TOUCHDOWN_VZ_M_S = 0.05  # ...(vertical speed above -this): the ground holds it, hand over to LAND
 GROUND_HOLD_M = 0.15     # rates level: inner loop held at rest below this height in the takeoff
-LIFTOFF_HEIGHT_M = 0.05     # takeoff: below this height the ground holds the vehicle, and the
-# outer loop's ∫e and Γ̂ are held (they wound up to -2.1 m/s² against it in ArduPilot's spool-up)
+# takeoff: below LIFTOFF_HEIGHT_M the ground holds the vehicle, and the outer loop's ∫e and Γ̂
+# are held (they wound up to -2.1 m/s² against it in ArduPilot's spool-up)
 
 
 def touched_down(tel: Telemetry, kind: SegmentKind, err: np.ndarray, vel: np.ndarray) -> bool:
@@ -72,9 +72,9 @@ def liftoff_breach(clock: MissionClock, height_m: float) -> Breach | None:
     """The takeoff waited for the vehicle longer than TAKEOFF_WAIT_MAX_S: it did not lift."""
     if not clock.waited_too_long:
         return None
-    return Breach(BreachKind.LIFTOFF, clock.held_s, TAKEOFF_WAIT_MAX_S,
-                  f"still {height_m:.2f} m above the arming point after {clock.held_s:.1f} s "
-                  "of takeoff: did not leave the ground")
+    return Breach(BreachKind.LIFTOFF, clock.held_on_ground_s, TAKEOFF_WAIT_MAX_S,
+                  f"still {height_m:.2f} m above the arming point after "
+                  f"{clock.held_on_ground_s:.1f} s of takeoff: did not leave the ground")
 
 
 class AsmcPilot:

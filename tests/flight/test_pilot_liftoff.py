@@ -16,8 +16,13 @@ import pytest
 from bundled_configs import bundled_controller, bundled_offboard, bundled_vehicle
 
 from asmc_offboard.core import layout as L
-from asmc_offboard.flight.mission_clock import TAKEOFF_LEASH_M, TAKEOFF_WAIT_MAX_S, MissionClock
-from asmc_offboard.flight.pilot import LIFTOFF_HEIGHT_M, AsmcPilot
+from asmc_offboard.flight.mission_clock import (
+    LIFTOFF_HEIGHT_M,
+    TAKEOFF_LEASH_M,
+    TAKEOFF_WAIT_MAX_S,
+    MissionClock,
+)
+from asmc_offboard.flight.pilot import AsmcPilot
 from asmc_offboard.flight.types import CommandLevel
 from asmc_offboard.link.base import Telemetry
 from asmc_offboard.link.modes import FlightMode, LandedState
@@ -110,3 +115,20 @@ def test_that_the_clock_never_runs_backwards_when_the_vehicle_sinks():
     clock.begin(0.0)
     t1 = clock.mission_time(1.0, 0.3)
     assert clock.mission_time(1.02, 0.0) >= t1
+
+
+def test_that_a_vehicle_that_climbs_slower_than_the_reference_is_waited_for_not_failed():
+    """Real PX4's own controller with a 30 % payload climbed 0.1+ m behind the takeoff reference
+    the whole way: that is a flight, not a vehicle stuck on the ground (it ended as a 'did not
+    leave the ground' breach 1.34 m up before the wait counted only time on the ground)."""
+    clock = MissionClock(MISSION, 0.1)
+    clock.begin(0.0)
+    t_boot, t_m = 0.0, 0.0
+    takeoff_s = MISSION.segments[0].duration_s
+    while t_m < takeoff_s and t_boot < 60.0:  # the vehicle climbs at 0.05 m/s, 10x too slow
+        t_boot += DT
+        t_m = clock.mission_time(t_boot, min(0.05 * t_boot, 1.0))
+    assert t_m >= takeoff_s          # the takeoff was flown to its end, at the vehicle's pace
+    assert 15.0 < t_boot < 25.0      # 1 m at 0.05 m/s, less the leash
+    assert clock.held_s > TAKEOFF_WAIT_MAX_S and not clock.waited_too_long
+    assert clock.held_on_ground_s < 1.1  # only the first second, below 5 cm
