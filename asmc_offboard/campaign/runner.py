@@ -165,6 +165,19 @@ def _restart_reason(shared: SitlProcess | None, previous: FlightSpec | None) -> 
     return None
 
 
+ARMED_RETRIES = 6     # a flight refused because the vehicle was still armed is flown again...
+ARMED_RETRY_S = 10.0  # ...this long after
+
+
+def _refused_as_armed(folder: Path) -> bool:
+    """fly refused the flight, touching nothing, because the vehicle was already armed."""
+    try:
+        meta = json.loads((folder / META_NAME).read_text())
+    except (OSError, ValueError):
+        return False
+    return str(meta.get("exit_detail", "")).startswith("VehicleAlreadyArmed")
+
+
 def _landed(folder: Path) -> bool:
     try:
         meta = json.loads((folder / META_NAME).read_text())
@@ -227,6 +240,16 @@ def fly_campaign(campaign: Campaign, out: Path, force: bool = False,
                     f"{spec.run} -> {spec.folder}")
                 with per_flight:
                     rec = fly_one(spec, campaign_dir, say)
+                    for _ in range(ARMED_RETRIES):
+                        if not _refused_as_armed(spec.folder):
+                            break
+                        # the last flight handed back in LAND and the vehicle is still coming
+                        # down (real ArduPilot in a 10 m/s wind: longer than between_flights_s);
+                        # fly refuses an armed vehicle, so wait and ask again
+                        say(f"      the vehicle is still armed from the last flight: flying again "
+                            f"in {ARMED_RETRY_S:g} s")
+                        sleep(ARMED_RETRY_S)
+                        rec = fly_one(spec, campaign_dir, say)
                 counts["flown"] += 1
                 say(f"      exit code {rec['exit_code']} after {rec['wall_s']:.0f} s"
                     + (f": {rec['output_tail'][-1]}" if rec["output_tail"]
