@@ -250,6 +250,18 @@ def fly_campaign(campaign: Campaign, out: Path, force: bool = False,
                             f"in {ARMED_RETRY_S:g} s")
                         sleep(ARMED_RETRY_S)
                         rec = fly_one(spec, campaign_dir, say)
+                if (_refused_as_armed(spec.folder) and shared is not None
+                        and launch is not None and launch.per == "target"):
+                    # still armed after a minute (real ArduPilot SITL in LAND on the ground,
+                    # its land detector never satisfied): a fresh instance, and fly again
+                    n = int(shared.workdir.name.rsplit("-", 1)[-1]) + 1
+                    shared.stop()
+                    say(f"  starting the autopilot of {target.name} again (the vehicle stayed "
+                        f"armed) (ready after {launch.ready_after_s:g} s)")
+                    shared = stack.enter_context(SitlProcess(
+                        launch, campaign_dir, sitl_dir / f"{stamp}-{n}",
+                        sitl_dir / f"{stamp}-{n}.log", sleep))
+                    rec = fly_one(spec, campaign_dir, say)
                 counts["flown"] += 1
                 say(f"      exit code {rec['exit_code']} after {rec['wall_s']:.0f} s"
                     + (f": {rec['output_tail'][-1]}" if rec["output_tail"]

@@ -56,3 +56,24 @@ def test_that_only_an_armed_refusal_is_flown_again_and_not_forever(
                         sleep=slept.append)
     assert len(calls) == flights
     assert slept == [runner.ARMED_RETRY_S] * waits
+
+
+def test_that_a_vehicle_armed_for_good_gets_a_fresh_autopilot_instance(tmp_path, monkeypatch):
+    """Real ArduPilot SITL stayed armed in LAND on the ground for over a minute after a flight
+    in a 10 m/s wind (landed_state LANDING, motors at 1150-1275 us): a target's shared instance
+    is then restarted and the flight flown once more."""
+    path = tmp_path / "c.yaml"
+    path.write_text("runs: 1\ncontrollers: [asmc]\noutput: out\ntargets:\n"
+                    "  - name: ap\n    autopilot: ardupilot\n    connect: tcp:127.0.0.1:5760\n"
+                    "    launch: {command: [sleep, '60'], ready_after_s: 0, per: target}\n"
+                    "    missions: [hover]\n")
+    armed = ["VehicleAlreadyArmed: ..."] * (1 + runner.ARMED_RETRIES)
+    fly_one, calls = _stand_in([*armed, None])
+    monkeypatch.setattr(runner, "fly_one", fly_one)
+    said = []
+    runner.fly_campaign(load_campaign(path), tmp_path / "out", say=said.append,
+                        sleep=lambda _s: None)
+    assert len(calls) == len(armed) + 1
+    assert sum("starting the autopilot of ap" in line for line in said) == 2
+    assert len(list((tmp_path / "out" / "ap" / "sitl").glob("*.log"))) == 2
+    assert json.loads((calls[-1] / "meta.json").read_text())["exit_reason"] == "finished"
