@@ -82,9 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lockstep-lead-ms", type=float, default=20.0, metavar="MS",
                    help="lockstep: sim time the clock may run past an unanswered sample "
                         "(default 20)")
-    p.add_argument("--lockstep-timeout", type=float, default=0.5, metavar="S",
+    p.add_argument("--lockstep-timeout", type=float, default=0.15, metavar="S",
                    help="lockstep: wall seconds a hold may last before the clock runs free "
-                        "until the next setpoint (default 0.5)")
+                        "until the next setpoint (default 0.15)")
     p.add_argument("--wait-for-client", choices=("auto", "yes", "no"), default="auto")
     p.add_argument("--log", type=Path, default=None, metavar="CSV",
                    help="trajectory CSV (every --log-every s of sim time) and CSV.events")

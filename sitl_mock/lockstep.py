@@ -17,7 +17,10 @@ PX4 and `fly` both check):
   has), then it holds, reading the links, until the answer arrives;
 - a hold that lasts ``timeout_s`` of wall time suspends lockstep until the next setpoint: a
   companion that died, or one that stopped streaming on purpose, meets the autopilot's own
-  offboard-loss failsafe in sim time as before, only ``timeout_s`` later in wall time.
+  offboard-loss failsafe in sim time as before, only ``timeout_s`` later in wall time. A held
+  clock sends nothing, so the cap must stay well below the companion's stale-telemetry limit
+  (`fly` skips a sample its plausibility gate rejects: that unanswered sample must not become
+  a silence as long as that limit).
 
 After a hold the clock re-anchors (it does not catch up the wall time it waited): the speed-up
 is a ceiling, never a debt. The physics never depends on wall time, only on which tick a

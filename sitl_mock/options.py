@@ -73,7 +73,7 @@ class MockOptions:
     # died still meets the autopilot's failsafes)
     lockstep: bool = False
     lockstep_lead_s: float = 0.02
-    lockstep_timeout_s: float = 0.5
+    lockstep_timeout_s: float = 0.15
     vehicle_path: Path
     controller_path: Path
     scenarios_path: Path | None = None
