@@ -60,13 +60,13 @@ class AutopilotPilot:
         if dt is None:
             return self._last  # type: ignore[return-value]  # None only after a first cycle
         pos = np.array(tel.pos_enu_m, dtype=float)
+        vel = np.array(tel.vel_enu_m_s, dtype=float)
         height = float(pos[2] - self.origin_enu_m[2])
         # the same takeoff leash as the ASMC's: ArduPilot's GUIDED takeoff (docs/flying.md)
         # spools its motors up before it climbs, and the mission must not be in its hold by then
-        t_m = self.clock.mission_time(tel.time_boot_s, height)
+        t_m = self.clock.mission_time(tel.time_boot_s, height, float(vel[2]))
         ref = self.mission.reference(t_m)
         seg = self.mission.segments[ref.segment_index]
-        vel = np.array(tel.vel_enu_m_s, dtype=float)
         ref_pos = self.origin_enu_m + ref.pos_enu_m
         err = pos - ref_pos
         err_norm = float(np.linalg.norm(err))

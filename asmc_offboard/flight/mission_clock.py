@@ -13,8 +13,8 @@ the mission time this clock gives:
   the same); with a free clock the takeoff reference ran 0.7 m ahead and the bundled hover left
   the ground at 2.04 m/s, a speed breach (asmc), or the mission was in its hold with the vehicle
   at 0.13 m, a minimum-altitude breach (autopilot). The held time is `held_s`; held more than
-  `TAKEOFF_WAIT_MAX_S` with the vehicle still on the ground (below `LIFTOFF_HEIGHT_M`), the
-  takeoff has failed (`waited_too_long`).
+  `TAKEOFF_WAIT_MAX_S` with the vehicle on the ground (below `LIFTOFF_HEIGHT_M`) or not climbing
+  (slower than `STALL_CLIMB_M_S`), the takeoff has failed (`waited_too_long`).
 
 Pure bookkeeping on the numbers it is given: no I/O.
 """
@@ -28,6 +28,7 @@ MAX_CLOCK_REPEATS = 50      # samples with a vehicle clock that did not advance 
 TAKEOFF_LEASH_M = 0.10      # in a takeoff, the reference leads the vehicle by at most this
 TAKEOFF_WAIT_MAX_S = 10.0   # vehicle seconds the takeoff may wait for a vehicle on the ground
 LIFTOFF_HEIGHT_M = 0.05     # below this height above the arming point the vehicle is on the ground
+STALL_CLIMB_M_S = 0.05      # held while climbing slower than this (or on the ground): stalled
 _BISECT_STEPS = 30          # the leashed instant to ~1e-9 of the interval searched
 
 
@@ -44,13 +45,14 @@ class MissionClock:
         self._t_m = 0.0
         self.held_s = 0.0
         self.held_on_ground_s = 0.0
+        self.held_stalled_s = 0.0
 
     def begin(self, time_boot_s: float) -> None:
         """Mission time 0 is this vehicle instant (arming)."""
         self._t0_s = self._last_boot_s = float(time_boot_s)
         self._started = False
         self._repeats = 0
-        self._t_m = self.held_s = self.held_on_ground_s = 0.0
+        self._t_m = self.held_s = self.held_on_ground_s = self.held_stalled_s = 0.0
 
     def advance(self, time_boot_s: float) -> float | None:
         """The cycle's dt [s] by the vehicle clock (clamped to [1e-4, max_dt_s]), or None for the
@@ -68,9 +70,10 @@ class MissionClock:
         self._last_boot_s = time_boot_s
         return min(max(dt, 1e-4), self.max_dt_s)
 
-    def mission_time(self, time_boot_s: float, height_m: float) -> float:
+    def mission_time(self, time_boot_s: float, height_m: float,
+                     climb_m_s: float = 0.0) -> float:
         """Mission time at this vehicle instant, the vehicle ``height_m`` above the arming point
-        (the takeoff leash; it never runs backwards)."""
+        and climbing at ``climb_m_s`` (the takeoff leash; it never runs backwards)."""
         t = time_boot_s - self._t0_s - self.held_s
         if t > self._t_m and self.in_takeoff and self._leads(t, height_m):
             lo, hi = self._t_m, t  # the last instant within the leash: reference monotone here
@@ -80,6 +83,8 @@ class MissionClock:
             self.held_s += t - lo
             if height_m < LIFTOFF_HEIGHT_M:
                 self.held_on_ground_s += t - lo
+            if height_m < LIFTOFF_HEIGHT_M or climb_m_s < STALL_CLIMB_M_S:
+                self.held_stalled_s += t - lo
             t = lo
         self._t_m = max(t, self._t_m)
         return self._t_m
@@ -96,7 +101,7 @@ class MissionClock:
 
     @property
     def waited_too_long(self) -> bool:
-        """The takeoff waited more than TAKEOFF_WAIT_MAX_S for a vehicle still on the ground (a
-        vehicle that climbs slower than the reference, e.g. PX4's own controller with a 30 %
-        payload, is waited for without limit: it is flying)."""
-        return self.held_on_ground_s > TAKEOFF_WAIT_MAX_S
+        """The takeoff waited more than TAKEOFF_WAIT_MAX_S for a vehicle on the ground or not
+        climbing (slower than STALL_CLIMB_M_S). A vehicle that climbs, however much slower than
+        the reference (PX4's own controller with a 30 % payload), is waited for."""
+        return self.held_stalled_s > TAKEOFF_WAIT_MAX_S

@@ -72,9 +72,11 @@ def liftoff_breach(clock: MissionClock, height_m: float) -> Breach | None:
     """The takeoff waited for the vehicle longer than TAKEOFF_WAIT_MAX_S: it did not lift."""
     if not clock.waited_too_long:
         return None
-    return Breach(BreachKind.LIFTOFF, clock.held_on_ground_s, TAKEOFF_WAIT_MAX_S,
+    what = ("did not leave the ground" if height_m < LIFTOFF_HEIGHT_M
+            else "stopped climbing in the takeoff")
+    return Breach(BreachKind.LIFTOFF, clock.held_stalled_s, TAKEOFF_WAIT_MAX_S,
                   f"still {height_m:.2f} m above the arming point after "
-                  f"{clock.held_on_ground_s:.1f} s of takeoff: did not leave the ground")
+                  f"{clock.held_stalled_s:.1f} s of takeoff: {what}")
 
 
 class AsmcPilot:
@@ -156,7 +158,7 @@ class AsmcPilot:
         pos = np.array(tel.pos_enu_m, dtype=float)
         vel = np.array(tel.vel_enu_m_s, dtype=float)
         height = float(pos[2] - self.origin_enu_m[2])
-        t_m = self.clock.mission_time(tel.time_boot_s, height)
+        t_m = self.clock.mission_time(tel.time_boot_s, height, float(vel[2]))
         ref = self.mission.reference(t_m)
         seg = self.mission.segments[ref.segment_index]
         ref_pos = self.origin_enu_m + ref.pos_enu_m

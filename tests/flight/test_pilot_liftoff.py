@@ -125,10 +125,24 @@ def test_that_a_vehicle_that_climbs_slower_than_the_reference_is_waited_for_not_
     clock.begin(0.0)
     t_boot, t_m = 0.0, 0.0
     takeoff_s = MISSION.segments[0].duration_s
-    while t_m < takeoff_s and t_boot < 60.0:  # the vehicle climbs at 0.05 m/s, 10x too slow
+    while t_m < takeoff_s and t_boot < 60.0:  # the vehicle climbs at 0.06 m/s, 8x too slow
         t_boot += DT
-        t_m = clock.mission_time(t_boot, min(0.05 * t_boot, 1.0))
+        t_m = clock.mission_time(t_boot, min(0.06 * t_boot, 1.0), 0.06)
     assert t_m >= takeoff_s          # the takeoff was flown to its end, at the vehicle's pace
-    assert 15.0 < t_boot < 25.0      # 1 m at 0.05 m/s, less the leash
+    assert 12.0 < t_boot < 17.0      # 1 m at 0.06 m/s, less the leash
     assert clock.held_s > TAKEOFF_WAIT_MAX_S and not clock.waited_too_long
-    assert clock.held_on_ground_s < 1.1  # only the first second, below 5 cm
+    assert clock.held_on_ground_s < 1.0  # only the first 0.83 s, below 5 cm
+
+
+def test_that_a_vehicle_that_stops_climbing_in_the_takeoff_ends_the_flight():
+    """Hovering 0.2 m up, unable to climb (too heavy, a weak motor): not on the ground, not
+    climbing; the takeoff must not wait for it forever."""
+    pilot = _pilot()
+    t, out = 10.0, None
+    for _ in range(int((TAKEOFF_WAIT_MAX_S + 3.0) / DT)):
+        t += DT
+        out = pilot.step(_tel(t, 0.2, 0.0), 0.0)
+        if out.breach:
+            break
+    assert out.breach is not None and "stopped climbing in the takeoff" in out.breach
+    assert pilot.clock.held_stalled_s > TAKEOFF_WAIT_MAX_S

@@ -219,6 +219,11 @@ def test_that_the_pilot_applies_the_minimum_altitude_between_takeoff_and_land_on
     assert set(times) == {SegmentKind.TAKEOFF, SegmentKind.HOLD, SegmentKind.LAND}
     low = np.add(ORIGIN, (0.0, 0.0, 0.2))          # 0.2 m above the origin, below 0.4
     for kind, t in sorted(times.items(), key=lambda kv: kv[1]):
+        if kind is not SegmentKind.TAKEOFF:
+            # it climbed to the reference first: the takeoff waits for the vehicle (a 0.10 m
+            # leash, flight/mission_clock.py), so a vehicle still at 0.2 m is still taking off
+            up = np.add(ORIGIN, mission.reference(t - 0.02).pos_enu_m)
+            assert pilot.step(_tel(10.0 + t - 0.02, up), 0.0).breach is None, kind
         out = pilot.step(_tel(10.0 + t, low), 0.0)
         if kind is SegmentKind.HOLD:
             assert out.breach == "altitude 0.20 m below 0.4 m", kind
