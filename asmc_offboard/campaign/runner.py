@@ -215,19 +215,23 @@ def fly_campaign(campaign: Campaign, out: Path, force: bool = False,
         sitl_dir = out / target.name / "sitl"
         with ExitStack() as stack:
             shared: SitlProcess | None = None
+
+            def restart(old: SitlProcess | None, why: str) -> SitlProcess:
+                """Stop the target's shared autopilot (if any) and start the next one."""
+                n = 1 if old is None else int(old.workdir.name.rsplit("-", 1)[-1]) + 1
+                if old is not None:
+                    old.stop()
+                say(f"  starting the autopilot of {target.name}{why} (ready after "
+                    f"{launch.ready_after_s:g} s)")
+                return stack.enter_context(SitlProcess(
+                    launch, campaign_dir, sitl_dir / f"{stamp}-{n}",
+                    sitl_dir / f"{stamp}-{n}.log", sleep))
             for k, spec in enumerate(todo):
                 if k and target.between_flights_s:
                     sleep(target.between_flights_s)
                 why = _restart_reason(shared, todo[k - 1] if k else None)
                 if launch is not None and launch.per == "target" and why is not None:
-                    n = 1 if shared is None else int(shared.workdir.name.rsplit("-", 1)[-1]) + 1
-                    if shared is not None:
-                        shared.stop()
-                    say(f"  starting the autopilot of {target.name}{why} (ready after "
-                        f"{launch.ready_after_s:g} s)")
-                    shared = stack.enter_context(SitlProcess(
-                        launch, campaign_dir, sitl_dir / f"{stamp}-{n}",
-                        sitl_dir / f"{stamp}-{n}.log", sleep))
+                    shared = restart(shared, why)
                 if force and spec.folder.exists():
                     shutil.rmtree(spec.folder)
                 per_flight = (SitlProcess(launch, campaign_dir,
@@ -254,13 +258,7 @@ def fly_campaign(campaign: Campaign, out: Path, force: bool = False,
                         and launch is not None and launch.per == "target"):
                     # still armed after a minute (real ArduPilot SITL in LAND on the ground,
                     # its land detector never satisfied): a fresh instance, and fly again
-                    n = int(shared.workdir.name.rsplit("-", 1)[-1]) + 1
-                    shared.stop()
-                    say(f"  starting the autopilot of {target.name} again (the vehicle stayed "
-                        f"armed) (ready after {launch.ready_after_s:g} s)")
-                    shared = stack.enter_context(SitlProcess(
-                        launch, campaign_dir, sitl_dir / f"{stamp}-{n}",
-                        sitl_dir / f"{stamp}-{n}.log", sleep))
+                    shared = restart(shared, " again (the vehicle stayed armed)")
                     rec = fly_one(spec, campaign_dir, say)
                 counts["flown"] += 1
                 say(f"      exit code {rec['exit_code']} after {rec['wall_s']:.0f} s"
