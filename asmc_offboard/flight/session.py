@@ -93,6 +93,12 @@ MAV_SEVERITY_WARNING = 4  # failsafes announce themselves at WARNING or worse, n
 # start once the copter is this high above where it armed (or says it is no longer landed)...
 LIFT_HANDOVER_M = 0.25
 LIFT_TIMEOUT_S = 15.0  # ...or the flight ends (wall time; LAND) if it has not lifted by then
+# At stale_after_s (0.5 s) a 1 Hz HEARTBEAT cannot tell a dead link from a live one that stopped
+# its telemetry: the last one may be 0.0-1.0 s old either way (a mock killed 15 ms after its
+# heartbeat read as "heartbeat alive" in CI). The mode is sent on the first guess; the reason is
+# settled after the hand-back: a heartbeat newer than the detection means the link lives, none for
+# HEARTBEAT_LOST_S (one period + half) means it is lost.
+HEARTBEAT_LOST_S = 1.5
 
 
 class OffboardSession:
@@ -130,6 +136,7 @@ class OffboardSession:
         self._armed_by_us = False
         self._lift_origin_z_m = 0.0
         self._lift_deadline_s = math.inf
+        self._stale_at_s: float | None = None  # when _stale() fired (time.monotonic)
         self._found_armed = False
         self._arm_requested = False
         self._t0_monotonic_s = time.monotonic()
@@ -235,6 +242,7 @@ class OffboardSession:
                                      arm_requested=self._arm_requested)
         finally:
             self._enter(Phase.DONE)
+            await self._settle_link_reason()
             self._say_handed_back()
             self._say_repins(final=True)
             await self._finish_actions()
@@ -579,12 +587,39 @@ class OffboardSession:
         age = self.link.telemetry_age_s()
         hb = self.link.heartbeat_age_s()
         self.result.detect_latency_s = age
+        self._stale_at_s = time.monotonic()
         if hb > self.options.stale_after_s:
             self.result.reason = ExitReason.LINK_LOST
             self.result.detail = f"no message from the vehicle for {hb:.2f} s (heartbeat too)"
         else:
             self.result.reason = ExitReason.STALE_TELEMETRY
             self.result.detail = f"no fresh position/attitude for {age:.2f} s (heartbeat alive)"
+
+    async def _settle_link_reason(self) -> None:
+        """After a stale/lost hand-back: wait (at most until the last heartbeat is
+        HEARTBEAT_LOST_S old) for a heartbeat newer than the detection, and name the reason by
+        what came: STALE_TELEMETRY if one did, LINK_LOST if none. The mode already sent stays
+        what the first guess chose (meta.json handback_mode)."""
+        res, link = self.result, self.link
+        if self._stale_at_s is None or res.reason not in (ExitReason.LINK_LOST,
+                                                           ExitReason.STALE_TELEMETRY):
+            return
+        while True:
+            hb = link.heartbeat_age_s()
+            since_detection = time.monotonic() - self._stale_at_s
+            if hb < since_detection:
+                if res.reason is ExitReason.LINK_LOST:
+                    res.reason = ExitReason.STALE_TELEMETRY
+                    res.detail += f"; then a heartbeat {since_detection - hb:.2f} s after it"
+                return
+            if hb > HEARTBEAT_LOST_S:
+                if res.reason is ExitReason.STALE_TELEMETRY:
+                    res.reason = ExitReason.LINK_LOST
+                    res.detail = (f"no message from the vehicle for {hb:.2f} s (heartbeat too; "
+                                  f"telemetry stopped {res.detect_latency_s:.2f} s before the "
+                                  f"detection)")
+                return
+            await asyncio.sleep(0.05)
 
     def _maybe_status(self, tel: Telemetry, out: PilotOutput) -> None:
         now = time.monotonic()

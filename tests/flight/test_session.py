@@ -13,7 +13,7 @@ from fakes import Q_LEVEL, FakeLink, ScriptedPilot
 
 from asmc_offboard.errors import CommandRejected, ConfigError, LinkTimeout, SessionInterrupted
 from asmc_offboard.flight.log import COLUMNS, FlightLog, read_flight_log
-from asmc_offboard.flight.session import OffboardSession
+from asmc_offboard.flight.session import HEARTBEAT_LOST_S, OffboardSession
 from asmc_offboard.flight.types import (
     ExitReason,
     Phase,
@@ -104,6 +104,61 @@ async def test_that_a_link_cut_is_detected_within_the_stale_timeout_and_stops_st
     assert s.result.handback_ok is False                 # the request could not get through...
     assert any(n.startswith("hand-back to land failed") for n in s.result.notes)  # ...and says so
     assert "disarm" not in link.names()
+
+
+class LateHeartbeatLink(FakeLink):
+    """A link cut whose last HEARTBEAT came ``late_s`` after its last telemetry sample: at the
+    stale limit the heartbeat still looks alive (the race a 1 Hz heartbeat cannot avoid)."""
+
+    late_s = 0.15
+
+    def heartbeat_age_s(self) -> float:
+        if self._silent():
+            cut = self._cut_at if self._cut_at is not None else self._last_rx
+            return time.monotonic() - (cut + self.late_s)
+        return super().heartbeat_age_s()
+
+
+async def test_that_a_link_cut_just_after_a_heartbeat_is_named_link_lost_once_no_other_comes():
+    # Arrange: the cut at cycle 50; at detection (0.2 s) the heartbeat is 0.05 s old
+    link = LateHeartbeatLink(AutopilotKind.PX4)
+    pilot = ScriptedPilot(steps=10_000, on_step=lambda n: setattr(link, "silent_after",
+                                                                  link.samples) if n == 50 else None)
+    # Act
+    started = time.monotonic()
+    s = await fly(link, pilot)
+    # Assert: HOLD went out on the first guess (stale telemetry), then no heartbeat for 1.5 s
+    # settled it as a link loss, with the detection latency of the first guess kept
+    assert s.result.reason is ExitReason.LINK_LOST, s.result.detail
+    assert "heartbeat too" in s.result.detail
+    assert s.result.handback_mode is FlightMode.HOLD
+    assert 0.2 <= s.result.detect_latency_s < 1.0
+    assert time.monotonic() - started >= HEARTBEAT_LOST_S
+
+
+async def test_that_a_heartbeat_after_a_link_lost_guess_names_it_stale_telemetry():
+    # Arrange: telemetry stops at cycle 50 (the last heartbeat 0.1 s before it); the next
+    # heartbeat comes 0.3 s after the detection
+    link = FakeLink(AutopilotKind.PX4)
+    beat = {"at": None}
+
+    def heartbeat_age_s() -> float:
+        now = time.monotonic()
+        if not link._telemetry_silent():
+            return 0.05
+        if beat["at"] is None:
+            beat["at"] = now + 0.5      # 0.2 s stale limit + 0.3 s
+        return now - (link._last_rx - 0.1 if now < beat["at"] else beat["at"])
+
+    link.heartbeat_age_s = heartbeat_age_s
+    pilot = ScriptedPilot(steps=10_000, on_step=lambda n: setattr(
+        link, "telemetry_silent_after", link.samples) if n == 50 else None)
+    # Act
+    s = await fly(link, pilot)
+    # Assert: LAND was the guess (no heartbeat for 0.2 s), the heartbeat made it stale telemetry
+    assert s.result.reason is ExitReason.STALE_TELEMETRY, s.result.detail
+    assert "then a heartbeat" in s.result.detail
+    assert s.result.handback_mode is FlightMode.LAND
 
 
 async def test_that_stale_telemetry_with_a_live_heartbeat_hands_back_into_hold_once():
