@@ -178,6 +178,9 @@ class LinkStats:
     io_errors: int = 0  # file errors (tlog, signing timestamp) reported, never raised
     rx_interleaved: int = 0  # packets numbered apart from their sender's sequence (a forger)
     estimator_resets: int = 0  # resets the autopilot reported (PX4 ODOMETRY.reset_counter)
+    # samples dropped as jumps before the reset report that explains them came (not counted in
+    # rx_implausible; never flown on)
+    rx_reset_explained: int = 0
     vehicle_reboots: int = 0  # times the vehicle's clock started again (it rebooted)
     last_reboot: str = ""  # how the last one showed ("its clock went back from X s to Y s")
     # the one address the autopilot is believed from ("host:port" on UDP, the host on tcpin);

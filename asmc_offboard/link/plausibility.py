@@ -138,6 +138,11 @@ class PlausibilityGate:
         self.dated_ahead = 0  # samples rejected for claiming a time their arrival disallows
         self.reset_jumps = 0  # jumps accepted because the autopilot reported an estimator reset
         self._reset_until: dict[str, float] = {}  # kind -> vehicle time a reported reset covers
+        # kind -> (newest rejected sample, rejections, of them while active, still open) of the
+        # last run of rejections; open: nothing accepted after it. A reset reported after its
+        # jumped samples arrived explains them, even once the stream has passed on its own
+        self._rejected_run: dict[str, tuple[tuple, int, int, bool]] = {}
+        self.reset_explained = 0  # rejections a later-reported reset explained (not forged)
         self.conflict: str | None = None  # set (for good) when two streams were seen at once
         # kind -> (t, value..., rx) of the last accepted sample
         self._ref: dict[str, tuple] = {}
@@ -237,12 +242,57 @@ class PlausibilityGate:
                 f"its arrival allows (allowed {self.limits.clock_lead_s:.3f} s; vehicle clock "
                 f"rate {self.clock.rate:.3f} of ours)")
 
-    def note_estimator_reset(self, t_s: float) -> None:
+    def note_estimator_reset(self, t_s: float) -> tuple[int, int]:
         """The autopilot says its estimate was reset at vehicle time ``t_s`` (a yaw alignment
         in flight, a GPS position reset): the next jumped sample of each kind within
-        ``reset_window_s`` becomes the new reference instead of being rejected."""
+        ``reset_window_s`` becomes the new reference instead of being rejected.
+
+        The report may come after the jump itself (real PX4: EKF2's yaw reset arrived in
+        ATTITUDE_QUATERNION 48 ms before the 10 Hz ODOMETRY that counted it): a kind whose
+        samples have been rejected since its last accepted one, the newest of them within
+        ``reset_window_s`` of ``t_s``, takes that newest one as its reference now, and those
+        rejections count as explained. Returns (explained, of them while active), for the
+        link's counters; the samples themselves were not flown on and stay dropped."""
+        explained = explained_active = 0
+        window = self.limits.reset_window_s
         for kind in _KIND_NAMES:
-            self._reset_until[kind] = float(t_s) + self.limits.reset_window_s
+            run = self._rejected_run.pop(kind, None)
+            if run is not None and abs(run[0][0] - float(t_s)) <= window:
+                newest, count, active, still_open = run
+                if still_open:  # the stream is still held at the old reference: move it
+                    self._ref[kind] = newest
+                    if newest[-1] is not None:
+                        self.clock.accepted(newest[0], newest[-1])
+                    self._candidate.pop(kind, None)
+                self._reset_until.pop(kind, None)
+                self.reset_jumps += 1
+                explained += count
+                explained_active += active
+            else:
+                self._reset_until[kind] = float(t_s) + window
+        self.reset_explained += explained
+        return explained, explained_active
+
+    def unexplained_rejections(self) -> bool:
+        """True while some kind has had samples rejected since its last accepted one."""
+        return any(run[3] for run in self._rejected_run.values())
+
+    def _rejected(self, kind: str, sample: tuple, why: str) -> str:
+        """Remember a rejection for a reset reported after it (`note_estimator_reset`)."""
+        run = self._rejected_run.get(kind)
+        count, active = (0, 0) if run is None or not run[3] else run[1:3]
+        self._rejected_run[kind] = (sample, count + 1, active + int(self._active), True)
+        return why
+
+    def _accepted(self, kind: str, sample: tuple) -> None:
+        """``sample`` is the new reference: a run of rejections before it is closed (kept for a
+        late reset report)."""
+        self._ref[kind] = sample
+        run = self._rejected_run.get(kind)
+        if run is not None and run[3]:
+            self._rejected_run[kind] = (*run[:3], False)
+        if sample[-1] is not None:
+            self.clock.accepted(sample[0], sample[-1])
 
     def _judge(self, kind: str, sample: tuple, why_of) -> str | None:  # noqa: ANN001
         why = self._clock_why(sample[0], sample[-1])
@@ -263,14 +313,12 @@ class PlausibilityGate:
             self.reset_jumps += 1
             why = None
         if why is None:
-            self._ref[kind] = sample
-            if sample[-1] is not None:
-                self.clock.accepted(sample[0], sample[-1])
+            self._accepted(kind, sample)
             if cand is not None:  # a second stream may be running beside this one
                 self._candidate[kind] = (*cand[:2], True, *cand[3:])
             return None
         if self.active:
-            return why
+            return self._rejected(kind, sample, why)
         # (since_t, last_t, plausible samples seen meanwhile, last sample...)
         if cand is not None and sample[0] - cand[1] <= self.limits.max_gap_s and \
                 why_of((cand[1], *cand[3:]), *sample) is None:
@@ -281,15 +329,13 @@ class PlausibilityGate:
                     self.conflict = (f"two {_KIND_NAMES[kind]} streams claim the autopilot's "
                                      f"ids and disagree ({why})")
                     return why
-                self._ref[kind] = sample  # a reset of the estimate, before take-off
+                self._accepted(kind, sample)  # a reset of the estimate, before take-off
                 self.resets += 1
-                if sample[-1] is not None:
-                    self.clock.accepted(sample[0], sample[-1])
                 return None
             self._candidate[kind] = (since, sample[0], interleaved, *sample[1:])
         else:
             self._candidate[kind] = (sample[0], sample[0], False, *sample[1:])
-        return why
+        return self._rejected(kind, sample, why)
 
     def check_position(self, t_s: float, pos: tuple[float, ...], vel: tuple[float, ...],
                        rx_s: float | None = None) -> str | None:

@@ -143,6 +143,7 @@ class BackendBase(Link):
             rx_implausible_armed=self._tel.implausible_armed,
             last_implausible=self._tel.last_implausible,
             estimator_resets=self._tel.estimator_resets,
+            rx_reset_explained=self._tel.reset_explained,
             vehicle_reboots=self._tel.reboots,
             last_reboot=self._tel.last_reboot,
             setpoints_withheld=self._setpoints_withheld,

@@ -56,6 +56,7 @@ class TelemetryAssembler:
         self.implausible = 0  # samples dropped by the gate
         self.implausible_armed = 0  # of them while armed (on the ground a jump may be a reset)
         self.estimator_resets = 0  # changes of the autopilot's reported reset counter
+        self.reset_explained = 0  # samples rejected before a reset report that explained them
         self.reboots = 0  # the vehicle's clock started again (time_boot_ms went back > 0.5 s)
         self.last_reboot = ""  # "from X s to Y s" of the last one
         self._newest_t: float | None = None
@@ -118,7 +119,13 @@ class TelemetryAssembler:
         counter = int(counter)
         if self._reset_counter is not None and counter != self._reset_counter:
             self.estimator_resets += 1
-            self.gate.note_estimator_reset(t_s)
+            explained, armed = self.gate.note_estimator_reset(t_s)
+            # rejected before the report came: a reset, not implausible (they stay dropped)
+            self.implausible -= explained
+            self.implausible_armed -= armed
+            self.reset_explained += explained
+            if explained and not self.gate.unexplained_rejections():
+                self._implausible_since = None  # the run that could hold the flight is explained
         self._reset_counter = counter
 
     def on_servo_output_raw(self, servo_raw_us: tuple[int, ...], rx_monotonic_s: float) -> None:

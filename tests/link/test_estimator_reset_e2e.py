@@ -47,8 +47,10 @@ async def test_that_a_reported_position_reset_in_flight_is_flown_through(tmp_pat
                                          ["--position-reset", "9:0.6"])
     assert result.reason is ExitReason.FINISHED, result.detail
     assert link["estimator_resets"] == 1
-    # the jumped samples before the 10 Hz ODOMETRY told of the reset: < 0.2 s of them (hold)
-    assert link["rx_implausible_armed"] <= 6
+    # the jumped samples before the 10 Hz ODOMETRY told of the reset: < 0.2 s of them (hold),
+    # dropped, then explained by the report: none left counted as implausible
+    assert 1 <= link["rx_reset_explained"] <= 6
+    assert link["rx_implausible_armed"] == 0
 
 
 async def test_that_an_unreported_position_jump_holds_the_flight(tmp_path, monkeypatch):
@@ -68,4 +70,4 @@ async def test_that_a_reported_yaw_reset_costs_at_most_the_samples_before_its_re
     result, link = await _fly_with_reset(tmp_path, monkeypatch, 10.0, ["--yaw-reset", "9:25"])
     assert result.reason is ExitReason.FINISHED, result.detail
     assert link["estimator_resets"] == 1
-    assert link["rx_implausible_armed"] <= 6
+    assert link["rx_reset_explained"] <= 6 and link["rx_implausible_armed"] == 0

@@ -311,6 +311,44 @@ def test_that_a_reported_estimator_reset_lets_its_one_jump_through():
     assert len([w for w in _fly_jumped(s, 0.5, yaw=0.3, north=2.0) if "position" in w]) == 25
 
 
+def test_that_a_reset_reported_after_its_jump_explains_the_samples_rejected_before_it():
+    """Real PX4 (2026-12-20, brisk sign(s)): EKF2's yaw reset came in ATTITUDE_QUATERNION 48 ms
+    before the 10 Hz ODOMETRY that counted it; the samples in between were rejected as jumps."""
+    # Arrange: a 0.5 rad yaw jump, reported 3 samples (60 ms) after it began
+    s = _armed()
+    before = _fly_jumped(s, 0.06, yaw=0.5)
+    assert len(before) == 3 and all("attitude" in w for w in before)
+    # Act
+    explained = s.gate.note_estimator_reset(s.t - 0.05)  # stamped at the jump
+    after = _fly_jumped(s, 0.5, yaw=0.5)
+    # Assert: those three are explained (all armed), the reset's jump is consumed and the
+    # stream flows on the new yaw; the explained ones are no longer a rejected run
+    assert explained == (3, 3)
+    assert after == [] and s.gate.reset_jumps == 1 and s.gate.reset_explained == 3
+    assert not s.gate.unexplained_rejections()
+
+
+def test_that_a_late_reset_report_explains_a_jump_that_already_passed_on_its_own():
+    # Arrange: 0.3 rad passes after 2 rejections (the allowance grows); then the report
+    s = _armed()
+    assert len(_fly_jumped(s, 0.2, yaw=0.3)) == 2
+    # Act
+    explained = s.gate.note_estimator_reset(s.t - 0.15)
+    # Assert: the 2 are explained; the reference (already on the new yaw) is kept
+    assert explained == (2, 2) and _fly_jumped(s, 0.2, yaw=0.3) == []
+    # ...and the reset's one jump is spent on them: a further jump is rejected
+    assert len(_fly_jumped(s, 0.06, yaw=0.9)) >= 2
+
+
+def test_that_a_reset_report_explains_only_rejections_within_its_window():
+    s = _armed()
+    assert len(_fly_jumped(s, 0.06, yaw=0.5)) == 3
+    s.t += 1.0                                 # the report comes a second later (vehicle time)
+    assert s.gate.note_estimator_reset(s.t) == (0, 0)
+    assert s.gate.unexplained_rejections() is False  # the run was looked at, and is gone
+    assert s.gate.reset_explained == 0
+
+
 def test_that_without_a_reported_reset_the_same_jumps_are_rejected():
     s = _armed()
     rejected = _fly_jumped(s, 0.5, yaw=0.3, north=1.0)
