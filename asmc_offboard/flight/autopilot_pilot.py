@@ -12,13 +12,16 @@ ref_*, pos_*, err_* are filled as for the others.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from asmc_offboard.flight.log import INNER_NOT_RUN, NAN3, SEGMENT_KIND_CODES, FlightLog, LogRow
+from asmc_offboard.flight.log import FlightLog
 from asmc_offboard.flight.mission_clock import MissionClock
-from asmc_offboard.flight.pilot import liftoff_breach, touched_down
+from asmc_offboard.flight.pilot import (
+    liftoff_breach,
+    mission_log_row,
+    mission_output,
+    touched_down,
+)
 from asmc_offboard.flight.safety import check_limits
 from asmc_offboard.flight.types import PilotOutput, PositionTarget
 from asmc_offboard.link.base import Telemetry
@@ -80,23 +83,9 @@ class AutopilotPilot:
                             tuple(float(v) for v in ref.vel_enu_m_s),
                             tuple(float(v) for v in ref.acc_enu_m_s2), float(ref.yaw_rad))
         finished = t_m >= self.mission.duration_s or touched_down(tel, seg.kind, err, vel)
-        out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
-                          pos_err_m=err_norm,
-                          land_handover=finished and self.mission.ends_with_land,
-                          mission_time_s=t_m, segment_index=ref.segment_index,
-                          segment_count=len(self.mission.segments), segment_kind=seg.kind.value,
-                          time_left_s=max(0.0, self.mission.duration_s - t_m))
+        out = mission_output(self.mission, t_m, ref, sp, breach, err_norm, finished)
         self._last = out
         if self.log is not None:
-            self.log.write(LogRow(
-                t_boot_s=tel.time_boot_s, t_mission_s=t_m, dt_s=dt,
-                segment=ref.segment_index, segment_kind=SEGMENT_KIND_CODES[seg.kind],
-                ref_pos_enu_m=ref_pos, ref_vel_enu_m_s=ref.vel_enu_m_s,
-                ref_acc_enu_m_s2=ref.acc_enu_m_s2, ref_yaw_rad=ref.yaw_rad,
-                pos_enu_m=pos, vel_enu_m_s=vel, euler_rad=tuple(tel.euler_rad),
-                body_rates_flu_rad_s=tel.body_rates_flu_rad_s, err_enu_m=err,
-                s=NAN3, gamma_hat=NAN3, c_hat=NAN3, acc_cmd_enu_m_s2=NAN3,
-                thrust_n=math.nan, thrust_norm=math.nan, thrust_saturation=math.nan,
-                att_cmd_rad=NAN3, inner=INNER_NOT_RUN, link_age_s=link_age_s,
-                att_sent_rad=(math.nan, math.nan), motor_out_mean=tel.motor_out_mean))
+            self.log.write(mission_log_row(tel, t_m, dt, ref, seg.kind, ref_pos, pos, vel, err,
+                                           link_age_s))
         return out

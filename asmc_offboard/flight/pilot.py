@@ -25,6 +25,7 @@ from asmc_offboard.control.trajectories import RefSample
 from asmc_offboard.flight.attitude_lead import AttitudeLead
 from asmc_offboard.flight.log import (
     INNER_NOT_RUN,
+    NAN3,
     SEGMENT_KIND_CODES,
     FlightLog,
     InnerLoopRecord,
@@ -45,6 +46,7 @@ from asmc_offboard.flight.types import (
     AttitudeTarget,
     CommandLevel,
     PilotOutput,
+    PositionTarget,
 )
 from asmc_offboard.frames import euler_to_quat
 from asmc_offboard.link.base import Telemetry
@@ -77,6 +79,41 @@ def liftoff_breach(clock: MissionClock, height_m: float) -> Breach | None:
     return Breach(BreachKind.LIFTOFF, clock.held_stalled_s, TAKEOFF_WAIT_MAX_S,
                   f"still {height_m:.2f} m above the arming point after "
                   f"{clock.held_stalled_s:.1f} s of takeoff: {what}")
+
+
+def mission_output(mission: Mission, t_m: float, ref: Reference,
+                   setpoint: AttitudeTarget | PositionTarget, breach: Breach | None,
+                   err_norm: float, finished: bool) -> PilotOutput:
+    """One cycle's PilotOutput: the setpoint and where the mission stands (both pilots)."""
+    return PilotOutput(setpoint, finished=finished, breach=breach.message if breach else None,
+                       pos_err_m=err_norm, land_handover=finished and mission.ends_with_land,
+                       mission_time_s=t_m, segment_index=ref.segment_index,
+                       segment_count=len(mission.segments),
+                       segment_kind=mission.segments[ref.segment_index].kind.value,
+                       time_left_s=max(0.0, mission.duration_s - t_m))
+
+
+def mission_log_row(tel: Telemetry, t_m: float, dt_s: float, ref: Reference,
+                    kind: SegmentKind, ref_pos: np.ndarray, pos: np.ndarray, vel: np.ndarray, err: np.ndarray,
+                    link_age_s: float, **controller: object) -> LogRow:
+    """One cycle's log row: the mission and vehicle columns every pilot has, plus
+    ``controller``, the LogRow fields of the controller that flew it (NaN where it has none:
+    the autopilot's own controller)."""
+    fields = dict(s=NAN3, gamma_hat=NAN3, c_hat=NAN3, acc_cmd_enu_m_s2=NAN3,
+                  thrust_n=math.nan, thrust_norm=math.nan, thrust_saturation=math.nan,
+                  att_cmd_rad=NAN3, inner=INNER_NOT_RUN, att_sent_rad=(math.nan, math.nan))
+    unknown = set(controller) - set(fields)
+    if unknown:
+        raise TypeError(f"not a controller column of LogRow: {sorted(unknown)}")
+    fields.update(controller)
+    return LogRow(
+        t_boot_s=tel.time_boot_s, t_mission_s=t_m, dt_s=dt_s,
+        segment=ref.segment_index, segment_kind=SEGMENT_KIND_CODES[kind],
+        ref_pos_enu_m=ref_pos, ref_vel_enu_m_s=ref.vel_enu_m_s,
+        ref_acc_enu_m_s2=ref.acc_enu_m_s2, ref_yaw_rad=ref.yaw_rad,
+        pos_enu_m=pos, vel_enu_m_s=vel, euler_rad=tuple(tel.euler_rad),
+        body_rates_flu_rad_s=tel.body_rates_flu_rad_s, err_enu_m=err,
+        link_age_s=link_age_s, motor_out_mean=tel.motor_out_mean, **fields)
 
 
 class AsmcPilot:
@@ -173,26 +210,16 @@ class AsmcPilot:
         cmd, thrust = self._outer_step(tel, pos, vel, ref, ref_pos, dt)
         sp, inner, sent = self._setpoint(tel, seg.kind, pos, cmd, thrust, dt)
         finished = t_m >= self.mission.duration_s or touched_down(tel, seg.kind, err, vel)
-        out = PilotOutput(sp, finished=finished, breach=breach.message if breach else None,
-                          pos_err_m=err_norm,
-                          land_handover=finished and self.mission.ends_with_land,
-                          mission_time_s=t_m, segment_index=ref.segment_index,
-                          segment_count=len(self.mission.segments), segment_kind=seg.kind.value,
-                          time_left_s=max(0.0, self.mission.duration_s - t_m))
+        out = mission_output(self.mission, t_m, ref, sp, breach, err_norm, finished)
         self._last = out
         if self.log is not None:
-            self.log.write(LogRow(
-                t_boot_s=tel.time_boot_s, t_mission_s=t_m, dt_s=dt,
-                segment=ref.segment_index, segment_kind=SEGMENT_KIND_CODES[seg.kind],
-                ref_pos_enu_m=ref_pos, ref_vel_enu_m_s=ref.vel_enu_m_s,
-                ref_acc_enu_m_s2=ref.acc_enu_m_s2, ref_yaw_rad=ref.yaw_rad,
-                pos_enu_m=pos, vel_enu_m_s=vel, euler_rad=tuple(tel.euler_rad),
-                body_rates_flu_rad_s=tel.body_rates_flu_rad_s, err_enu_m=err,
+            self.log.write(mission_log_row(
+                tel, t_m, dt, ref, seg.kind, ref_pos, pos, vel, err, link_age_s,
                 s=cmd.s, gamma_hat=cmd.gamma_hat, c_hat=cmd.c_hat,
                 acc_cmd_enu_m_s2=cmd.acc_cmd_enu_m_s2, thrust_n=thrust.thrust_n,
                 thrust_norm=thrust.thrust_norm, thrust_saturation=thrust.saturation.value,
                 att_cmd_rad=(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad), inner=inner,
-                link_age_s=link_age_s, att_sent_rad=sent, motor_out_mean=tel.motor_out_mean))
+                att_sent_rad=sent))
         return out
 
     @property
