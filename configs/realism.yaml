@@ -116,7 +116,13 @@ ardupilot:
     # forward numbers), which gave the mock a floor of 0.012 m where real ArduPilot flew today's
     # gains to 0.0044 m. The velocity error is mostly a slowly varying bias (-1.4 / -1.7 cm/s N / E
     # during the circle in both flights).
-    pos_m:   {sigma: [0.0158, 0.0088, 0.0076], tau_s: [2.3, 1.58, 48.0], smooth_s: [2.3, 1.58, 1.03], white: [0.0, 0.0, 0.00001], lag_s: [0.0168, 0.0202, 0.0], accel_s2: [0.0335, 0.0156, 0.0]}
+    # accel_smooth_s: that error is smooth sample to sample, but SITL's turbulence (SIM_WIND_TURB)
+    # draws a new gust every 1200 Hz step: accel_s2 times the raw true acceleration made the
+    # mock's position jump 0.11-0.13 m in 40 ms against its own velocity in 10 m/s wind with
+    # 2 m/s turbulence, and fly's gate rejected 5-14 samples a flight where real ArduPilot's EKF
+    # gave none (2026-12-25). The term follows the true acceleration low-passed (0.1 s: a corner
+    # at 1.6 Hz, above the 0.5 Hz the error lives below; a calm flight's acceleration is slower).
+    pos_m:   {sigma: [0.0158, 0.0088, 0.0076], tau_s: [2.3, 1.58, 48.0], smooth_s: [2.3, 1.58, 1.03], white: [0.0, 0.0, 0.00001], lag_s: [0.0168, 0.0202, 0.0], accel_s2: [0.0335, 0.0156, 0.0], accel_smooth_s: 0.1}
     vel_m_s: {sigma: [0.0218, 0.0120, 0.0056], tau_s: [4.0, 2.57, 60.0], smooth_s: [4.0, 2.57, 1.57], white: [0.0, 0.00002, 0.00005]}
     att_rad: {sigma: [0.00061, 0.00091, 0.0149], tau_s: [8.4, 23.2, 13.3], smooth_s: [0.19, 0.25, 0.037], white: [0.00002, 0.00003, 0.0011]}
   telemetry:

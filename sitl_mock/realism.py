@@ -65,6 +65,10 @@ class Channel:
     smooth_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     lag_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     accel_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # the true acceleration in the accel_s2 term, low-passed with this time constant [s] (0:
+    # as it is each tick): an estimator's error is smooth even where SITL's turbulence changes
+    # the true acceleration every step
+    accel_smooth_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -116,9 +120,10 @@ def load_realism(personality: str, path: Path | str) -> RealismModel:
                                 white=_triple(c, "white", 0.0, 10.0, default=0.0),
                                 smooth_s=_triple(c, "smooth_s", 0.0, 5.0, default=0.0),
                                 lag_s=_triple(c, "lag_s", 0.0, 0.5, default=0.0),
-                                accel_s2=_triple(c, "accel_s2", -1.0, 1.0, default=0.0))
-        for motion in ("lag_s", "accel_s2"):
-            if key != "pos_m" and any(getattr(channels[key], motion)):
+                                accel_s2=_triple(c, "accel_s2", -1.0, 1.0, default=0.0),
+                                accel_smooth_s=c.number("accel_smooth_s", 0.0, 5.0, default=0.0))
+        for motion in ("lag_s", "accel_s2", "accel_smooth_s"):
+            if key != "pos_m" and motion in c.data:
                 raise ConfigError(str(path), c.key(motion),
                                   f"= {c.data[motion]!r} is not allowed; allowed: only under pos_m "
                                   "(the position's error that follows the true motion)")
@@ -214,6 +219,10 @@ class RealisticSim:
         self._error = EstimateError(model.estimate, tick_s, seed)
         self._pos_lag_s = np.array(model.estimate["pos_m"].lag_s, dtype=float)
         self._pos_accel_s2 = np.array(model.estimate["pos_m"].accel_s2, dtype=float)
+        smooth = model.estimate["pos_m"].accel_smooth_s
+        self._k_acc = (0.0 if not self._pos_accel_s2.any() else
+                       1.0 if smooth <= 0.0 else 1.0 - math.exp(-self.tick_s / smooth))
+        self._acc_f = np.zeros(3)  # the true acceleration as the accel_s2 term sees it (ENU)
         self._vel_noise = bool(sim.noise_std.get("vel_m_s"))
         self._kind = "off"
         self._target = np.zeros(3)
@@ -309,6 +318,9 @@ class RealisticSim:
                     self.inner.command_body_rates(self._rate.step(self._target), self._thrust_n)
             self.inner.advance(self.tick_s)
             self._error.step()
+            if 0.0 < self._k_acc < 1.0:
+                acc = self.inner.state(noisy=False).acc_enu_m_s2
+                self._acc_f += (acc - self._acc_f) * self._k_acc
         self._cached = None
 
     def state(self, noisy: bool = True) -> VehicleState:
@@ -331,8 +343,8 @@ class RealisticSim:
                  else st.vel_enu_m_s)
             pos_err = pos_err - self._pos_lag_s * np.array((c * v[0] + s * v[1],
                                                             -s * v[0] + c * v[1], v[2]))
-        if self._pos_accel_s2.any():  # + accel_s2 * true acceleration
-            a = st.acc_enu_m_s2
+        if self._pos_accel_s2.any():  # + accel_s2 * true acceleration (low-passed)
+            a = st.acc_enu_m_s2 if self._k_acc >= 1.0 else self._acc_f
             pos_err = pos_err + self._pos_accel_s2 * np.array((c * a[0] + s * a[1],
                                                                -s * a[0] + c * a[1], a[2]))
         est = replace(st, pos_enu_m=st.pos_enu_m + heading_to_enu(pos_err),

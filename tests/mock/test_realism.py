@@ -268,6 +268,56 @@ def test_that_the_reported_position_follows_the_true_motion_as_configured():
     assert np.array_equal(est.vel_enu_m_s, true.vel_enu_m_s)
 
 
+def _turbulent_innovations(accel_smooth_s: float | None) -> np.ndarray:
+    """ArduPilot's realism in 10 m/s wind with 2 m/s turbulence (SITL's per-step gusts), the
+    plant held level at hover thrust: per 50 Hz sample of the reported estimate, the gate's
+    position innovation |p_k - p_k-1 - (v_k-1 + v_k) dt / 2| [m]. ``accel_smooth_s`` replaces
+    the configured low-pass of the accel_s2 term (None: as configured)."""
+    from dataclasses import replace
+
+    from bundled_configs import bundled_controller, bundled_vehicle
+
+    from asmc_offboard.sim.vehicle_sim import VehicleSim
+    from sitl_mock.ardupilot import CopterAutopilot
+    from sitl_mock.disturbances import CopterSimDisturbances
+    from sitl_mock.realism import RealisticSim
+
+    model = bundled_realism("ardupilot")
+    if accel_smooth_s is not None:
+        pos = replace(model.estimate["pos_m"], accel_smooth_s=accel_smooth_s)
+        model = replace(model, estimate={**model.estimate, "pos_m": pos})
+    vehicle = bundled_vehicle()
+    sim = RealisticSim(VehicleSim(vehicle, bundled_controller()), model, TICK, seed=0)
+    params = CopterAutopilot.make_params()
+    for name, value in (("SIM_WIND_SPD", 10.0), ("SIM_WIND_TURB", 2.0), ("SIM_WIND_T", 1)):
+        params.set(name, value)
+    wind = CopterSimDisturbances(params, vehicle, 3)
+    sim.reset(pos_enu_m=(0.0, 0.0, 10.0))
+    hover_n = vehicle.mass_kg * 9.80665
+    samples = []
+    for i in range(int(round(8.0 / TICK))):  # the wind starts at 5 s (SITL's calibration)
+        plant = wind.update(sim.t_s, TICK, lambda: sim.state(noisy=False))
+        sim.set_disturbance(plant.mass_scale, plant.acc_enu_m_s2, plant.ang_acc_rad_s2)
+        sim.command_attitude(0.0, 0.0, 0.0, hover_n)
+        sim.advance(TICK)
+        if i % 10 == 9 and sim.t_s > 5.5:
+            est = sim.state()
+            samples.append((np.array(est.pos_enu_m), np.array(est.vel_enu_m_s)))
+    return np.array([np.linalg.norm(p1 - p0 - (v0 + v1) * 0.01)
+                     for (p0, v0), (p1, v1) in zip(samples, samples[1:])])
+
+
+def test_that_the_estimate_stays_consistent_with_its_velocity_in_sitl_turbulence():
+    # Real ArduPilot in 10 m/s wind with 2 m/s turbulence: fly's gate (0.10 m allowed at
+    # 50 Hz) rejected no sample; the mock with the raw true acceleration in its accel_s2 term
+    # jumped 0.11-0.13 m in 40 ms and 5-14 samples a flight were rejected (2026-12-25)
+    raw = _turbulent_innovations(0.0)
+    smooth = _turbulent_innovations(None)
+    assert raw.max() > 0.10            # past the gate: measured 0.153 m (0.1 s low-pass: 0.006)
+    assert smooth.max() < 0.02         # 5x inside the gate's position margin
+    assert smooth.max() < raw.max() / 4
+
+
 def test_that_the_same_seed_flies_the_same_realistic_flight():
     def fly(seed: int) -> np.ndarray:
         ap = build_autopilot(bundled_mock_options(autopilot="px4", seed=seed,
