@@ -145,7 +145,7 @@ def test_that_the_gate_rejects_no_genuine_sample_in_brisk_manoeuvres(tmp_path, a
     """Issue 23: real PX4 rolled 52° in 120 ms and the gate rejected 12 genuine samples. On
     2026-12-20 the brisk mission (27.6° peak tilt, 2.5 m/s legs) flew with 0 rejected on both
     autopilots but the samples before a reported estimator reset arrived (PX4's in-flight yaw
-    alignment: 1 sample, the reset counted from ODOMETRY)."""
+    alignment: 1 sample, the reset counted from ODOMETRY); the report now explains those."""
     _need(ap_cls)
     log_dir = tmp_path / "log"
     argv = fly_argv(ap_cls, ROOT / "benchmarks" / "missions" / "brisk.yaml", log_dir)
@@ -155,7 +155,10 @@ def test_that_the_gate_rejects_no_genuine_sample_in_brisk_manoeuvres(tmp_path, a
     meta = json.loads((log_dir / "meta.json").read_text())
     link = meta["link"]
     print(f"\n{ap_cls.name} brisk: exit {proc.returncode}, rejected armed "
-          f"{link['rx_implausible_armed']}, resets {link['estimator_resets']}")
+          f"{link['rx_implausible_armed']}, resets {link['estimator_resets']}, explained by "
+          f"them {link['rx_reset_explained']}")
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
-    # each reported reset may cost the samples that arrived before its 10 Hz report
-    assert link["rx_implausible_armed"] <= 5 * link["estimator_resets"]
+    # the samples that arrived before a reset's 10 Hz report are explained by it: none is left
+    # counted as implausible
+    assert link["rx_implausible_armed"] == 0
+    assert link["rx_reset_explained"] <= 5 * link["estimator_resets"]
