@@ -101,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
     interrupted = False
     if not args.report_only:
         previous = signal.signal(signal.SIGTERM, _terminate)   # a kill lands like Ctrl-C
+        # Ctrl-C (SIGINT) as KeyboardInterrupt even if it was ignored when we started (a
+        # background job of a non-interactive shell: Python then installs no handler, and a
+        # SIGINT sent to the campaign did nothing while both flights were flown); fly does the same
+        previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
         try:
             counts = fly_campaign(campaign, out, force=args.force, say=_say)
             _say(f"flown {counts['flown']}, already flown {counts['skipped']}")
@@ -109,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
             _say("campaign interrupted: the results below are of the flights flown so far")
         finally:
             signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, previous_int)
     doc = write_results(campaign, out, args.no_plots)
     done = sum(1 for f in doc["flights"] if f["exit_reason"] == R.FINISHED)
     print(f"{len(doc['flights'])} flights, {done} finished; wrote {out / RESULTS_JSON}, "
