@@ -76,12 +76,28 @@ def plot_disturbances(s: Series, events: Sequence[EventMetrics], path: Path, tit
     return _save(fig, path)
 
 
+# one colour per controller in every figure (a campaign whose benchmark never finished drew
+# the autopilot in the benchmark's colour); other names take the next colours in order
+CONTROLLER_ORDER = ("asmc", "pid", "benchmark", "autopilot")
+
+
 def _colour(label: str, order: list[str]) -> str:
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     name = label.split()[0]
+    if not order:
+        order.extend(CONTROLLER_ORDER)
     if name not in order:
         order.append(name)
     return colours[order.index(name) % len(colours)]
+
+
+def _legend_label(label: str, seen: set[str]) -> str:
+    """The controller's name on its first line in a panel, nothing on its other runs' lines."""
+    name = label.split()[0]
+    if name in seen:
+        return "_nolegend_"
+    seen.add(name)
+    return name
 
 
 def plot_compare(flights: dict[str, tuple[Series, Sequence[EventMetrics]]], path: Path,
@@ -95,8 +111,10 @@ def plot_compare(flights: dict[str, tuple[Series, Sequence[EventMetrics]]], path
     order: list[str] = []
     if n_events == 0:
         fig, ax = plt.subplots(figsize=(9, 3.6))
+        seen: set[str] = set()
         for label, (s, _) in flights.items():
-            ax.plot(s.t_s, s.err_m, lw=1.0, label=label, color=_colour(label, order))
+            ax.plot(s.t_s, s.err_m, lw=1.0, label=_legend_label(label, seen),
+                    color=_colour(label, order))
         ax.set_xlabel("mission time [s]")
         ax.set_ylabel("|e| position error [m]")
         ax.grid(alpha=0.3)
@@ -107,13 +125,14 @@ def plot_compare(flights: dict[str, tuple[Series, Sequence[EventMetrics]]], path
         for k in range(n_events):
             ax = axes[0, k]
             names = []
+            seen = set[str]()
             for label, (s, events) in flights.items():
                 if k >= len(events):
                     continue
                 m = events[k]
                 mask = _span(s, m, w)
-                ax.plot(s.t_s[mask] - m.event.t_s, s.err_m[mask], lw=1.0, label=label,
-                        color=_colour(label, order))
+                ax.plot(s.t_s[mask] - m.event.t_s, s.err_m[mask], lw=1.0,
+                        label=_legend_label(label, seen), color=_colour(label, order))
                 names.append(f"#{m.event.index} {m.event.what}")
             ax.axvline(0.0, color="k", lw=0.6)
             ax.set_title(f"event {names[0] if names else '?'}", fontsize=9)
