@@ -63,7 +63,9 @@ def test_that_fly_says_each_phase_and_writes_plain_status_lines_to_a_file(tmp_pa
     for line in status:
         assert STATUS.match(line), line
         assert len(line) <= STATUS_WIDTH
-    assert status[0].startswith("T+  0.0s takeoff    1/3 left 17.5s")
+    # the first one as the takeoff begins: within a few cycles of it whatever the scheduling
+    # (beside a C++ build it came at T+0.1 s, left 17.4 s)
+    assert re.match(r"T\+  0\.[0-2]s takeoff    1/3 left 17\.[3-5]s", status[0]), status[0]
     # a mission with no trajectory: no "RMSE: nan"
     assert re.search(r"^control cycles: \d+; trajectory steady-state position RMSE: none$",
                      proc.stdout, re.M)
@@ -165,9 +167,12 @@ def test_that_an_id_mavlink_cannot_carry_is_one_line(tmp_path, flag, value):
         f"asmc-offboard: error: {name} {value}: a MAVLink id is 1 to 255 (0 is broadcast)"]
 
 
-def _two_vehicles(port: int, speedup: str = "1"):
-    """Two PX4 mocks, systems 1 and 2, both sending to one UDP port."""
-    base = ["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}", "--speedup", speedup]
+def _two_vehicles(port: int, speedup: str = "1", lockstep: bool = False):
+    """Two PX4 mocks, systems 1 and 2, both sending to one UDP port; ``lockstep``: the mocks
+    wait for fly's setpoints (sitl_mock/lockstep.py), so a flight does not depend on how fast
+    a busy machine runs fly."""
+    base = ["--autopilot", "px4", "--connect", f"udpout:127.0.0.1:{port}", "--speedup", speedup,
+            *(["--lockstep"] if lockstep else [])]
     return mock_process([*base, "--sysid", "1"]), mock_process([*base, "--sysid", "2"])
 
 
@@ -196,7 +201,9 @@ def test_that_inspect_picks_the_vehicle_asked_for_and_names_the_others(tmp_path,
 
 def test_that_fly_with_a_target_system_commands_only_that_vehicle(tmp_path):
     port = free_port()
-    one, two = _two_vehicles(port, speedup="2")  # 4 failed once beside a C++ build
+    # lockstep: without it this flight failed twice beside a C++ build (exit 4, and exit 3 with
+    # 35 Hz of telemetry at load 5.5)
+    one, two = _two_vehicles(port, speedup="2", lockstep=True)
     with one, two:
         proc = run(tmp_path, "fly", "hover", "--connect", f"udpin:127.0.0.1:{port}",
                    "--target-system", "2", "--log", "flight", "--quiet")
