@@ -102,10 +102,7 @@ def mission_log_row(tel: Telemetry, t_m: float, dt_s: float, ref: Reference,
     fields = dict(s=NAN3, gamma_hat=NAN3, c_hat=NAN3, acc_cmd_enu_m_s2=NAN3,
                   thrust_n=math.nan, thrust_norm=math.nan, thrust_saturation=math.nan,
                   att_cmd_rad=NAN3, inner=INNER_NOT_RUN, att_sent_rad=(math.nan, math.nan))
-    unknown = set(controller) - set(fields)
-    if unknown:
-        raise TypeError(f"not a controller column of LogRow: {sorted(unknown)}")
-    fields.update(controller)
+    fields.update(controller)  # a name LogRow lacks, or one given twice: LogRow's TypeError
     return LogRow(
         t_boot_s=tel.time_boot_s, t_mission_s=t_m, dt_s=dt_s,
         segment=ref.segment_index, segment_kind=SEGMENT_KIND_CODES[kind],

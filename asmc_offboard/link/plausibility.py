@@ -33,8 +33,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from asmc_offboard.link.vehicle_clock import VehicleClock
+
+
+class _RejectedRun(NamedTuple):
+    """The last run of rejections of one kind, for a reset reported after it."""
+
+    newest: tuple  # the newest rejected sample (t, value..., rx)
+    count: int  # rejections in the run
+    active: int  # of them while active (armed)
+    open: bool  # nothing of this kind accepted since
 
 
 @dataclass(frozen=True)
@@ -141,7 +151,7 @@ class PlausibilityGate:
         # kind -> (newest rejected sample, rejections, of them while active, still open) of the
         # last run of rejections; open: nothing accepted after it. A reset reported after its
         # jumped samples arrived explains them, even once the stream has passed on its own
-        self._rejected_run: dict[str, tuple[tuple, int, int, bool]] = {}
+        self._rejected_run: dict[str, _RejectedRun] = {}
         self.reset_explained = 0  # rejections a later-reported reset explained (not forged)
         self.conflict: str | None = None  # set (for good) when two streams were seen at once
         # kind -> (t, value..., rx) of the last accepted sample
@@ -257,17 +267,16 @@ class PlausibilityGate:
         window = self.limits.reset_window_s
         for kind in _KIND_NAMES:
             run = self._rejected_run.pop(kind, None)
-            if run is not None and abs(run[0][0] - float(t_s)) <= window:
-                newest, count, active, still_open = run
-                if still_open:  # the stream is still held at the old reference: move it
-                    self._ref[kind] = newest
-                    if newest[-1] is not None:
-                        self.clock.accepted(newest[0], newest[-1])
+            if run is not None and abs(run.newest[0] - float(t_s)) <= window:
+                if run.open:  # the stream is still held at the old reference: move it
+                    self._ref[kind] = run.newest
+                    if run.newest[-1] is not None:
+                        self.clock.accepted(run.newest[0], run.newest[-1])
                     self._candidate.pop(kind, None)
                 self._reset_until.pop(kind, None)
                 self.reset_jumps += 1
-                explained += count
-                explained_active += active
+                explained += run.count
+                explained_active += run.active
             else:
                 self._reset_until[kind] = float(t_s) + window
         self.reset_explained += explained
@@ -275,13 +284,13 @@ class PlausibilityGate:
 
     def unexplained_rejections(self) -> bool:
         """True while some kind has had samples rejected since its last accepted one."""
-        return any(run[3] for run in self._rejected_run.values())
+        return any(run.open for run in self._rejected_run.values())
 
     def _rejected(self, kind: str, sample: tuple, why: str) -> str:
         """Remember a rejection for a reset reported after it (`note_estimator_reset`)."""
         run = self._rejected_run.get(kind)
-        count, active = (0, 0) if run is None or not run[3] else run[1:3]
-        self._rejected_run[kind] = (sample, count + 1, active + int(self._active), True)
+        count, active = (run.count, run.active) if run is not None and run.open else (0, 0)
+        self._rejected_run[kind] = _RejectedRun(sample, count + 1, active + int(self._active), True)
         return why
 
     def _accepted(self, kind: str, sample: tuple) -> None:
@@ -289,8 +298,8 @@ class PlausibilityGate:
         late reset report)."""
         self._ref[kind] = sample
         run = self._rejected_run.get(kind)
-        if run is not None and run[3]:
-            self._rejected_run[kind] = (*run[:3], False)
+        if run is not None and run.open:
+            self._rejected_run[kind] = run._replace(open=False)
         if sample[-1] is not None:
             self.clock.accepted(sample[0], sample[-1])
 
