@@ -319,7 +319,7 @@ class RealisticSim:
             self.inner.advance(self.tick_s)
             self._error.step()
             if 0.0 < self._k_acc < 1.0:
-                acc = self.inner.state(noisy=False).acc_enu_m_s2
+                acc = self.inner.acceleration_enu_m_s2()
                 self._acc_f += (acc - self._acc_f) * self._k_acc
         self._cached = None
 

@@ -202,15 +202,24 @@ class VehicleSim:
         self._steps += n
 
     # ---- observation -------------------------------------------------------------------------
+    def acceleration_enu_m_s2(self) -> np.ndarray:
+        """The true linear acceleration [m/s², ENU] under the held command; zero on the ground.
+
+        The part of `state` a per-tick consumer needs, without building the whole state."""
+        if self._out[9] > 0.5:
+            return np.zeros(3)
+        dx = np.zeros(12)
+        mu = np.zeros(6)
+        K.acceleration(self._x.copy(), self._out[0:4].copy(), float(self._out[8]), self._vp,
+                       self._pr, self.t_s, dx, mu)
+        return dx[L.X_VEL:L.X_VEL + 3].copy()
+
     def state(self, noisy: bool = True) -> VehicleState:
         """The vehicle's state; with noise_std configured, `noisy=False` gives the true state."""
         x = self._x.copy()
-        dx = np.zeros(12)
-        mu = np.zeros(6)
         t = self.t_s
-        K.acceleration(x, self._out[0:4].copy(), float(self._out[8]), self._vp, self._pr, t, dx, mu)
         on_ground = bool(self._out[9] > 0.5)
-        acc = np.zeros(3) if on_ground else dx[L.X_VEL:L.X_VEL + 3].copy()
+        acc = self.acceleration_enu_m_s2()
         if noisy:
             x = self._noisy(x)
         rates = x[L.X_EUL_RATE:L.X_EUL_RATE + 3]
