@@ -20,6 +20,11 @@ How the two clocks are related is known or measured, never guessed:
   armed drift allowance: on a real vehicle's quartz clock it is the measuring noise, ~1e-3; on
   a simulator that cannot keep its speed-up (it runs unevenly, 5.5x to 9x for a 10x mock on a
   busy 2-core machine) it is large, and the check is as weak as that clock is uneven.
+- A measured clock slower than ours is a simulator falling behind real time (PX4 SIH ran at
+  0.972 of ours on the ground and for the first 30 s of a flight on this 2-core machine, then
+  at 0.987). Such a clock may speed up again, but never past real time: by at most
+  ``1 / rate - 1`` relative to its measured rate. That head-room is the least unevenness
+  counted for it (a quartz clock measures 1.000 and gets none).
 - ``o_ref``, the least-delayed offset, is re-measured every window. On the ground it is the
   highest of the last `HIGH_WATER_WINDOWS` windows' best (it follows a reboot or a new stream
   within a second, and one late window, a mock lagging then catching up, does not lower it).
@@ -117,8 +122,9 @@ class VehicleClock:
                 self._slopes.append(slope)
             if len(self._slopes) >= SLOPES_FOR_RATE:
                 self.rate = statistics.median(self._slopes)
-                self.unevenness = min(MAX_UNEVENNESS,
-                                      max(0.0, max(self._slopes) / self.rate - 1.0))
+                spread = max(self._slopes) / self.rate - 1.0
+                headroom = 1.0 / self.rate - 1.0  # > 0: behind real time, may catch up
+                self.unevenness = min(MAX_UNEVENNESS, max(0.0, spread, headroom))
         if self.rate is None:
             return
         o_best = best[1] / self.rate - best[0]

@@ -10,9 +10,12 @@ was rejected.
 
 from __future__ import annotations
 
+import csv
+import gzip
 import math
 import random
 import re
+from pathlib import Path
 
 from asmc_offboard.link.plausibility import PlausibilityGate, PlausibilityLimits
 
@@ -383,3 +386,54 @@ def test_that_on_the_ground_a_clock_that_speeds_up_is_followed_not_locked_out():
     s.fly(1.0 * 3.0)
     assert s.rejected == [], late[-3:]
     assert abs(s.gate.clock.rate - 3.0) < 0.03
+
+
+def _replay_real_px4_clock() -> tuple[PlausibilityGate, list[str], int]:
+    """Real PX4 v1.16 SIH's clock as `fly` saw it (tests/fixtures/README.md): every position
+    and attitude sample's time_boot_ms against its arrival, the gate armed when PX4 said so.
+    Only the clock is replayed: the vehicle is put at rest, so any rejection is the clock's."""
+    path = Path(__file__).parent.parent / "fixtures" / "px4-1.16-sih-clock.csv.gz"
+    with gzip.open(path, "rt") as f:
+        rows = [r for r in csv.reader(line for line in f if not line.startswith("#"))][1:]
+    gate = PlausibilityGate()
+    rejected = []
+    for rx_s, t_ms, kind, armed in rows:
+        gate.active = armed == "1"
+        t, rx = int(t_ms) / 1000.0, 1000.0 + float(rx_s)
+        why = (gate.check_position(t, (0.0, 0.0, 5.0), (0.0, 0.0, 0.0), rx) if kind == "p"
+               else gate.check_attitude(t, _roll(0.0), (0.0, 0.0, 0.0), rx))
+        if why is not None:
+            rejected.append(why)
+    return gate, rejected, len(rows)
+
+
+def test_that_real_px4_sih_whose_clock_catches_up_mid_flight_is_never_rejected():
+    """Campaign 2026-12-25, PX4 payload step, its own controller: PX4 SIH's clock ran at 0.972
+    of ours for 30 s, then at 0.987. Against the rate measured on the ground every later sample
+    looked dated ahead: 88 genuine samples rejected, the flight ended as implausible telemetry.
+    A clock behind real time may catch up by 1 / rate - 1; that is now allowed for."""
+    gate, rejected, n = _replay_real_px4_clock()
+    assert n > 2000
+    assert abs(gate.clock.rate - 0.972) < 0.004
+    assert rejected == [], rejected[:3]
+    assert gate.clock.unevenness >= 1.0 / gate.clock.rate - 1.0
+
+
+def test_that_a_clock_behind_real_time_may_catch_up_to_it_but_not_run_past_it():
+    """Rate 0.97 measured, then 1.0 (real time, its fastest) passes; then 1.06 of ours, past
+    real time, is a clock no simulator runs: it is caught as dated ahead."""
+    s = _armed(rate=0.97)
+    t_switch, local_switch = s.t, s.rx(s.t)
+    s.rate, s.offset = 1.0, local_switch - t_switch
+    s.fly(20.0)
+    assert s.rejected == []
+    t_switch, local_switch = s.t, s.rx(s.t)
+    s.rate, s.offset = 1.06, local_switch - t_switch / 1.06
+    s.fly(10.0)
+    assert any("ahead of what its arrival allows" in w for w in s.rejected)
+
+
+def test_that_a_real_time_clock_gets_no_catch_up_allowance():
+    s = _armed(rate=1.0)
+    assert s.gate.clock.unevenness < 0.01
+    assert s.gate.clock.drift < s.gate.limits.clock_drift + 0.01
