@@ -267,10 +267,13 @@ class OffboardSession:
         link still carries commands, and their summary line."""
         if self.actions is None:
             return
+        # lost as the exit settled it, or no heartbeat for HEARTBEAT_LOST_S: a 1 Hz heartbeat
+        # 0.5-1.0 s old is a live link (judged at stale_after_s, real ArduPilot's wind was left
+        # at 10 m/s after 6 of 18 flights, its LAND never disarming)
         hb = self.link.heartbeat_age_s()
+        lost = self.result.reason is ExitReason.LINK_LOST or hb > HEARTBEAT_LOST_S
         why_not = ("taken over: this link sends nothing more" if self.taken_over
-                   else f"link lost (no heartbeat for {hb:.1f} s)"
-                   if hb > self.options.stale_after_s else "")
+                   else f"link lost (no heartbeat for {hb:.1f} s)" if lost else "")
         try:
             await self.actions.restore(not why_not, why_not)
         except Exception as exc:  # noqa: BLE001 - the log must still close: say what failed

@@ -94,3 +94,17 @@ async def test_that_an_action_unanswered_when_the_flight_ends_is_a_timeout(tmp_p
     assert rec["sent_s"] is not None and rec["sent_s"] >= 11.9
     assert rec["detail"] == "no answer before the flight ended"
     assert not answered.is_set() and meta["params_restored"] == []
+
+
+async def test_that_a_heartbeat_0_8_s_old_is_a_live_link_and_the_parameters_are_restored(
+        tmp_path):
+    """Real ArduPilot, wind 10 m/s: its 1 Hz heartbeat was 0.6-0.9 s old when the flight ended,
+    which the restore took for a lost link: SIM_WIND_SPD stayed at 10 m/s after 6 of 18 flights
+    (its LAND never disarmed in that wind). A link is lost after HEARTBEAT_LOST_S, not at the
+    0.5 s telemetry limit."""
+    link = _link()
+    link.heartbeat_age_s = lambda: 0.8
+    result, meta = await _fly(link, tmp_path)
+    assert result.reason is ExitReason.FINISHED
+    assert [p["result"] for p in meta["params_restored"]] == ["accepted", "accepted"]
+    assert link.params["SIH_MASS"] == 1.0 and link.params["SIH_T_MAX"] == 5.0
