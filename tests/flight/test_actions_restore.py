@@ -99,7 +99,7 @@ async def test_that_an_action_unanswered_when_the_flight_ends_is_a_timeout(tmp_p
 async def test_that_a_heartbeat_0_8_s_old_is_a_live_link_and_the_parameters_are_restored(
         tmp_path):
     """Real ArduPilot, wind 10 m/s: its 1 Hz heartbeat was 0.6-0.9 s old when the flight ended,
-    which the restore took for a lost link: SIM_WIND_SPD stayed at 10 m/s after 6 of 18 flights
+    which the restore took for a lost link: SIM_WIND_SPD stayed at 10 m/s after 8 of 20 flights
     (its LAND never disarmed in that wind). A link is lost after HEARTBEAT_LOST_S, not at the
     0.5 s telemetry limit."""
     link = _link()
