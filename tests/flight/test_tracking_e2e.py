@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.e2e, pytest.mark.timeout(150)]
 # 3 on 2026-12-15 (another engineer's suite alongside), min-max [m]: px4 attitude 0.1310-0.1313,
 # px4 rates 0.1420-0.1457 (speed-up 3; at speed-up 1, as flown since: 0.1421-0.1447),
 # ardupilot attitude 0.00391 (3 of 3), ardupilot rates 0.00376 (3 of 3; the 100 Hz rates level of
-# e5af668) (both re-measured with the dataflash-identified ArduPilot estimate error, 2026-12-15;
+# e5af668; on a lockstep mock, as flown since 2026-12-25: 0.00421-0.00422, 2 runs) (both re-measured with the dataflash-identified ArduPilot estimate error, 2026-12-15;
 # before: 0.0159 / 0.0161),
 # px4 benchmark 0.1370-0.1413, px4 pid 0.3935-0.3942 (the estimate error is
 # seeded, so runs differ only by where the client's replies land). Bounds: 1.5x the largest (the
@@ -68,7 +68,13 @@ async def test_that_the_rising_circle_is_tracked_near_the_measured_rmse(mock_fac
     # did not, tests/mock_simlink.py latency_ticks; at --speedup 3 under a loaded suite it breached
     # once in 4 runs)
     slow = autopilot is AutopilotKind.PX4 and level is CommandLevel.RATES
-    mock = mock_factory(autopilot, speedup=1.0 if slow else None)
+    # ArduPilot's rates level streams at 100 Hz: at speed-up 3 that is 300 samples a second to
+    # consume, and beside a C++ build the loop took 57 of each vehicle second before arming
+    # (LinkTooSlow, < 60 Hz). Lockstep (sitl_mock/lockstep.py): the mock waits for our reply,
+    # so what reaches the loop does not depend on how busy the machine is
+    lockstep = autopilot is AutopilotKind.ARDUPILOT and level is CommandLevel.RATES
+    mock = mock_factory(autopilot, speedup=1.0 if slow else None,
+                        extra=["--lockstep"] if lockstep else None)
     result, (after, _) = await fly(mock, CIRCLE, level, tmp_path / "log")
     rmse = steady_rmse(read_flight_log(tmp_path / "log")[0])
     assert result.reason is ExitReason.FINISHED, result.detail
