@@ -269,7 +269,7 @@ class OffboardSession:
             return
         # lost as the exit settled it, or no heartbeat for HEARTBEAT_LOST_S: a 1 Hz heartbeat
         # 0.5-1.0 s old is a live link (judged at stale_after_s, real ArduPilot's wind was left
-        # at 10 m/s after 8 of 20 wind-10 flights, its LAND never disarming)
+        # at 10 m/s after 8 of the campaign's 20 wind-10 flights)
         hb = self.link.heartbeat_age_s()
         lost = self.result.reason is ExitReason.LINK_LOST or hb > HEARTBEAT_LOST_S
         why_not = ("taken over: this link sends nothing more" if self.taken_over
