@@ -491,8 +491,8 @@ class PymavlinkLink(BackendBase):
         """A message that passed the checks: count, log and handle it."""
         self._count_rx(rx_s)
         self._seq.observe(msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
-        if self._tlog is not None:
-            self._tlog.write(msg.get_msgbuf())
+        if self._tlog is not None:  # stamped with its arrival, as the gate judged it
+            self._tlog.write(msg.get_msgbuf(), time.time() - (time.monotonic() - rx_s))
         if mtype == "HEARTBEAT":
             self._on_heartbeat(msg, rx_s, addr)
             return

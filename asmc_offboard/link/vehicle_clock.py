@@ -12,9 +12,20 @@ How the two clocks are related is known or measured, never guessed:
 - ``rate`` is known when the caller knows it (``nominal_rate``: the bundled mock's
   ``--speedup``, whose clock never runs ahead of its schedule, only behind it when the machine
   is too busy). Otherwise it is the median, over the last few windows of `WINDOW_S`, of the
-  slope between the least-delayed samples of consecutive windows. A machine too busy to keep a
-  mock on schedule makes single windows late; the median ignores them. It is re-measured only
-  while disarmed: armed, a forger inside the tolerance could otherwise bend it.
+  slope between the least-delayed sample of a window and that of the window `SLOPE_WINDOWS`
+  before it (~1 s apart). A slope's error is the change in the least delay over its baseline:
+  over one 0.25 s window, 4 ms of change (a machine getting busier) is 1.6 %, which armed
+  looks like a clock gaining 16 ms a second (a speed-up 3 mock was measured at 2.971 on a
+  loaded machine and its genuine samples were rejected as dated ahead); over 1 s it is 0.4 %,
+  and among the `SLOPES_FOR_RATE` slopes the unbiased ones show it as unevenness (below).
+  The first slopes are shorter (one window, two, ...): from two of them a provisional rate is
+  used (~0.75 s of telemetry), so that the clock is judged early; it is replaced as the full
+  slopes come. A machine too busy to keep a mock on schedule makes single windows late; the
+  median ignores them. Once `SLOPES_FOR_RATE` full slopes are in, the rate is re-measured
+  only while disarmed: armed, a forger inside the tolerance could otherwise bend it. Armed
+  before that (a fast mock is armed ~0.7 s after its first sample), it is measured on from the
+  samples the gate accepts, and the least-delayed offset follows them as on the ground, until
+  it is.
 - A measured rate is only as good as the clock is even. The slopes' spread above their median
   (the fastest the vehicle's clock was seen to run, relative to the median) is added to the
   armed drift allowance: on a real vehicle's quartz clock it is the measuring noise, ~1e-3; on
@@ -43,7 +54,9 @@ import statistics
 from collections import deque
 
 WINDOW_S = 0.25  # local seconds per measuring window
-SLOPES_FOR_RATE = 2  # windows' slopes before the rate is trusted (~0.75 s of telemetry)
+SLOPE_WINDOWS = 4  # a slope spans this many windows (~1 s)
+SLOPES_FOR_PROVISIONAL = 2  # slopes (the first ones short) before a rate is used (~0.75 s)
+SLOPES_FOR_RATE = 4  # full-baseline slopes before the rate is kept once armed (~2 s)
 SLOPES_KEPT = 7
 FALL_S_PER_S = 0.01  # armed: how fast o_ref may follow a vehicle clock that runs slow
 HIGH_WATER_WINDOWS = 4  # on the ground, o_ref is the best of this many windows (~1 s)
@@ -65,15 +78,24 @@ class VehicleClock:
         # on the ground: the last windows' least-delayed samples (rx, t)
         self._bests: deque[tuple[float, float]] = deque(maxlen=HIGH_WATER_WINDOWS)
         self._o_ref_rx = 0.0  # local time o_ref was last set
-        self._slopes: deque[float] = deque(maxlen=SLOPES_KEPT)
+        # (slope, spans SLOPE_WINDOWS): short ones (the first windows) until long ones come
+        self._slopes: deque[tuple[float, bool]] = deque(maxlen=SLOPES_KEPT)
         self._win_start: float | None = None
         self._win_best: tuple[float, float] | None = None  # (rx, t), the least delayed
-        self._prev_best: tuple[float, float] | None = None
+        # the last windows' least-delayed samples, oldest first: a slope's two ends
+        self._recent: deque[tuple[float, float]] = deque(maxlen=SLOPE_WINDOWS + 1)
 
     @property
     def drift(self) -> float:
         """Armed: how fast (s per s) o_ref may rise: clock drift plus the clock's unevenness."""
         return self._drift + self.unevenness
+
+    @property
+    def settled(self) -> bool:
+        """The rate rests on `SLOPES_FOR_RATE` slopes of the full baseline: kept once armed
+        (before, armed or not, it is still measured)."""
+        return self.nominal is not None or \
+            sum(1 for _, k in self._slopes if k) >= SLOPES_FOR_RATE
 
     @property
     def ready(self) -> bool:
@@ -110,19 +132,26 @@ class VehicleClock:
         return t_s / (self.rate or 1.0) - rx_s
 
     def _close_window(self, now_s: float) -> None:
-        best, prev = self._win_best, self._prev_best
-        self._win_best, self._prev_best = None, best
+        best = self._win_best
+        self._win_best = None
         if best is None:
             return
-        learning = not self.frozen or self.rate is None
-        if self.nominal is None and prev is not None and learning and \
-                best[0] - prev[0] >= 0.5 * WINDOW_S:
-            slope = (best[1] - prev[1]) / (best[0] - prev[0])
+        self._recent.append(best)
+        first = self._recent[0]
+        learning = not self.frozen or not self.settled
+        baseline = best[0] - first[0]
+        if self.nominal is None and learning and baseline >= 0.5 * WINDOW_S:
+            slope = (best[1] - first[1]) / baseline
+            long = baseline >= 0.75 * SLOPE_WINDOWS * WINDOW_S
             if math.isfinite(slope) and slope > 0:
-                self._slopes.append(slope)
-            if len(self._slopes) >= SLOPES_FOR_RATE:
-                self.rate = statistics.median(self._slopes)
-                spread = max(self._slopes) / self.rate - 1.0
+                if long and not all(k for _, k in self._slopes):
+                    self._slopes = deque(((v, k) for v, k in self._slopes if k),
+                                         maxlen=SLOPES_KEPT)
+                self._slopes.append((slope, long))
+            if len(self._slopes) >= SLOPES_FOR_PROVISIONAL:
+                slopes = [v for v, _ in self._slopes]
+                self.rate = statistics.median(slopes)
+                spread = max(slopes) / self.rate - 1.0
                 headroom = 1.0 / self.rate - 1.0  # > 0: behind real time, may catch up
                 self.unevenness = min(MAX_UNEVENNESS, max(0.0, spread, headroom))
         if self.rate is None:

@@ -437,3 +437,34 @@ def test_that_a_real_time_clock_gets_no_catch_up_allowance():
     s = _armed(rate=1.0)
     assert s.gate.clock.unevenness < 0.01
     assert s.gate.clock.drift < s.gate.limits.clock_drift + 0.01
+
+
+
+class RisingDelay(Stream):
+    """A machine getting busier while the clocks are being related: every sample's delay rises
+    by `rise_s` over local [0.25, 0.75) s after the first sample, then stays."""
+
+    def __init__(self, gate: PlausibilityGate, rate: float, rise_s: float, seed: int) -> None:
+        super().__init__(gate, rate, seed)
+        self.t0, self.rise_s = self.t, rise_s
+
+    def rx(self, t: float) -> float:
+        since = (t - self.t0) / self.rate
+        return super().rx(t) + self.rise_s * min(1.0, max(0.0, (since - 0.25) / 0.5))
+
+
+def test_that_a_speedup_3_mock_armed_while_the_machine_gets_busier_is_never_rejected():
+    """Loaded run 6 (2026-12-25): a speed-up 3 mock, armed 0.73 s after its first sample, was
+    measured at 2.971 and 136 genuine samples were rejected as dated ahead. Here: rises of 4,
+    8 and 12 ms, 3 seeds each, armed at 0.75 s, flown 30 s. Frozen at arming from two
+    one-window slopes, the rate was 2.92-2.97 and 7 of the 9 flights were locked out (every
+    later sample rejected); measured on over ~1 s slopes until 4 are in, 2.974-3.001 and none."""
+    for rise_s in (0.004, 0.008, 0.012):
+        for seed in (7, 8, 9):
+            s = RisingDelay(PlausibilityGate(), rate=3.0, rise_s=rise_s, seed=seed)
+            s.fly(0.75 * 3.0)
+            s.gate.active = True
+            s.fly(30.0 * 3.0)
+            assert s.rejected == [], (rise_s, seed, len(s.rejected), s.rejected[:1])
+            assert abs(s.gate.clock.rate - 3.0) < 0.03, (rise_s, seed)
+            assert s.gate.clock.settled

@@ -186,7 +186,7 @@ def test_that_a_spoofer_at_another_address_is_dropped_counted_and_gets_no_setpoi
     assert rmse < RMSE_BOUND_M
     assert spoofer.sent > 400
     assert 0.9 * spoofer.sent <= stats.rx_spoofed <= spoofer.sent
-    assert stats.rx_implausible == 0
+    assert stats.rx_implausible == 0, (stats.rx_implausible, stats.last_implausible)
     assert spoofer.received_setpoints == 0  # pymavlink's udpin would have sent it every one
     host, port = meta["link"]["pinned_address"].split(":")
     assert host == "127.0.0.1" and int(port) != spoofer.source_port
