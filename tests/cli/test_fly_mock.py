@@ -77,7 +77,13 @@ def test_that_fly_ends_with_an_error_naming_the_mock_when_it_dies_in_flight(tmp_
         pid = int(re.search(r"\(pid (\d+)\)", started).group(1))
         assert proc.stderr.readline().startswith("waiting for heartbeat from udpin:")
         assert proc.stderr.readline().startswith("-- connected: px4, system 1")
-        time.sleep(4.0)  # engaged and flying (PX4 mock: ready 2 s after boot)
+        # engaged and flying: the flight log has its first cycles (~3.5 s idle; a wall-time
+        # sleep would be the machine's)
+        csv_path = tmp_path / "flight" / "flight.csv"
+        deadline = time.monotonic() + 60.0
+        while not (csv_path.exists() and len(csv_path.read_text().splitlines()) > 10):
+            assert time.monotonic() < deadline and proc.poll() is None, "never flew"
+            time.sleep(0.05)
         # Test
         os.kill(pid, signal.SIGKILL)
         killed = time.monotonic()

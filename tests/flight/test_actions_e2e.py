@@ -69,7 +69,11 @@ async def test_that_a_30_percent_payload_moves_gamma_hat_z_by_its_weight_and_is_
     (rec,) = meta["actions"]
     assert rec["kind"] == "set_param" and rec["what"] == "SIH_MASS=1.3"
     assert rec["result"] == "accepted" and rec["detail"] == "PARAM_VALUE SIH_MASS = 1.3"
-    assert rec["due_s"] == 6.0 and 6.0 <= rec["sent_s"] <= 6.1 and rec["sent_s"] <= rec["ack_s"]
+    assert rec["due_s"] == 6.0 and rec["sent_s"] <= rec["ack_s"]
+    # sent in the first cycle at or after it is due (a wall bound would be the machine's: at
+    # speed-up 3 a 33 ms stall of the loop is 0.1 s of mission time)
+    first_due = float(d["t_mission_s"][d["t_mission_s"] >= 6.0][0])
+    assert rec["sent_s"] == pytest.approx(first_due, abs=1e-6), (rec["sent_s"], first_due)
     # measured 2026-12-25 (speed-up 3): ΔΓ̂z = -2.9430 m/s², Δthrust = 1.9129 N; physics
     # Δm g / m0 = 0.3 g = 2.943 m/s², Δm g = 0.195 kg x 9.81 = 1.913 N
     d_gamma = _window_mean(d, "gamma_hat_z", 12.0, 15.0) - _window_mean(d, "gamma_hat_z", 4.5, 6.0)

@@ -149,11 +149,21 @@ async def test_that_the_flight_is_the_same_at_speedup_1_and_3(tmp_path):
     diff = max(float(np.max(np.abs(np.interp(t, fast["t_mission_s"], fast[f"pos_{a}_m"])
                                    - np.interp(t, slow["t_mission_s"], slow[f"pos_{a}_m"]))))
                for a in "xyz")
+    span = {k: float(v["t_boot_s"][-1] - v["t_boot_s"][0]) for k, v in logs.items()}
     print(f"\nmax position difference speedup 1 vs 3: {diff * 1000:.2f} mm; cycles "
-          f"{len(slow['t_boot_s'])} vs {len(fast['t_boot_s'])}")
+          f"{len(slow['t_boot_s'])} vs {len(fast['t_boot_s'])}; vehicle s {span[1.0]:.3f} vs "
+          f"{span[3.0]:.3f}")
     # The mock's physics runs on its own clock, but a setpoint lands speed-up x latency later in
     # vehicle time: 2-4 mm apart on an idle machine, 7.6 mm with a C++ build on both cores.
-    # What wall-clock pacing would break is the controller's dt: exact below.
     assert diff < 0.015
+    # What wall-clock pacing would break is the controller's dt. It is the vehicle clock's step
+    # between the samples flown on: 20 ms (50 Hz), and summed it is the flight's vehicle time
+    # whatever the cycle count. The count is not compared: a loaded machine merges samples
+    # at speed-up 3 (313 cycles against 278 beside a C++ build, 47 Hz), each a 40 ms dt.
     assert np.median(slow["dt_s"]) == pytest.approx(0.02) == np.median(fast["dt_s"])
-    assert abs(len(slow["t_boot_s"]) - len(fast["t_boot_s"])) <= 0.05 * len(slow["t_boot_s"])
+    for k, v in logs.items():  # exactly the vehicle clock's steps (clamped at max_dt_s 0.1 s)
+        np.testing.assert_allclose(v["dt_s"][1:], np.clip(np.diff(v["t_boot_s"]), 1e-4, 0.1),
+                                   atol=1e-6, err_msg=f"speed-up {k:g}")
+    # the same mission, flown in the same vehicle time (up to one cycle's step either way)
+    step = max(float(np.max(np.diff(v["t_boot_s"]))) for v in logs.values())
+    assert span[3.0] == pytest.approx(span[1.0], abs=step + 0.001)

@@ -501,7 +501,9 @@ async def test_that_a_dead_link_hand_back_ends_without_waiting_for_a_repin(autop
         ended = time.monotonic() - silent_at
         assert not result.handback_ok and link.stats().repins == 0
         # the unanswered request (0.5 s), then only until the silence could have re-pinned
-        assert took < 0.5 + REPIN_SILENCE_S and ended < REPIN_SILENCE_S + 0.4
+        # (+1 s for a loaded machine's scheduling; waiting out a re-pin would take the hand-
+        # back's REPIN_WAIT_S, 5 s)
+        assert took < 0.5 + REPIN_SILENCE_S and ended < REPIN_SILENCE_S + 1.0
         assert not await link.wait_repinned(1.0)  # nobody else speaks: at once
     finally:
         await link.close()
@@ -516,7 +518,7 @@ async def test_that_a_live_link_says_no_repin_at_once(autopilot):
     try:
         t0 = time.monotonic()
         assert not await link.wait_repinned(5.0)
-        assert time.monotonic() - t0 < 0.1
+        assert time.monotonic() - t0 < 0.5  # at once, not the 5 s it may wait
     finally:
         await link.close()
 

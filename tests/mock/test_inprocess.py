@@ -63,5 +63,5 @@ def test_that_sim_time_runs_speedup_times_wall_time():
         wall, sim, k = time.monotonic() - t0_wall, v.sim_time_s - t0_sim, v.overruns - k0
     tick = opts.tick_s
     assert sim <= 2.0 * (wall + L) + tick
-    assert k <= 2
+    assert k <= 5  # re-anchors are a busy machine's; a wrongly paced vehicle makes >= 12
     assert sim >= 2.0 * (wall - (k + 1) * L) - tick

@@ -70,6 +70,7 @@ def test_that_a_hold_times_out_and_lockstep_waits_for_the_next_setpoint():
 
 SLOW_ANSWER_S = 0.06  # wall: at speed-up 4 a free clock runs 0.24 s meanwhile
 LEAD_S = 0.02
+SAMPLE_PERIOD_S = 0.02  # LOCAL_POSITION_NED at 50 Hz
 
 
 def _arm_offboard(c: Client) -> None:
@@ -120,8 +121,12 @@ def test_that_with_lockstep_a_late_answer_holds_the_clock_and_silence_meets_the_
             if not lockstep:  # the fault lockstep removes: the clock runs on
                 assert max(leads) > 0.15, leads
                 return
-            # the clock never ran more than the lead (+ one 2 ms tick) past an unanswered sample
-            assert max(leads) <= LEAD_S + 0.0025, leads
+            # the clock never ran more than the lead (+ one 2 ms tick) past an unanswered
+            # sample. The sample waited for may be one period older than the question: sent
+            # while the previous answer was on the wire, so that answer closed it (a busy
+            # machine showed 0.04 once, loaded run 6). A free clock runs 0.24 s.
+            assert max(leads) <= LEAD_S + SAMPLE_PERIOD_S + 0.0025, leads
+            assert sorted(leads)[len(leads) // 2] <= LEAD_S + 0.0025, leads
             # silence: the hold times out, the clock runs free, PX4's offboard-loss failsafe
             # leaves OFFBOARD (COM_OF_LOSS_T of sim time later)
             t_quiet = time.monotonic()

@@ -187,12 +187,18 @@ def test_that_px4_refuses_offboard_arming_until_streamed_and_fails_safe_after_lo
                     last_try = elapsed
                     c.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
                     ack = c.wait("COMMAND_ACK", lambda m: m.command == 400)
-                    results.append((round(elapsed, 2), ack.result))
+                    # the mock's time as it answered: what came before the ack is read by now
+                    # (`elapsed`, read before the command, lags with a client that lags)
+                    answered = c.last_boot_ms / 1000.0 - t_start
+                    results.append((round(answered, 2), ack.result))
                     if ack.result == ml.MAV_RESULT_ACCEPTED:
-                        armed_at = elapsed
+                        armed_at = answered
             assert results[0][1] == ml.MAV_RESULT_TEMPORARILY_REJECTED
             assert armed_at is not None, results
-            assert 0.95 <= armed_at <= 1.3, results  # about 1 s of streaming, as PX4 did
+            # about 1 s of streaming, as PX4 did. t_start is the client's view as it began to
+            # stream: a client lagging then makes armed_at longer, never shorter (upper bound:
+            # 0.1 s between tries plus 0.2 s of client lag at speed-up 2)
+            assert 0.98 <= armed_at <= 1.5, results
             climb = c.wait("LOCAL_POSITION_NED", lambda m: m.z < -0.3, timeout_s=5)
             assert climb.vz < 0.0
 
@@ -208,8 +214,10 @@ def test_that_px4_refuses_offboard_arming_until_streamed_and_fails_safe_after_lo
                   f"{(fs_ms - sp_ms) / 1000.0:.3f} s after the last setpoint (mock clock), "
                   f"{t_seen - t_last_sp_client:.3f} s (client view), COM_OF_LOSS_T {loss_t}")
             assert (fs_ms - sp_ms) / 1000.0 == pytest.approx(loss_t, abs=0.01)
-            # the client's own view (its last send vs. the first telemetry after the switch)
-            assert t_seen - t_last_sp_client == pytest.approx(loss_t, abs=0.1)
+            # the client's own view (its last send vs. the first telemetry after the switch):
+            # never sooner than COM_OF_LOSS_T; later by what the client lagged as it last sent
+            # (its clock is the newest sample it had read), times the speed-up 2
+            assert loss_t - 0.02 <= t_seen - t_last_sp_client <= loss_t + 0.3
             c.wait("HEARTBEAT", lambda m: not m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED,
                    timeout_s=10)
         finally:
