@@ -93,12 +93,18 @@ def test_that_ardupilot_flies_signed_with_the_unsigned_rmse_and_refuses_unsigned
             spoofer.stop()
         assert code == 0, out[-3000:]
     results.update(unsigned_first=rmse_first, unsigned=rmse_unsigned, signed=rmse_signed,
-                   rejected=meta["link"]["rx_rejected"], spoofed=spoofer.sent)
+                   rejected=meta["link"]["rx_rejected"], spoofed=meta["link"]["rx_spoofed"],
+                   sent=spoofer.sent)
     (tmp_path / "results.json").write_text(json.dumps(results))
     print("ardupilot signing:", results)
     assert meta["exit_reason"] == "finished" and meta["handback_ok"]
     assert abs(rmse_signed - rmse_unsigned) <= 0.10 * rmse_unsigned
-    assert meta["link"]["signed"] and meta["link"]["rx_rejected"] >= 0.9 * spoofer.sent > 1000
+    # the spoofer sends from another address than ArduPilot's: dropped before parsing
+    # (rx_spoofed), so before the signature check too (rx_rejected: what reached it). On
+    # 2026-12-25: 5776 + 84 of 6056; the test had counted rx_rejected alone, from before the
+    # address check moved ahead of parsing (7870f36)
+    assert meta["link"]["signed"] and spoofer.sent > 1000
+    assert meta["link"]["rx_spoofed"] + meta["link"]["rx_rejected"] >= 0.9 * spoofer.sent
     assert meta["link"]["rx_implausible_armed"] == 0  # on the ground a yaw alignment may jump
 
 
